@@ -1,0 +1,69 @@
+cmake_minimum_required(VERSION 3.25)
+project(fdml VERSION 0.1.0 LANGUAGES CXX)
+
+option(FDML_BUILD_TESTS "Build the unit and verification tests" OFF)
+option(FDML_WITH_OPENCL "Build the OpenCL backend of the dense sampler" OFF)
+option(FDML_WITH_PYTHON "Build the Python module" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_CXX_FLAGS_RELEASE "-O3")  # assertions stay on (FDML_ASSERT); never -ffast-math
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+find_package(CGAL REQUIRED)
+find_package(TBB REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_library(MPFI_LIBRARY mpfi REQUIRED)
+find_library(MPFR_LIBRARY mpfr REQUIRED)
+find_library(GMP_LIBRARY gmp REQUIRED)
+find_library(GMPXX_LIBRARY gmpxx REQUIRED)
+find_path(MPFI_INCLUDE_DIR mpfi.h REQUIRED)
+
+# The interval code needs the compiler to respect the dynamic rounding mode.
+set(FDML_STRICT_FP_FLAGS -frounding-math -fno-fast-math)
+
+add_library(fdml
+  src/error.cpp
+  src/geometry/predicates.cpp
+  src/geometry/workspace.cpp
+  src/geometry/cgal_validity.cpp
+  src/geometry/ray_shooter.cpp
+  src/geometry/scene_generator.cpp
+  src/interval/rounding.cpp
+  src/interval/trig_table.cpp
+  src/cspace/grid.cpp
+  src/cspace/enclosure.cpp
+  src/cspace/refine.cpp
+  src/cspace/dense.cpp
+  src/cloud/voxel_cloud.cpp
+  src/localize/localizer.cpp
+  src/io/poly.cpp
+  src/io/wkt.cpp
+  src/io/measurements_json.cpp
+  src/io/result_json.cpp
+)
+add_library(fdml::fdml ALIAS fdml)
+target_include_directories(fdml PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src ${MPFI_INCLUDE_DIR})
+target_link_libraries(fdml PRIVATE CGAL::CGAL nlohmann_json::nlohmann_json
+  ${MPFI_LIBRARY} ${MPFR_LIBRARY} ${GMPXX_LIBRARY} ${GMP_LIBRARY} PUBLIC TBB::tbb)
+target_compile_options(fdml PRIVATE ${FDML_STRICT_FP_FLAGS} -Wall -Wextra)
+
+add_executable(fdml_cli src/cli/main.cpp src/cli/bench.cpp)
+set_target_properties(fdml_cli PROPERTIES OUTPUT_NAME fdml)
+target_include_directories(fdml_cli PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(fdml_cli PRIVATE fdml::fdml CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(fdml_cli PRIVATE -Wall -Wextra)
+target_compile_definitions(fdml_cli PRIVATE FDML_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+
+if(FDML_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,48 @@
+#pragma once
+/// \file
+/// Sparse voxel clouds over an n × n × n grid: sorted keys, memory proportional to the cloud.
+#include <cstdint>
+#include <vector>
+
+namespace fdml {
+
+struct VoxelIndex {
+  int i, j, k;
+  friend bool operator==(const VoxelIndex&, const VoxelIndex&) = default;
+};
+
+/// A set of voxels (i, j, k) of an n-grid, θ (k) periodic. Stored as sorted 63-bit keys.
+class VoxelCloud {
+ public:
+  VoxelCloud() = default;
+  /// \pre keys sorted and unique, each from key_of with this n.
+  VoxelCloud(int n, std::vector<std::uint64_t> keys);
+  static std::uint64_t key_of(int i, int j, int k) {
+    return (static_cast<std::uint64_t>(i) << 42) | (static_cast<std::uint64_t>(j) << 21) | static_cast<std::uint64_t>(k);
+  }
+  static VoxelIndex index_of(std::uint64_t key) {
+    return {static_cast<int>(key >> 42), static_cast<int>((key >> 21) & 0x1FFFFF), static_cast<int>(key & 0x1FFFFF)};
+  }
+
+  int n() const { return n_; }
+  std::size_t size() const { return keys_.size(); }
+  bool empty() const { return keys_.empty(); }
+  const std::vector<std::uint64_t>& keys() const { return keys_; }
+  /// O(log N).
+  bool contains(int i, int j, int k) const;
+
+  /// Set intersection, O(N + M). \pre same n
+  VoxelCloud intersect(const VoxelCloud& other) const;
+  /// 26-neighbour dilation (θ wraps; x and y clamp at the grid), O(27 N log N).
+  VoxelCloud dilate() const;
+  /// Connected components in the 26-neighbourhood with θ cells 0 and n−1 adjacent. Iterative
+  /// (union–find), O(27 N log N). Returns one label per key, labels 0..count−1 in order of
+  /// their smallest key.
+  std::vector<int> components(int& count) const;
+
+ private:
+  int n_ = 0;
+  std::vector<std::uint64_t> keys_;
+};
+
+}  // namespace fdml

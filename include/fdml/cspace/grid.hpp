@@ -1,0 +1,57 @@
+#pragma once
+/// \file
+/// The n × n × n grid over bbox(W) × [−π, π) (DESIGN §1) and the mask of cells that may meet W.
+#include <cstdint>
+#include <vector>
+
+#include "fdml/geometry/types.hpp"
+#include "fdml/geometry/workspace.hpp"
+
+namespace fdml {
+
+/// Grid geometry with outward-rounded cell boundaries: cell i spans at most
+/// [x_lo[i], x_hi[i+1]] (and likewise in y), which contains the exact real cell.
+class Grid {
+ public:
+  Grid(const BBox2& box, int n);
+  int n() const { return n_; }
+  const BBox2& box() const { return box_; }
+  double x_lo(int i) const { return xlo_[i]; }
+  double x_hi(int i) const { return xhi_[i]; }
+  double y_lo(int j) const { return ylo_[j]; }
+  double y_hi(int j) const { return yhi_[j]; }
+  /// Nearest-double cell bounds (for output, not for certification).
+  double x_at(double i) const { return box_.xmin + i * box_.width() / n_; }
+  double y_at(double j) const { return box_.ymin + j * box_.height() / n_; }
+  double theta_at(double k) const;
+  /// Index of the cell containing x (clamped to [0, n)).
+  int cell_x(double x) const;
+  int cell_y(double y) const;
+  int cell_theta(double theta) const;
+
+ private:
+  BBox2 box_;
+  int n_;
+  std::vector<double> xlo_, xhi_, ylo_, yhi_;
+};
+
+/// n × n mask of the xy-cells that may meet W, with 2D prefix sums for O(1) range queries.
+/// Conservative: a cell marked 0 certainly does not meet the closed workspace.
+class CellMask {
+ public:
+  CellMask() = default;
+  /// O(n² + n·E). \pre grid.n() ≥ 1
+  CellMask(const Workspace& w, const Grid& grid);
+  /// Whether some cell in [i0, i1] × [j0, j1] (inclusive, clamped) may meet W.
+  bool any(int i0, int i1, int j0, int j1) const;
+  bool cell(int i, int j) const { return any(i, i, j, j); }
+  int n() const { return n_; }
+  /// Bytes a mask of resolution n needs (for budget checks before allocating).
+  static double bytes_needed(int n) { return (n + 1.0) * (n + 1.0) * sizeof(std::uint32_t) + 2.0 * n * n; }
+
+ private:
+  int n_ = 0;
+  std::vector<std::uint32_t> sum_;  // (n+1)² prefix sums
+};
+
+}  // namespace fdml

@@ -1,0 +1,50 @@
+#pragma once
+/// \file
+/// Exact first-hit ray shooting against the boundary of a workspace.
+#include <memory>
+
+#include "fdml/geometry/types.hpp"
+#include "fdml/geometry/workspace.hpp"
+
+namespace fdml {
+
+/// Result of shooting one ray. For an origin inside W, `distance` is h: the length of the ray
+/// to its first point on ∂W. For an origin on ∂W it is 0. For an origin outside W it is the
+/// distance to the first boundary point the ray meets, and `hit` is false if there is none.
+/// When the first point is shared by several edges (a vertex), `edge` is the lowest index.
+struct RayHit {
+  bool hit = false;
+  double distance = 0;  ///< t·|dir| rounded to nearest; the choice of t is exact
+  int edge = -1;        ///< index into Workspace::edges()
+};
+
+/// First-hit queries. Decisions are exact for the double ray (origin, direction): a double fast
+/// path over a uniform grid of edges, with an exact rational fallback whenever two candidate hits,
+/// or a hit and a vertex, are within the fast path's error bound. Thread-safe (const queries).
+/// Construction O(E·G) for a G×G grid; a query visits the cells along the ray up to the hit.
+class RayShooter {
+ public:
+  explicit RayShooter(const Workspace& w);
+  ~RayShooter();
+  RayShooter(RayShooter&&) noexcept;
+  RayShooter& operator=(RayShooter&&) noexcept;
+
+  /// Shoots from `origin` along the double vector `dir` (need not be unit, must be non-zero).
+  RayHit shoot(Point2 origin, Point2 dir) const;
+  /// Shoots along (cos theta, sin theta) as computed in double.
+  RayHit shoot(Point2 origin, double theta) const;
+  /// h(x, y, θ) (DESIGN §1). Meaningful for (x, y) in W.
+  double h(double x, double y, double theta) const { return shoot({x, y}, theta).distance; }
+
+  /// Reference: exact rational test against every edge, no index. O(E) rationals per ray.
+  RayHit shoot_exact_brute_force(Point2 origin, Point2 dir) const;
+
+  /// How many queries so far needed the exact fallback (statistics; relaxed atomic).
+  long exact_fallbacks() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace fdml

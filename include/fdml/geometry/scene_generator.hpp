@@ -1,0 +1,43 @@
+#pragma once
+/// \file
+/// Seeded generators of random workspaces (the paper's `random` scene and scenes with holes).
+#include <cstdint>
+
+#include "fdml/geometry/workspace.hpp"
+
+namespace fdml {
+
+struct SceneOptions {
+  int vertices = 70;        ///< vertices of the outer ring
+  double mean_radius = 1.0; ///< mean distance of the outer vertices from the centre
+  double roughness = 0.5;   ///< radii are uniform in mean_radius·[1 − roughness, 1 + roughness]
+  int holes = 0;            ///< number of holes (small star-shaped polygons)
+  int hole_vertices = 8;
+  double hole_radius = 0.12;  ///< mean radius of a hole, in the units of mean_radius
+};
+
+/// A random simple polygon, star-shaped about the origin (sorted random angles, random radii),
+/// with `holes` random holes placed by rejection so that the result is valid. Deterministic for
+/// a given seed. \throws InvalidWorkspace if no valid placement is found after many attempts.
+Workspace generate_scene(std::uint64_t seed, const SceneOptions& options = {});
+
+/// Small deterministic PRNG (splitmix64) so that seeded scenes and poses do not depend on the
+/// standard library's distributions.
+class Rng {
+ public:
+  explicit Rng(std::uint64_t seed) : state_(seed) {}
+  std::uint64_t next() {
+    std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  /// Uniform in [0, 1).
+  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+
+ private:
+  std::uint64_t state_;
+};
+
+}  // namespace fdml

@@ -1,0 +1,29 @@
+#pragma once
+/// \file
+/// Plain geometric value types shared by every layer.
+#include <vector>
+
+namespace fdml {
+
+struct Point2 {
+  double x = 0, y = 0;
+  friend bool operator==(const Point2&, const Point2&) = default;
+};
+
+/// Axis-aligned box [xmin, xmax] × [ymin, ymax].
+struct BBox2 {
+  double xmin = 0, ymin = 0, xmax = 0, ymax = 0;
+  double width() const { return xmax - xmin; }
+  double height() const { return ymax - ymin; }
+};
+
+using Ring = std::vector<Point2>;
+
+/// A boundary edge of the workspace, oriented so that the free space lies on its left.
+struct Edge {
+  Point2 a, b;
+  int ring = 0;   ///< 0 = outer boundary, i > 0 = hole i
+  int index = 0;  ///< index of vertex a within its ring
+};
+
+}  // namespace fdml

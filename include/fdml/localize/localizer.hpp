@@ -1,0 +1,110 @@
+#pragma once
+/// \file
+/// Certified localization from a few distance readings (DESIGN §3, §5, §6).
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "fdml/cloud/voxel_cloud.hpp"
+#include "fdml/geometry/pose.hpp"
+#include "fdml/geometry/workspace.hpp"
+
+namespace fdml {
+
+/// One reading: the sensor at q ⊕ motion measured `distance` along its heading.
+struct Measurement {
+  Motion<double> motion;
+  /// Measured distance d > 0; NaN means "no return" (then h > max_range).
+  double distance = std::numeric_limits<double>::quiet_NaN();
+  /// Absolute tolerance ε_abs for this reading; NaN means "use the set's default".
+  double tolerance = std::numeric_limits<double>::quiet_NaN();
+  /// Sensor range; +∞ if unlimited. Required (finite) for a "no return" reading.
+  double max_range = std::numeric_limits<double>::infinity();
+  bool no_return() const { return distance != distance; }
+};
+
+enum class Mode { Certified, Heuristic };
+enum class Status { Unique, Ambiguous, Inconsistent, BudgetExceeded };
+
+const char* to_string(Mode m);
+const char* to_string(Status s);
+
+struct LocalizeOptions {
+  int resolution = 200;            ///< n: cells per axis
+  Mode mode = Mode::Certified;
+  double tolerance = 0;            ///< default ε_abs for readings without their own
+  double relative_tolerance = 0;   ///< ε_rel: ε = ε_abs + ε_rel·d
+  int max_outliers = 0;            ///< a box survives if at most this many readings discard it
+  double motion_tolerance_xy = 0;  ///< δxy: bound on each motion's translation error (metres)
+  double motion_tolerance_theta = 0;  ///< δθ: bound on each motion's rotation error (radians)
+  bool prune_edges = true;         ///< prune inherited edge lists (DESIGN §3); off for tests
+  int refine_estimates = 32;       ///< refine this many best components by local least squares
+  double time_budget_ms = 60000;   ///< then status BudgetExceeded
+  double memory_budget_mib = 2048; ///< for the cloud and the per-resolution tables
+};
+
+/// One pose hypothesis: a connected component of the cloud.
+struct Estimate {
+  Pose<double> pose;   ///< refined estimate (inside the component's box)
+  double loss = 0;     ///< Σ (d_i − h(q ⊕ g_i))² at `pose`
+  std::size_t voxels = 0;
+  /// Certified box of the component: x, y ranges and a θ range [theta_min, theta_max] with
+  /// theta_max possibly > π when the component wraps.
+  std::array<double, 6> box{};
+};
+
+struct Timing {
+  double setup_ms = 0, classify_ms = 0, components_ms = 0, estimates_ms = 0, total_ms = 0;
+};
+
+struct Result {
+  Status status = Status::Inconsistent;
+  Mode mode = Mode::Certified;
+  int resolution = 0;
+  VoxelCloud cloud;
+  int components = 0;
+  std::vector<Estimate> estimates;  ///< sorted by loss
+  Timing timing;
+  std::uint64_t boxes_classified = 0;
+  std::string message;              ///< why, for BudgetExceeded
+};
+
+/// Real bounds of voxel (i, j, k) of a resolution-n grid over `box` (nearest doubles).
+std::array<double, 6> voxel_bounds(const BBox2& box, int n, int i, int j, int k);
+
+/// Preprocesses a workspace once (ray-shooting index, edge data), then answers many queries.
+/// Thread-safe: localize() is const and may run concurrently.
+class Localizer {
+ public:
+  /// \throws InternalError if the rounding self-test fails on this machine.
+  explicit Localizer(Workspace w);
+  ~Localizer();
+  Localizer(Localizer&&) noexcept;
+  Localizer& operator=(Localizer&&) noexcept;
+
+  const Workspace& workspace() const;
+
+  /// Every pose consistent with the readings, as a cloud, components and ranked estimates.
+  /// \throws InvalidMeasurement (empty set, NaN motion, distance ≤ 0, bad tolerance, more than
+  ///   32 readings, resolution < 4 or > 2^21), ResourceLimit (memory budget too small for n).
+  /// Running time follows the size of the answer (adaptive refinement); see DESIGN §3.
+  Result localize(const std::vector<Measurement>& readings, const LocalizeOptions& options) const;
+
+  /// h(q ⊕ g) by exact ray shooting; NaN if the sensor position is outside W.
+  double predicted_reading(const Pose<double>& q, const Motion<double>& g) const;
+  /// L(q) = Σ (d_i − h(q ⊕ g_i))² (no-return readings add max(0, max_range − h)²).
+  double loss(const Pose<double>& q, const std::vector<Measurement>& readings) const;
+
+  /// The dense reference: every voxel classified on its own with the full edge list.
+  VoxelCloud classify_dense(const std::vector<Measurement>& readings, const LocalizeOptions& options) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace fdml

@@ -1,0 +1,257 @@
+// fdml command-line tool (DESIGN §8).
+#include <CLI/CLI.hpp>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <numbers>
+#include <sstream>
+
+#include "cli/common.hpp"
+#include "fdml/error.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
+#include "fdml/geometry/scene_generator.hpp"
+#include "fdml/io/map.hpp"
+#include "fdml/cspace/grid.hpp"
+
+namespace fdml::cli {
+
+std::string resolve_map(const std::string& map) {
+  if (std::filesystem::exists(map)) return map;
+  static const std::pair<const char*, const char*> aliases[] = {
+      {"lab", "lab_lidar.poly"},       {"lab_lidar", "lab_lidar.poly"},   {"floor-plan", "checkpoint.poly"},
+      {"checkpoint", "checkpoint.poly"}, {"square-room", "square_room_2m.poly"}, {"lab-polygon", "lab.poly"}};
+  for (const auto& [name, file] : aliases)
+    if (map == name) return std::string(FDML_DATA_DIR) + "/maps/" + file;
+  const std::string bundled = std::string(FDML_DATA_DIR) + "/maps/" + map + ".poly";
+  if (map.find('/') == std::string::npos && std::filesystem::exists(bundled)) return bundled;
+  return map;  // let the reader report the missing file
+}
+
+Workspace load_workspace(const std::string& map) {
+  const std::string path = resolve_map(map);
+  Workspace w = load_map(path);
+  w.set_name(std::filesystem::path(path).stem().string());
+  return w;
+}
+
+Pose<double> random_pose(const Workspace& w, std::uint64_t seed) {
+  Rng rng(seed);
+  const BBox2& b = w.bbox();
+  for (int tries = 0; tries < 1000000; ++tries) {
+    const Pose<double> q{rng.uniform(b.xmin, b.xmax), rng.uniform(b.ymin, b.ymax),
+                         rng.uniform(-std::numbers::pi, std::numbers::pi)};
+    if (w.locate({q.x, q.y}) == Location::Inside) return q;
+  }
+  throw Error("random_pose: could not sample a pose inside the workspace");
+}
+
+MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, int k, double step, double noise,
+                                 double tolerance, std::uint64_t noise_seed) {
+  if (w.locate({truth.x, truth.y}) != Location::Inside)
+    throw InvalidMeasurement("pose (" + std::to_string(truth.x) + ", " + std::to_string(truth.y) +
+                             ") is not inside the workspace");
+  if (k < 1 || k > 32) throw InvalidMeasurement("k: must be in [1, 32]");
+  if (!(noise >= 0) || !std::isfinite(noise)) throw InvalidMeasurement("noise: must be finite and ≥ 0");
+  RayShooter shooter(w);
+  Rng rng(noise_seed ^ 0x5DEECE66Dull);
+  MeasurementSet s;
+  s.tolerance = tolerance;
+  s.truth = truth;
+  for (int i = 0; i < k; ++i) {
+    Measurement m;
+    m.motion = {0, 0, wrap_angle(i * step)};
+    const Pose<double> sp = compose(truth, m.motion);
+    const double h = shooter.shoot({sp.x, sp.y}, sp.theta).distance;
+    m.distance = std::max(h + (noise > 0 ? rng.uniform(-noise, noise) : 0.0), 1e-9);
+    s.measurements.push_back(m);
+  }
+  return s;
+}
+
+namespace {
+
+Pose<double> parse_pose(const std::string& s) {
+  std::stringstream in(s);
+  Pose<double> q;
+  char c1 = 0, c2 = 0;
+  if (!(in >> q.x >> c1 >> q.y >> c2 >> q.theta) || c1 != ',' || c2 != ',' || !in.eof() ||
+      !std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.theta))
+    throw InvalidMeasurement("--pose: expected x,y,theta (three finite numbers), found '" + s + "'");
+  q.theta = wrap_angle(q.theta);
+  return q;
+}
+
+void print_result(const Result& r, const std::optional<Pose<double>>& truth, const BBox2& box) {
+  std::printf("status: %s (%s mode, n = %d)\n", to_string(r.status), to_string(r.mode), r.resolution);
+  if (!r.message.empty()) std::printf("note: %s\n", r.message.c_str());
+  std::printf("cloud: %zu voxels in %d component(s), %llu boxes classified\n", r.cloud.size(), r.components,
+              static_cast<unsigned long long>(r.boxes_classified));
+  if (truth) std::printf("truth:    x = %.4f  y = %.4f  theta = %+.4f\n", truth->x, truth->y, truth->theta);
+  const std::size_t show = std::min<std::size_t>(r.estimates.size(), 10);
+  for (std::size_t i = 0; i < show; ++i) {
+    const Estimate& e = r.estimates[i];
+    std::printf("#%-3zu      x = %.4f  y = %.4f  theta = %+.4f  loss = %.3g  voxels = %zu\n", i + 1, e.pose.x,
+                e.pose.y, e.pose.theta, e.loss, e.voxels);
+    std::printf("          certified box: x [%.4f, %.4f]  y [%.4f, %.4f]  theta [%+.4f, %+.4f]\n", e.box[0],
+                e.box[1], e.box[2], e.box[3], e.box[4], e.box[5]);
+  }
+  if (r.estimates.size() > show) std::printf("... %zu more estimates\n", r.estimates.size() - show);
+  const double cw = box.width() / r.resolution, ch = box.height() / r.resolution;
+  std::printf("voxel size: %.4f m x %.4f m x %.4f rad\n", cw, ch, 2 * std::numbers::pi / r.resolution);
+  std::printf("time: %.1f ms (setup %.1f, classify %.1f, components %.1f, estimates %.1f)\n", r.timing.total_ms,
+              r.timing.setup_ms, r.timing.classify_ms, r.timing.components_ms, r.timing.estimates_ms);
+}
+
+LocalizeOptions options_for(const MeasurementSet& set) {
+  LocalizeOptions o;
+  o.tolerance = set.tolerance;
+  return o;
+}
+
+}  // namespace
+}  // namespace fdml::cli
+
+int main(int argc, char** argv) {
+  using namespace fdml;
+  using namespace fdml::cli;
+  CLI::App app{"fdml: certified robot localization from a few distance measurements"};
+  app.require_subcommand(1);
+  int threads = 0;
+  app.add_option("--threads", threads, "worker threads (0 = all cores)");
+
+  // localize
+  auto* loc = app.add_subcommand("localize", "find every pose consistent with the readings");
+  std::string map, meas_file, mode = "certified", cloud_file;
+  int resolution = 200, max_outliers = 0;
+  bool as_json = false;
+  double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048;
+  loc->add_option("--map", map, "map file (.poly, .wkt) or bundled scene name")->required();
+  loc->add_option("--measurements", meas_file, "measurement JSON")->required();
+  loc->add_option("--resolution", resolution, "grid cells per axis");
+  loc->add_option("--mode", mode, "certified | heuristic");
+  loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
+  loc->add_flag("--json", as_json, "print one JSON object");
+  loc->add_option("--max-outliers", max_outliers, "readings allowed to disagree");
+  loc->add_option("--relative-tolerance", rel_tol, "relative tolerance: eps = tolerance + r*d");
+  loc->add_option("--motion-tolerance-xy", mtol_xy, "bound on each motion's translation error (m)");
+  loc->add_option("--motion-tolerance-theta", mtol_th, "bound on each motion's rotation error (rad)");
+  loc->add_option("--time-budget-ms", time_budget, "time budget");
+  loc->add_option("--memory-budget-mib", mem_budget, "memory budget");
+
+  // simulate
+  auto* sim = app.add_subcommand("simulate", "simulate readings from a pose; writes measurement JSON");
+  std::string sim_map, pose_str;
+  std::uint64_t seed = 0;
+  int k = 6;
+  double step = std::numbers::pi / 4, noise = 0, tolerance = -1;
+  sim->add_option("--map", sim_map, "map file or bundled scene name")->required();
+  auto* pose_opt = sim->add_option("--pose", pose_str, "true pose x,y,theta");
+  auto* seed_opt = sim->add_option("--seed", seed, "seed for a uniform random pose in W");
+  pose_opt->excludes(seed_opt);
+  sim->add_option("--k", k, "number of readings");
+  sim->add_option("--step", step, "rotation between readings (rad)");
+  sim->add_option("--noise", noise, "readings get uniform noise in [-noise, noise]");
+  sim->add_option("--tolerance", tolerance, "tolerance written to the file (default: the noise bound)");
+
+  // demo
+  auto* demo = app.add_subcommand("demo", "simulate and localize on the bundled lab scene");
+  std::uint64_t demo_seed = 7;
+  int demo_n = 200;
+  demo->add_option("--seed", demo_seed, "seed of the true pose");
+  demo->add_option("--resolution", demo_n, "grid cells per axis");
+
+  // generate-scene
+  auto* gen = app.add_subcommand("generate-scene", "random simple polygon (optionally with holes)");
+  std::uint64_t gen_seed = 1;
+  SceneOptions so;
+  std::string gen_out;
+  gen->add_option("--seed", gen_seed, "seed");
+  gen->add_option("--vertices", so.vertices, "outer vertices");
+  gen->add_option("--holes", so.holes, "number of holes");
+  gen->add_option("--radius", so.mean_radius, "mean radius");
+  gen->add_option("--out", gen_out, "output .poly file (default: stdout)");
+
+  // bench
+  auto* bench = app.add_subcommand("bench", "speed benchmark of the certified localizer");
+  bench->allow_extras();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  std::unique_ptr<tbb::global_control> tc;
+  if (threads > 0) tc = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+
+  try {
+    if (*loc) {
+      Workspace w = load_workspace(map);
+      MeasurementSet set = read_measurements(meas_file);
+      LocalizeOptions o = options_for(set);
+      if (mode == "certified") o.mode = Mode::Certified;
+      else if (mode == "heuristic") o.mode = Mode::Heuristic;
+      else throw InvalidMeasurement("--mode: unknown mode '" + mode + "' (expected certified or heuristic)");
+      o.resolution = resolution;
+      o.max_outliers = max_outliers;
+      o.relative_tolerance = rel_tol;
+      o.motion_tolerance_xy = mtol_xy;
+      o.motion_tolerance_theta = mtol_th;
+      o.time_budget_ms = time_budget;
+      o.memory_budget_mib = mem_budget;
+      const BBox2 box = w.bbox();
+      Localizer L(std::move(w));
+      const Result r = L.localize(set.measurements, o);
+      if (!cloud_file.empty()) write_text_file(cloud_file, cloud_to_text(r.cloud, box));
+      if (as_json) std::cout << result_to_json(r, set.truth) << "\n";
+      else print_result(r, set.truth, box);
+      return 0;
+    }
+    if (*sim) {
+      Workspace w = load_workspace(sim_map);
+      const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed);
+      if (!*pose_opt && !*seed_opt) throw InvalidMeasurement("simulate: give --pose x,y,theta or --seed S");
+      const MeasurementSet s = simulate_readings(w, truth, k, step, noise, tolerance >= 0 ? tolerance : noise, seed);
+      std::cout << to_json(s);
+      return 0;
+    }
+    if (*demo) {
+      Workspace w = load_workspace("lab_lidar");
+      const Pose<double> truth = random_pose(w, demo_seed);
+      const MeasurementSet s = simulate_readings(w, truth, 6, std::numbers::pi / 4, 0.0, 0.0, demo_seed);
+      std::printf("fdml demo: scene lab_lidar (%zu edges, %.2f x %.2f m), true pose from seed %llu\n",
+                  w.edges().size(), w.bbox().width(), w.bbox().height(), static_cast<unsigned long long>(demo_seed));
+      for (std::size_t i = 0; i < s.measurements.size(); ++i)
+        std::printf("reading %zu: turn %+.4f rad, distance %.4f m\n", i + 1, s.measurements[i].motion.dtheta,
+                    s.measurements[i].distance);
+      const BBox2 box = w.bbox();
+      Localizer L(std::move(w));
+      LocalizeOptions o = options_for(s);
+      o.resolution = demo_n;
+      const Result r = L.localize(s.measurements, o);
+      print_result(r, s.truth, box);
+      const VoxelIndex t{Grid(box, demo_n).cell_x(truth.x), Grid(box, demo_n).cell_y(truth.y),
+                         Grid(box, demo_n).cell_theta(truth.theta)};
+      std::printf("truth's voxel in the certified cloud: %s\n", r.cloud.contains(t.i, t.j, t.k) ? "yes" : "NO");
+      return 0;
+    }
+    if (*gen) {
+      const Workspace w = generate_scene(gen_seed, so);
+      const std::string text = "# fdml generate-scene --seed " + std::to_string(gen_seed) + "\n" + to_poly(w);
+      if (gen_out.empty()) std::cout << text;
+      else write_text_file(gen_out, text);
+      return 0;
+    }
+    if (*bench) return run_bench(0, bench->remaining());
+  } catch (const Error& e) {
+    std::fprintf(stderr, "fdml: %s\n", e.what());
+    return e.exit_code();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fdml: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

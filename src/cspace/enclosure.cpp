@@ -1,0 +1,190 @@
+#include "cspace/enclosure.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace fdml::detail {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+Interval hull(const Interval& a, const Interval& b) {
+  return {std::min(a.inf(), b.inf()), std::max(a.sup(), b.sup())};
+}
+
+// Lower bound of the gap between two intervals (0 if they may overlap).
+double gap(const Interval& a, const Interval& b) {
+  const double g1 = (Interval(b.inf()) - Interval(a.sup())).inf();
+  const double g2 = (Interval(a.inf()) - Interval(b.sup())).inf();
+  return std::max({0.0, g1, g2});
+}
+
+// Upper bound of the largest |p − q| over p ∈ a, q ∈ b (one axis).
+double spread(const Interval& a, const Interval& b) {
+  return std::max((Interval(b.sup()) - Interval(a.inf())).sup(), (Interval(a.sup()) - Interval(b.inf())).sup());
+}
+
+// Clips s ∈ [s0, s1] of the segment a + s(b − a) to the half-plane {E : n·E ≥ c}, which contains
+// the fan. Returns false if the clipped part is certainly empty.
+bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double& s0, double& s1) {
+  const Interval fa = Interval(n.x) * ax + Interval(n.y) * ay - c;
+  const Interval fb = Interval(n.x) * bx + Interval(n.y) * by - c;
+  if (fa.sup() < 0 && fb.sup() < 0) return false;
+  if (fa.inf() >= 0 && fb.inf() >= 0) return true;
+  if (fa.sup() < 0 && fb.inf() > 0) {
+    const Interval s = -fa / (fb - fa);  // f(s) = fa + s(fb − fa) ≥ 0 ⇔ s ≥ −fa/(fb − fa)
+    s0 = std::max(s0, s.inf());
+  } else if (fb.sup() < 0 && fa.inf() > 0) {
+    const Interval s = fa / (fa - fb);
+    s1 = std::min(s1, s.sup());
+  }
+  return s0 <= s1;
+}
+
+}  // namespace
+
+std::vector<EdgeData> make_edge_data(const Workspace& w) {
+  std::vector<EdgeData> out;
+  out.reserve(w.edges().size());
+  for (const Edge& e : w.edges()) {
+    const Interval ex = Interval(e.b.x) - e.a.x, ey = Interval(e.b.y) - e.a.y;
+    const Interval len = CGAL::sqrt(ex * ex + ey * ey);
+    const Interval nx = -ey / len, ny = ex / len;  // left normal: free space side
+    out.push_back({e.a.x, e.a.y, e.b.x, e.b.y, nx, ny, nx * e.a.x + ny * e.a.y});
+  }
+  return out;
+}
+
+Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol) {
+  Fan f;
+  if (t.has_offset) {
+    const auto [xl, xh] = t.offset_x.query(k0, k1);
+    const auto [yl, yh] = t.offset_y.query(k0, k1);
+    x = x + Interval(xl, xh);
+    y = y + Interval(yl, yh);
+  }
+  if (pos_tol > 0) {
+    x = x + Interval(-pos_tol, pos_tol);
+    y = y + Interval(-pos_tol, pos_tol);
+  }
+  f.px = x;
+  f.py = y;
+  // Narrow means the cone spans less than π/2, so the front half-plane below is valid.
+  f.narrow = (k1 - k0 + 1) * t.cell_angle < 0.5 * M_PI;
+  if (f.narrow) {
+    f.cw = t.cw[k0];
+    f.ccw = t.ccw[k1];
+    const Point2 m{f.cw.x + f.ccw.x, f.cw.y + f.ccw.y};
+    const Interval d1 = Interval(m.x) * f.cw.x + Interval(m.y) * f.cw.y;
+    const Interval d2 = Interval(m.x) * f.ccw.x + Interval(m.y) * f.ccw.y;
+    f.has_front = d1.inf() > 0 && d2.inf() > 0;
+    f.front = m;
+  }
+  return f;
+}
+
+bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out) {
+  // Back-face test: a ray from a point of W meets the boundary first on an edge whose closed
+  // left side holds the ray's origin (at a vertex, on at least one of its two edges).
+  const Interval side = e.nx * f.px + e.ny * f.py - e.c;
+  if (side.sup() < 0) return false;
+
+  double s0 = 0, s1 = 1;
+  if (f.narrow) {
+    // Fan ⊆ {E : n·E ≥ min over P of n·p} for each half-plane normal n of the cone.
+    const Point2 nr{-f.cw.y, f.cw.x}, nl{f.ccw.y, -f.ccw.x};
+    const double cr = (Interval(nr.x) * f.px + Interval(nr.y) * f.py).inf();
+    const double cl = (Interval(nl.x) * f.px + Interval(nl.y) * f.py).inf();
+    if (!clip(e.ax, e.ay, e.bx, e.by, nr, cr, s0, s1)) return false;
+    if (!clip(e.ax, e.ay, e.bx, e.by, nl, cl, s0, s1)) return false;
+    if (f.has_front) {
+      const double cf = (Interval(f.front.x) * f.px + Interval(f.front.y) * f.py).inf();
+      if (!clip(e.ax, e.ay, e.bx, e.by, f.front, cf, s0, s1)) return false;
+    }
+  }
+  // Enclose the clipped piece's end points.
+  const Interval dx = Interval(e.bx) - e.ax, dy = Interval(e.by) - e.ay;
+  const Interval e0x = s0 == 0 ? Interval(e.ax) : Interval(e.ax) + dx * s0;
+  const Interval e0y = s0 == 0 ? Interval(e.ay) : Interval(e.ay) + dy * s0;
+  const Interval e1x = s1 == 1 ? Interval(e.bx) : Interval(e.ax) + dx * s1;
+  const Interval e1y = s1 == 1 ? Interval(e.by) : Interval(e.ay) + dy * s1;
+  const Interval ex = hull(e0x, e1x), ey = hull(e0y, e1y);
+
+  // Lower bound: the larger of the box-to-box gap and the distance from P to the edge's line.
+  const double gx = gap(f.px, ex), gy = gap(f.py, ey);
+  const double box2 = (Interval(gx) * gx + Interval(gy) * gy).inf();
+  const double line = std::max(0.0, side.inf());
+  out.lo2 = std::max(box2, (Interval(line) * line).inf());
+  // Upper bound: the farthest point of a segment from a box is at one of its ends.
+  const double fx0 = spread(f.px, e0x), fy0 = spread(f.py, e0y);
+  const double fx1 = spread(f.px, e1x), fy1 = spread(f.py, e1y);
+  out.hi2 = std::max((Interval(fx0) * fx0 + Interval(fy0) * fy0).sup(),
+                     (Interval(fx1) * fx1 + Interval(fy1) * fy1).sup());
+
+  // Every ray of the fan certainly hits e: a on the right and b on the left of both cone edges
+  // from every p ∈ P, and P on the free side (so the hit is ahead).
+  out.certain_hit = false;
+  if (f.narrow && side.inf() >= 0) {
+    const Interval axp = Interval(e.ax) - f.px, ayp = Interval(e.ay) - f.py;
+    const Interval bxp = Interval(e.bx) - f.px, byp = Interval(e.by) - f.py;
+    auto cross = [](Point2 u, const Interval& vx, const Interval& vy) { return vy * u.x - vx * u.y; };
+    out.certain_hit = cross(f.cw, axp, ayp).sup() < 0 && cross(f.ccw, axp, ayp).sup() < 0 &&
+                      cross(f.cw, bxp, byp).inf() > 0 && cross(f.ccw, bxp, byp).inf() > 0;
+  }
+  return true;
+}
+
+BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
+                  std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
+                  double* h_lo, double* h_hi) {
+  // Pass 1: reachable edges and their bounds; hU² = max over them, or the nearest certain hit.
+  thread_local std::vector<EdgeBound> bounds;
+  bounds.clear();
+  out.clear();
+  double max_hi2 = 0, cert_hi2 = kInf;
+  for (std::size_t k = 0; k < n_in; ++k) {
+    EdgeBound b;
+    if (!bound_edge(edges[in[k]], fan, b)) continue;
+    out.push_back(in[k]);
+    bounds.push_back(b);
+    max_hi2 = std::max(max_hi2, b.hi2);
+    if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
+  }
+  double hu2 = std::min(max_hi2, cert_hi2);
+  const double r_hi2 = r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup();
+  // Pass 2 (pruning): an edge whose nearest point is beyond hU, or beyond the reading, cannot be
+  // the one hit by a consistent pose.
+  double lo2 = kInf;
+  if (prune) {
+    const double limit = std::min(hu2, r_hi2);
+    std::size_t kept = 0;
+    max_hi2 = 0;
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      if (bounds[k].lo2 > limit) continue;
+      out[kept] = out[k];
+      bounds[kept++] = bounds[k];
+      max_hi2 = std::max(max_hi2, bounds[k].hi2);
+      lo2 = std::min(lo2, bounds[k].lo2);
+    }
+    out.resize(kept);
+    hu2 = std::min(max_hi2, cert_hi2);
+  } else {
+    for (const EdgeBound& b : bounds) lo2 = std::min(lo2, b.lo2);
+  }
+  if (h_lo) *h_lo = out.empty() ? kInf : CGAL::sqrt(Interval(lo2)).inf();
+  if (h_hi) *h_hi = out.empty() ? -kInf : CGAL::sqrt(Interval(hu2)).sup();
+  if (out.empty()) return BoxClass::Excluded;
+  if (lo2 > r_hi2) return BoxClass::Excluded;
+  if (r.lo > 0 && hu2 < (Interval(r.lo) * r.lo).inf()) return BoxClass::Excluded;
+  return BoxClass::Undecided;
+}
+
+Interval enclose(const std::vector<EdgeData>& edges, const Fan& fan) {
+  std::vector<std::uint32_t> all(edges.size()), out;
+  for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+  double lo, hi;
+  classify(edges, all.data(), all.size(), out, fan, {0, kInf}, true, &lo, &hi);
+  return {lo, hi};
+}
+
+}  // namespace fdml::detail

@@ -1,0 +1,63 @@
+#pragma once
+// Certified enclosure of h∘g over a box (DESIGN §3). Internal: needs a RoundingGuard.
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "fdml/geometry/workspace.hpp"
+#include "fdml/interval/interval.hpp"
+#include "fdml/interval/trig_table.hpp"
+
+namespace fdml::detail {
+
+/// Edge with its free side on the left, and its unit left normal n̂ and offset n̂·a enclosed.
+struct EdgeData {
+  double ax, ay, bx, by;
+  Interval nx, ny, c;
+};
+
+/// Precomputes EdgeData; must run under a RoundingGuard.
+std::vector<EdgeData> make_edge_data(const Workspace& w);
+
+/// Sensor positions P (an axis box) and the cone of headings, as Cone(cw, ccw) when narrow.
+struct Fan {
+  Interval px, py;
+  bool narrow = false;
+  Point2 cw, ccw;     ///< valid when narrow
+  bool has_front = false;
+  Point2 front;       ///< m with m·v ≥ 0 for every v in the cone (valid when has_front)
+};
+
+/// The fan of a box of heading cells [k0, k1] and xy bounds, for one measurement's table.
+/// `pos_tol` widens P (motion tolerance δxy).
+Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol);
+
+/// What one edge contributes: squared-distance bounds to its part inside the fan.
+struct EdgeBound {
+  double lo2, hi2;
+  bool certain_hit;
+};
+
+/// Bounds for edge e; false if no ray of the fan can reach e from its free side.
+bool bound_edge(const EdgeData& e, const Fan& fan, EdgeBound& out);
+
+/// The reading interval a measurement accepts: h ∈ [lo, hi] (hi = ∞ for "no return").
+struct Reading {
+  double lo, hi;
+};
+
+enum class BoxClass : std::uint8_t { Excluded, Undecided };
+
+/// Classifies the fan against one reading. `in` is the inherited list of candidate edges; the
+/// surviving list is written to `out` (may alias nothing). With prune, edges farther than
+/// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading).
+/// `h_lo`, `h_hi` receive the enclosure of h over the fan (over the kept edges).
+BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
+                  std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
+                  double* h_lo = nullptr, double* h_hi = nullptr);
+
+/// The enclosure [hL, hU] of h over the fan from the full edge list (no reading, no pruning):
+/// contains h(p, φ) for every p ∈ P ∩ W and heading φ of the fan. For tests and diagnostics.
+Interval enclose(const std::vector<EdgeData>& edges, const Fan& fan);
+
+}  // namespace fdml::detail

@@ -1,0 +1,114 @@
+#include "fdml/cspace/grid.hpp"
+
+#include <gmpxx.h>
+#include <mpfr.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace fdml {
+namespace {
+
+// Bounds of x0 + i·(x1 − x0)/n rounded down and up (exact rational, then directed rounding).
+void boundaries(double x0, double x1, int n, std::vector<double>& lo, std::vector<double>& hi) {
+  lo.resize(n + 1);
+  hi.resize(n + 1);
+  mpfr_t r;
+  mpfr_init2(r, 53);
+  const mpq_class a(x0), w = mpq_class(x1) - mpq_class(x0);
+  for (int i = 0; i <= n; ++i) {
+    const mpq_class v = a + w * i / n;
+    mpfr_set_q(r, v.get_mpq_t(), MPFR_RNDD);
+    lo[i] = mpfr_get_d(r, MPFR_RNDD);
+    mpfr_set_q(r, v.get_mpq_t(), MPFR_RNDU);
+    hi[i] = mpfr_get_d(r, MPFR_RNDU);
+  }
+  mpfr_clear(r);
+}
+
+}  // namespace
+
+Grid::Grid(const BBox2& box, int n) : box_(box), n_(n) {
+  boundaries(box.xmin, box.xmax, n, xlo_, xhi_);
+  boundaries(box.ymin, box.ymax, n, ylo_, yhi_);
+}
+
+double Grid::theta_at(double k) const { return -std::numbers::pi + k * 2 * std::numbers::pi / n_; }
+
+int Grid::cell_x(double x) const {
+  return std::clamp(static_cast<int>(std::floor((x - box_.xmin) / box_.width() * n_)), 0, n_ - 1);
+}
+int Grid::cell_y(double y) const {
+  return std::clamp(static_cast<int>(std::floor((y - box_.ymin) / box_.height() * n_)), 0, n_ - 1);
+}
+int Grid::cell_theta(double theta) const {
+  return std::clamp(static_cast<int>(std::floor((theta + std::numbers::pi) / (2 * std::numbers::pi) * n_)),
+                    0, n_ - 1);
+}
+
+CellMask::CellMask(const Workspace& w, const Grid& grid) : n_(grid.n()) {
+  const int n = n_;
+  std::vector<std::uint8_t> m(static_cast<std::size_t>(n) * n, 0);
+  const BBox2& b = grid.box();
+  const double cw = b.width() / n, ch = b.height() / n;
+  // 1. Cells a boundary edge may touch: rasterise each edge column by column, with a margin of a
+  //    thousandth of a cell that dwarfs the rounding of these doubles.
+  const double mx = 1e-3 * cw, my = 1e-3 * ch;
+  for (const Edge& e : w.edges()) {
+    const double xa = std::min(e.a.x, e.b.x), xb = std::max(e.a.x, e.b.x);
+    const int i0 = grid.cell_x(xa - mx), i1 = grid.cell_x(xb + mx);
+    for (int i = i0; i <= i1; ++i) {
+      const double cx0 = std::max(xa, b.xmin + i * cw - mx), cx1 = std::min(xb, b.xmin + (i + 1) * cw + mx);
+      double ya, yb;
+      if (e.b.x == e.a.x) {
+        ya = std::min(e.a.y, e.b.y);
+        yb = std::max(e.a.y, e.b.y);
+      } else {
+        const double slope = (e.b.y - e.a.y) / (e.b.x - e.a.x);
+        const double y0 = e.a.y + slope * (cx0 - e.a.x), y1 = e.a.y + slope * (cx1 - e.a.x);
+        ya = std::max(std::min(y0, y1), std::min(e.a.y, e.b.y));
+        yb = std::min(std::max(y0, y1), std::max(e.a.y, e.b.y));
+      }
+      const int j0 = grid.cell_y(ya - my), j1 = grid.cell_y(yb + my);
+      for (int j = j0; j <= j1; ++j) m[static_cast<std::size_t>(j) * n + i] = 2;
+    }
+  }
+  // 2. Untouched cells lie wholly inside or wholly outside: decide by the parity of boundary
+  //    crossings left of the cell centre on its row.
+  std::vector<double> xs;
+  for (int j = 0; j < n; ++j) {
+    const double yc = b.ymin + (j + 0.5) * ch;
+    xs.clear();
+    for (const Edge& e : w.edges())
+      if ((e.a.y > yc) != (e.b.y > yc))
+        xs.push_back(e.a.x + (yc - e.a.y) * (e.b.x - e.a.x) / (e.b.y - e.a.y));
+    std::sort(xs.begin(), xs.end());
+    std::size_t p = 0;
+    for (int i = 0; i < n; ++i) {
+      const double xc = b.xmin + (i + 0.5) * cw;
+      while (p < xs.size() && xs[p] < xc) ++p;
+      auto& cell = m[static_cast<std::size_t>(j) * n + i];
+      if (cell == 0 && (p % 2 == 1)) cell = 1;
+    }
+  }
+  sum_.assign(static_cast<std::size_t>(n + 1) * (n + 1), 0);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      sum_[static_cast<std::size_t>(j + 1) * (n + 1) + i + 1] =
+          (m[static_cast<std::size_t>(j) * n + i] != 0) + sum_[static_cast<std::size_t>(j) * (n + 1) + i + 1] +
+          sum_[static_cast<std::size_t>(j + 1) * (n + 1) + i] - sum_[static_cast<std::size_t>(j) * (n + 1) + i];
+}
+
+bool CellMask::any(int i0, int i1, int j0, int j1) const {
+  i0 = std::max(i0, 0);
+  j0 = std::max(j0, 0);
+  i1 = std::min(i1, n_ - 1);
+  j1 = std::min(j1, n_ - 1);
+  if (i0 > i1 || j0 > j1) return false;
+  const std::size_t s = n_ + 1;
+  const std::uint32_t v = sum_[(j1 + 1) * s + i1 + 1] - sum_[j0 * s + i1 + 1] - sum_[(j1 + 1) * s + i0] + sum_[j0 * s + i0];
+  return v != 0;
+}
+
+}  // namespace fdml

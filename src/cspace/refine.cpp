@@ -1,0 +1,140 @@
+#include "cspace/refine.hpp"
+#include "fdml/error.hpp"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <bit>
+#include <numeric>
+
+namespace fdml::detail {
+namespace {
+
+const std::vector<std::uint32_t>& all_edges(std::size_t m) {
+  static thread_local std::vector<std::uint32_t> all;
+  if (all.size() != m) {
+    all.resize(m);
+    std::iota(all.begin(), all.end(), 0u);
+  }
+  return all;
+}
+
+// Whether some cell under the real box [x] × [y] may meet W.
+bool may_meet_w(const Problem& p, const Interval& x, const Interval& y) {
+  const BBox2& b = p.grid->box();
+  if (x.sup() < b.xmin || x.inf() > b.xmax || y.sup() < b.ymin || y.inf() > b.ymax) return false;
+  const Grid& g = *p.grid;
+  // One cell of slack on each side absorbs the rounding of the cell index.
+  return p.mask->any(g.cell_x(x.inf()) - 1, g.cell_x(x.sup()) + 1, g.cell_y(y.inf()) - 1,
+                     g.cell_y(y.sup()) + 1);
+}
+
+}  // namespace
+
+bool classify_box(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
+                  std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded,
+                  std::uint64_t* edge_tests) {
+  const Grid& g = *p.grid;
+  if (!p.mask->any(b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
+  const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
+  const std::size_t m = p.measurements.size();
+  out.resize(m);
+  // Most selective first: the shortest inherited list.
+  std::uint32_t order[32];
+  for (std::uint32_t i = 0; i < m; ++i) order[i] = i;
+  auto size_of = [&](std::uint32_t i) { return in[i] ? in[i]->size() : p.edges->size(); };
+  std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
+  int n_excluded = std::popcount(excluded);
+  for (std::size_t o = 0; o < m; ++o) {
+    const std::uint32_t i = order[o];
+    if (excluded & (1u << i)) continue;
+    const MeasurementSpec& ms = p.measurements[i];
+    const Fan fan = make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol);
+    if (!may_meet_w(p, fan.px, fan.py)) return false;  // the sensor would be inside a wall
+    const std::vector<std::uint32_t>& list = in[i] ? *in[i] : all_edges(p.edges->size());
+    if (edge_tests) *edge_tests += list.size();
+    if (classify(*p.edges, list.data(), list.size(), out[i], fan, ms.reading, p.prune) == BoxClass::Excluded) {
+      excluded |= 1u << i;
+      if (++n_excluded > p.max_outliers) return false;
+    }
+  }
+  return true;
+}
+
+namespace {
+
+struct Refiner {
+  const Problem& p;
+  const RefineLimits& limits;
+  tbb::enumerable_thread_specific<std::vector<std::uint64_t>> found;
+  tbb::enumerable_thread_specific<RefineStats> stats;
+  std::atomic<std::uint64_t> voxels{0};
+  std::atomic<bool> abort{false};
+
+  void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
+           std::uint32_t excluded) {
+    if (abort.load(std::memory_order_relaxed)) return;
+    RefineStats& st = stats.local();
+    ++st.boxes;
+    if ((st.boxes & 255) == 0 && std::chrono::steady_clock::now() > limits.deadline) {
+      abort = true;
+      return;
+    }
+    std::vector<const std::vector<std::uint32_t>*> in(p.measurements.size(), nullptr);
+    if (has_parent)
+      for (std::size_t i = 0; i < in.size(); ++i) in[i] = &parent_lists[i];
+    std::vector<std::vector<std::uint32_t>> lists;
+    if (!classify_box(p, b, in, lists, excluded, &st.edge_tests)) return;
+    if (b.leaf()) {
+      found.local().push_back(voxel_key(b.i0, b.j0, b.k0));
+      if (voxels.fetch_add(1, std::memory_order_relaxed) + 1 > limits.max_voxels) abort = true;
+      return;
+    }
+    // Excluded measurements keep their (stale) list; children skip them by the mask.
+    Box kids[8];
+    int nk = 0;
+    const int im = b.i1 - b.i0 > 1 ? (b.i0 + b.i1) / 2 : b.i1;
+    const int jm = b.j1 - b.j0 > 1 ? (b.j0 + b.j1) / 2 : b.j1;
+    const int km = b.k1 - b.k0 > 1 ? (b.k0 + b.k1) / 2 : b.k1;
+    for (int a = 0; a < 2; ++a)
+      for (int c = 0; c < 2; ++c)
+        for (int d = 0; d < 2; ++d) {
+          const Box k{a ? im : b.i0, a ? b.i1 : im, c ? jm : b.j0, c ? b.j1 : jm, d ? km : b.k0, d ? b.k1 : km};
+          if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1) kids[nk++] = k;
+        }
+    const long volume = static_cast<long>(b.i1 - b.i0) * (b.j1 - b.j0) * (b.k1 - b.k0);
+    if (volume > 512) {
+      tbb::parallel_for(0, nk, [&](int c) {
+        RoundingGuard guard;
+        run(kids[c], lists, true, excluded);
+      });
+    } else {
+      for (int c = 0; c < nk; ++c) run(kids[c], lists, true, excluded);
+    }
+  }
+};
+
+}  // namespace
+
+std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats) {
+  FDML_ASSERT(p.measurements.size() <= 32);
+  Refiner r{p, limits, {}, {}};
+  {
+    RoundingGuard guard;
+    const int n = p.grid->n();
+    r.run(Box{0, n, 0, n, 0, n}, {}, false, 0);
+  }
+  std::vector<std::uint64_t> keys;
+  for (auto& v : r.found) keys.insert(keys.end(), v.begin(), v.end());
+  std::sort(keys.begin(), keys.end());
+  stats = {};
+  for (const RefineStats& s : r.stats) {
+    stats.boxes += s.boxes;
+    stats.edge_tests += s.edge_tests;
+  }
+  stats.budget_exceeded = r.abort.load();
+  return keys;
+}
+
+}  // namespace fdml::detail

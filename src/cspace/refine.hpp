@@ -1,0 +1,63 @@
+#pragma once
+// Adaptive refinement and the dense per-voxel reference classification (DESIGN §3).
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <vector>
+
+#include "cspace/enclosure.hpp"
+#include "fdml/cloud/voxel_cloud.hpp"
+#include "fdml/cspace/grid.hpp"
+
+namespace fdml::detail {
+
+/// One measurement as the classifier sees it.
+struct MeasurementSpec {
+  HeadingTable table;
+  Reading reading;
+};
+
+/// Everything a classification needs; built once per query.
+struct Problem {
+  const std::vector<EdgeData>* edges = nullptr;
+  const Grid* grid = nullptr;
+  const CellMask* mask = nullptr;
+  std::vector<MeasurementSpec> measurements;
+  double pos_tol = 0;    ///< motion tolerance δxy
+  int max_outliers = 0;
+  bool prune = true;
+};
+
+/// Index box: cells [i0, i1) × [j0, j1) × [k0, k1).
+struct Box {
+  int i0, i1, j0, j1, k0, k1;
+  bool leaf() const { return i1 - i0 == 1 && j1 - j0 == 1 && k1 - k0 == 1; }
+};
+
+inline std::uint64_t voxel_key(int i, int j, int k) { return VoxelCloud::key_of(i, j, k); }
+
+struct RefineLimits {
+  std::uint64_t max_voxels = UINT64_MAX;
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
+};
+
+struct RefineStats {
+  std::uint64_t boxes = 0;        ///< boxes classified
+  std::uint64_t edge_tests = 0;   ///< edge bounds evaluated
+  bool budget_exceeded = false;
+};
+
+/// Adaptive refinement from the root box down to single voxels; returns the sorted keys of the
+/// surviving voxels (deterministic). Parallel with oneTBB.
+std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats);
+
+/// Classifies every voxel independently with the full edge list (the reference for tests and
+/// the "dense" benchmark). O(n³ · E · k).
+std::vector<std::uint64_t> classify_dense(const Problem& p);
+
+/// Whether the box survives all measurements given inherited lists (nullptr = all edges);
+/// writes the children's lists. Exposed for tests.
+bool classify_box(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
+                  std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests);
+
+}  // namespace fdml::detail

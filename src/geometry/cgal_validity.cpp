@@ -1,0 +1,26 @@
+// Kept alone: CGAL's general-polygon-set validity check is the heaviest translation unit here.
+#include <CGAL/Boolean_set_operations_2.h>
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
+#include <CGAL/Gps_segment_traits_2.h>
+#include <CGAL/Polygon_with_holes_2.h>
+
+#include "fdml/geometry/predicates.hpp"
+
+namespace fdml {
+
+bool cgal_is_valid_polygon_with_holes(const std::vector<Ring>& rings) {
+  using K = CGAL::Exact_predicates_exact_constructions_kernel;
+  using Polygon = CGAL::Polygon_2<K>;
+  using Traits = CGAL::Gps_segment_traits_2<K>;
+  auto to_polygon = [](const Ring& ring) {
+    Polygon p;
+    for (const Point2& v : ring) p.push_back(K::Point_2(v.x, v.y));
+    return p;
+  };
+  CGAL::Polygon_with_holes_2<K> pwh(to_polygon(rings.front()));
+  for (std::size_t i = 1; i < rings.size(); ++i) pwh.add_hole(to_polygon(rings[i]));
+  Traits traits;
+  return CGAL::is_valid_polygon_with_holes(pwh, traits);
+}
+
+}  // namespace fdml

@@ -1,0 +1,23 @@
+#include <cfloat>
+
+#include "fdml/error.hpp"
+#include "fdml/interval/interval.hpp"
+
+namespace fdml {
+
+void rounding_self_test() {
+  RoundingGuard guard;
+  // volatile keeps the compiler from folding these at compile time.
+  volatile double one = 1.0, tiny = 1e-300, three = 3.0, dmin = DBL_MIN;
+  const bool up = one + tiny > 1.0 && -((-one) - tiny) == 1.0;
+  const Interval third = Interval(one) / Interval(three);
+  const bool encloses = third.inf() < third.sup() && third.inf() * 3.0 <= 1.0;
+  volatile double half_min = dmin * 0.5;
+  const bool subnormal = half_min != 0.0 && half_min * 2.0 == DBL_MIN;
+  if (!up || !encloses || !subnormal)
+    throw InternalError(
+        "rounding self-test failed: upward rounding or subnormal arithmetic is not honoured on this "
+        "thread (was the library built with -ffast-math, or FTZ/DAZ forced?)");
+}
+
+}  // namespace fdml

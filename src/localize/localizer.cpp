@@ -1,0 +1,312 @@
+#include "fdml/localize/localizer.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <numbers>
+
+#include "cspace/refine.hpp"
+#include "fdml/error.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
+
+namespace fdml {
+
+const char* to_string(Mode m) { return m == Mode::Certified ? "certified" : "heuristic"; }
+const char* to_string(Status s) {
+  switch (s) {
+    case Status::Unique: return "unique";
+    case Status::Ambiguous: return "ambiguous";
+    case Status::Inconsistent: return "inconsistent";
+    case Status::BudgetExceeded: return "budget_exceeded";
+  }
+  return "?";
+}
+
+std::array<double, 6> voxel_bounds(const BBox2& b, int n, int i, int j, int k) {
+  const double cw = b.width() / n, ch = b.height() / n, ct = 2 * std::numbers::pi / n;
+  return {b.xmin + i * cw, b.xmin + (i + 1) * cw, b.ymin + j * ch, b.ymin + (j + 1) * ch,
+          -std::numbers::pi + k * ct, -std::numbers::pi + (k + 1) * ct};
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+// Bytes per surviving voxel across refinement, components and estimates (key, parent, label).
+constexpr double kBytesPerVoxel = 48;
+
+struct GridData {
+  Grid grid;
+  CellMask mask;
+};
+
+}  // namespace
+
+struct Localizer::Impl {
+  Workspace w;
+  RayShooter shooter;
+  std::vector<detail::EdgeData> edges;
+  mutable std::mutex cache_mutex;
+  mutable std::map<int, std::shared_ptr<const GridData>> grids;
+
+  explicit Impl(Workspace ws) : w(std::move(ws)), shooter(w) {
+    RoundingGuard guard;
+    edges = detail::make_edge_data(w);
+  }
+
+  std::shared_ptr<const GridData> grid_for(int n) const {
+    std::lock_guard lock(cache_mutex);
+    auto it = grids.find(n);
+    if (it != grids.end()) return it->second;
+    if (grids.size() >= 4) grids.erase(grids.begin());
+    Grid g(w.bbox(), n);
+    auto data = std::make_shared<const GridData>(GridData{g, CellMask(w, g)});
+    grids[n] = data;
+    return data;
+  }
+
+  double reading_of(const Pose<double>& q, const Motion<double>& g) const {
+    const Pose<double> s = compose(q, g);
+    return shooter.shoot({s.x, s.y}, s.theta).distance;
+  }
+
+  double loss(const Pose<double>& q, const std::vector<Measurement>& rs) const {
+    double l = 0;
+    for (const Measurement& m : rs) {
+      const double h = reading_of(q, m.motion);
+      const double r = m.no_return() ? std::max(0.0, m.max_range - h) : m.distance - h;
+      l += r * r;
+    }
+    return l;
+  }
+
+  detail::Problem problem(const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd) const {
+    detail::Problem p;
+    p.edges = &edges;
+    p.grid = &gd.grid;
+    p.mask = &gd.mask;
+    p.pos_tol = o.motion_tolerance_xy;
+    p.max_outliers = o.max_outliers;
+    p.prune = o.prune_edges;
+    p.measurements.resize(rs.size());
+    tbb::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
+      const Measurement& m = rs[i];
+      const double eps = (std::isnan(m.tolerance) ? o.tolerance : m.tolerance) +
+                         (m.no_return() ? 0.0 : o.relative_tolerance * m.distance);
+      detail::Reading r = m.no_return() ? detail::Reading{m.max_range - eps, std::numeric_limits<double>::infinity()}
+                                        : detail::Reading{m.distance - eps, m.distance + eps};
+      // The reading interval itself is rounded outward.
+      {
+        RoundingGuard guard;
+        if (!m.no_return()) r.hi = (Interval(m.distance) + eps).sup();
+        r.lo = (Interval(m.no_return() ? m.max_range : m.distance) - eps).inf();
+      }
+      p.measurements[i] = {make_heading_table(o.resolution, m.motion.dx, m.motion.dy, m.motion.dtheta,
+                                              o.motion_tolerance_theta),
+                           r};
+    });
+    return p;
+  }
+};
+
+namespace {
+
+void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
+  if (rs.empty()) throw InvalidMeasurement("measurements: the set is empty (at least one reading is needed)");
+  if (rs.size() > 32) throw InvalidMeasurement("measurements: at most 32 readings are supported");
+  if (o.resolution < 4 || o.resolution > (1 << 21))
+    throw InvalidMeasurement("resolution: " + std::to_string(o.resolution) + " is out of range [4, 2097152]");
+  auto bad = [](double v) { return !std::isfinite(v); };
+  if (bad(o.tolerance) || o.tolerance < 0) throw InvalidMeasurement("tolerance: must be finite and ≥ 0");
+  if (bad(o.relative_tolerance) || o.relative_tolerance < 0)
+    throw InvalidMeasurement("relative tolerance: must be finite and ≥ 0");
+  if (bad(o.motion_tolerance_xy) || o.motion_tolerance_xy < 0 || bad(o.motion_tolerance_theta) ||
+      o.motion_tolerance_theta < 0)
+    throw InvalidMeasurement("motion tolerance: must be finite and ≥ 0");
+  if (o.max_outliers < 0) throw InvalidMeasurement("max_outliers: must be ≥ 0");
+  for (std::size_t i = 0; i < rs.size(); ++i) {
+    const Measurement& m = rs[i];
+    const std::string where = "measurements[" + std::to_string(i) + "]";
+    if (bad(m.motion.dx) || bad(m.motion.dy) || bad(m.motion.dtheta))
+      throw InvalidMeasurement(where + ".motion: non-finite value");
+    if (!std::isnan(m.tolerance) && (bad(m.tolerance) || m.tolerance < 0))
+      throw InvalidMeasurement(where + ".tolerance: must be finite and ≥ 0");
+    if (!(m.max_range > 0)) throw InvalidMeasurement(where + ".max_range: must be > 0");
+    if (m.no_return()) {
+      if (bad(m.max_range)) throw InvalidMeasurement(where + ".distance: a 'no return' reading needs a finite max_range");
+    } else {
+      if (bad(m.distance)) throw InvalidMeasurement(where + ".distance: non-finite value");
+      if (m.distance <= 0) throw InvalidMeasurement(where + ".distance: must be > 0");
+    }
+  }
+  if (o.mode == Mode::Heuristic) throw InvalidMeasurement("mode: 'heuristic' is not available yet in this build");
+}
+
+}  // namespace
+
+Localizer::Localizer(Workspace w) : impl_(std::make_unique<Impl>(std::move(w))) {
+  // The self-test runs inside TBB tasks too: worker threads must honour the guard as well.
+  rounding_self_test();
+  tbb::parallel_for(0, 8, [](int) { rounding_self_test(); });
+}
+Localizer::~Localizer() = default;
+Localizer::Localizer(Localizer&&) noexcept = default;
+Localizer& Localizer::operator=(Localizer&&) noexcept = default;
+
+const Workspace& Localizer::workspace() const { return impl_->w; }
+
+double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {
+  const Pose<double> s = compose(q, g);
+  if (impl_->w.locate({s.x, s.y}) == Location::Outside) return std::numeric_limits<double>::quiet_NaN();
+  return impl_->shooter.shoot({s.x, s.y}, s.theta).distance;
+}
+
+double Localizer::loss(const Pose<double>& q, const std::vector<Measurement>& rs) const { return impl_->loss(q, rs); }
+
+VoxelCloud Localizer::classify_dense(const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
+  validate(rs, o);
+  const auto gd = impl_->grid_for(o.resolution);
+  const detail::Problem p = impl_->problem(rs, o, *gd);
+  return VoxelCloud(o.resolution, detail::classify_dense(p));
+}
+
+Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
+  const auto t0 = Clock::now();
+  validate(rs, o);
+  const int n = o.resolution;
+  const double budget = o.memory_budget_mib * 1024 * 1024;
+  const double fixed = CellMask::bytes_needed(n) + 64.0 * n * rs.size() * (std::log2(n) + 4);
+  if (fixed > budget)
+    throw ResourceLimit("resolution " + std::to_string(n) + " needs " + std::to_string(static_cast<long>(fixed / 1048576)) +
+                        " MiB for its tables, over the memory budget of " +
+                        std::to_string(static_cast<long>(o.memory_budget_mib)) + " MiB");
+  Result res;
+  res.mode = o.mode;
+  res.resolution = n;
+  const auto gd = impl_->grid_for(n);
+  const detail::Problem p = impl_->problem(rs, o, *gd);
+  res.timing.setup_ms = ms_since(t0);
+
+  const auto t1 = Clock::now();
+  detail::RefineLimits lim;
+  lim.max_voxels = static_cast<std::uint64_t>((budget - fixed) / kBytesPerVoxel);
+  lim.deadline = t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000));
+  detail::RefineStats st;
+  res.cloud = VoxelCloud(n, detail::refine(p, lim, st));
+  res.boxes_classified = st.boxes;
+  res.timing.classify_ms = ms_since(t1);
+  if (st.budget_exceeded) {
+    res.status = Status::BudgetExceeded;
+    res.message = Clock::now() > lim.deadline ? "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded"
+                                              : "memory budget exceeded: the cloud would exceed " +
+                                                    std::to_string(lim.max_voxels) + " voxels";
+    res.timing.total_ms = ms_since(t0);
+    return res;
+  }
+
+  const auto t2 = Clock::now();
+  std::vector<int> label = res.cloud.components(res.components);
+  res.timing.components_ms = ms_since(t2);
+
+  const auto t3 = Clock::now();
+  const BBox2& b = gd->grid.box();
+  struct Acc {
+    double sx = 0, sy = 0, sc = 0, ss = 0;
+    int i0 = INT32_MAX, i1 = -1, j0 = INT32_MAX, j1 = -1;
+    std::vector<char> ks;
+    std::size_t count = 0;
+  };
+  std::vector<Acc> acc(res.components);
+  const double ct = 2 * std::numbers::pi / n;
+  for (std::size_t v = 0; v < res.cloud.size(); ++v) {
+    const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[v]);
+    Acc& a = acc[label[v]];
+    a.sx += gd->grid.x_at(idx.i + 0.5);
+    a.sy += gd->grid.y_at(idx.j + 0.5);
+    const double th = gd->grid.theta_at(idx.k + 0.5);
+    a.sc += std::cos(th);
+    a.ss += std::sin(th);
+    a.i0 = std::min(a.i0, idx.i);
+    a.i1 = std::max(a.i1, idx.i);
+    a.j0 = std::min(a.j0, idx.j);
+    a.j1 = std::max(a.j1, idx.j);
+    if (a.ks.empty()) a.ks.assign(n, 0);
+    a.ks[idx.k] = 1;
+    ++a.count;
+  }
+  res.estimates.resize(res.components);
+  for (int c = 0; c < res.components; ++c) {
+    Acc& a = acc[c];
+    Estimate& e = res.estimates[c];
+    e.voxels = a.count;
+    // θ extent: the complement of the largest circular gap of empty θ cells.
+    int best_gap = 0, gap_end = 0, run = 0;
+    for (int k = 0; k < 2 * n; ++k) {
+      if (a.ks[k % n]) run = 0;
+      else if (++run > best_gap) {
+        best_gap = std::min(run, n);
+        gap_end = k % n;
+      }
+    }
+    int k_first, k_count;
+    if (best_gap == 0) {
+      k_first = 0;
+      k_count = n;
+    } else {
+      k_first = (gap_end + 1) % n;
+      k_count = n - best_gap;
+    }
+    const double th0 = -std::numbers::pi + k_first * ct;
+    e.box = {b.xmin + a.i0 * b.width() / n, b.xmin + (a.i1 + 1) * b.width() / n,
+             b.ymin + a.j0 * b.height() / n, b.ymin + (a.j1 + 1) * b.height() / n, th0, th0 + k_count * ct};
+    e.pose = {a.sx / a.count, a.sy / a.count, std::atan2(a.ss, a.sc)};
+    e.loss = impl_->loss(e.pose, rs);
+  }
+  // Local least squares (pattern search inside the component's box) for the best candidates.
+  std::vector<int> order(res.components);
+  for (int c = 0; c < res.components; ++c) order[c] = c;
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
+  const int nref = std::min<int>(o.refine_estimates, res.components);
+  tbb::parallel_for(0, nref, [&](int r) {
+    Estimate& e = res.estimates[order[r]];
+    double step[3] = {0.25 * (e.box[1] - e.box[0]), 0.25 * (e.box[3] - e.box[2]), 0.25 * (e.box[5] - e.box[4])};
+    Pose<double> q = e.pose;
+    double l = e.loss;
+    for (int it = 0; it < 24; ++it) {
+      bool improved = false;
+      for (int axis = 0; axis < 3; ++axis)
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+          Pose<double> t = q;
+          double* v = axis == 0 ? &t.x : axis == 1 ? &t.y : &t.theta;
+          *v += sgn * step[axis];
+          if (t.x < e.box[0] || t.x > e.box[1] || t.y < e.box[2] || t.y > e.box[3]) continue;
+          const double dth = angle_difference(t.theta, e.box[4]);
+          if ((dth < 0 ? dth + 2 * std::numbers::pi : dth) > e.box[5] - e.box[4]) continue;
+          t.theta = wrap_angle(t.theta);
+          const double lt = impl_->loss(t, rs);
+          if (lt < l) {
+            l = lt;
+            q = t;
+            improved = true;
+          }
+        }
+      if (!improved)
+        for (double& s : step) s *= 0.5;
+    }
+    e.pose = q;
+    e.loss = l;
+  });
+  std::stable_sort(res.estimates.begin(), res.estimates.end(),
+                   [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });
+  res.timing.estimates_ms = ms_since(t3);
+  res.status = res.components == 0 ? Status::Inconsistent : res.components == 1 ? Status::Unique : Status::Ambiguous;
+  res.timing.total_ms = ms_since(t0);
+  return res;
+}
+
+}  // namespace fdml

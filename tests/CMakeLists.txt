@@ -1,0 +1,11 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(fdml_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE fdml::fdml GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests ${MPFI_INCLUDE_DIR})
+  target_compile_options(${name} PRIVATE ${FDML_STRICT_FP_FLAGS})
+  target_compile_definitions(${name} PRIVATE FDML_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
