@@ -9,3 +9,7 @@ function(fdml_test name)
   target_compile_definitions(${name} PRIVATE FDML_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
+
+fdml_test(test_workspace geometry/test_workspace.cpp)
+fdml_test(test_pose geometry/test_pose.cpp)
+fdml_test(test_ray_shooter geometry/test_ray_shooter.cpp)

@@ -253,7 +253,15 @@ RayHit RayShooter::shoot(Point2 o, Point2 u) const {
     bool tie = false;
     for (std::size_t k = 0; k < nc && !tie; ++k)
       tie = cs[k].edge != best_edge && cs[k].t_lo <= best_hi;
-    if (!tie) return {true, best_t * std::hypot(u.x, u.y), best_edge};
+    if (!tie) {
+      // The edge is certain; its double t may not be (a nearly parallel edge): then redo t exactly.
+      if (best_hi - best_t > 4 * kEps * best_t) {
+        mpq_class t;
+        FDML_ASSERT(exact_hit(o, u, m.edges[best_edge].a, m.edges[best_edge].b, t));
+        best_t = t.get_d();
+      }
+      return {true, best_t * std::hypot(u.x, u.y), best_edge};
+    }
   }
   std::vector<Candidate> keep;
   for (std::size_t k = 0; k < nc; ++k)

@@ -173,10 +173,14 @@ Workspace Workspace::from_rings(std::vector<Ring> rings, const RingSource& sourc
     box.ymin = std::min(box.ymin, p.y);
     box.ymax = std::max(box.ymax, p.y);
   }
-  for (std::size_t r = 1; r < rings.size(); ++r)
-    for (const Point2& p : rings[r])
-      if (p.x < box.xmin || p.x > box.xmax || p.y < box.ymin || p.y > box.ymax)
-        diag.fail(static_cast<int>(r), 0, "hole " + std::to_string(r) + " lies outside the outer ring");
+  auto collinear = [](const Ring& ring) {
+    for (std::size_t v = 2; v < ring.size(); ++v)
+      if (orientation(ring[0], ring[1], ring[v]) != 0) return false;
+    return true;
+  };
+  for (std::size_t r = 0; r < rings.size(); ++r)
+    if (collinear(rings[r]))
+      diag.fail(static_cast<int>(r), 0, Diagnostics::ring_name(static_cast<int>(r)) + " has zero area");
 
   std::vector<Edge> all;
   for (std::size_t r = 0; r < rings.size(); ++r)
@@ -205,7 +209,6 @@ Workspace Workspace::from_rings(std::vector<Ring> rings, const RingSource& sourc
   for (std::size_t r = 0; r < rings.size(); ++r) {
     Ring& ring = rings[r];
     const double a = signed_area(ring);
-    if (a == 0) diag.fail(static_cast<int>(r), 0, Diagnostics::ring_name(static_cast<int>(r)) + " has zero area");
     const bool want_ccw = r == 0;
     if ((a > 0) != want_ccw) std::reverse(ring.begin(), ring.end());
     area += r == 0 ? std::abs(a) : -std::abs(a);

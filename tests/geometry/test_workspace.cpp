@@ -1,0 +1,137 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "fdml/error.hpp"
+#include "fdml/geometry/workspace.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+// Expects parse_poly(text) to throw E with a message containing every fragment.
+template <class E>
+void expect_error(const std::string& text, std::initializer_list<std::string> fragments) {
+  try {
+    parse_poly(text, "room.poly");
+    FAIL() << "no error for:\n" << text;
+  } catch (const E& e) {
+    const std::string msg = e.what();
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+    for (const std::string& f : fragments) EXPECT_NE(msg.find(f), std::string::npos) << "'" << f << "' not in: " << msg;
+  }
+}
+
+TEST(Workspace, EveryShippedSceneIsValid) {
+  for (const std::string& f : test::shipped_maps()) {
+    const Workspace w = read_poly(test::map_path(f));
+    EXPECT_GT(w.area(), 0) << f;
+    EXPECT_GT(signed_area(w.rings()[0]), 0) << f << ": outer ring must be counter-clockwise";
+    EXPECT_GE(w.edges().size(), 3u);
+  }
+}
+
+TEST(Workspace, OrientationIsNormalised) {
+  const Workspace w = parse_poly("0 0\n0 4\n4 4\n4 0\n\n1 1\n2 1\n2 2\n1 2\n", "cw.poly");
+  ASSERT_EQ(w.rings().size(), 2u);
+  EXPECT_GT(signed_area(w.rings()[0]), 0);
+  EXPECT_LT(signed_area(w.rings()[1]), 0);
+  EXPECT_DOUBLE_EQ(w.area(), 15.0);
+  // Free space on the left of every edge: a point just left of each edge's midpoint is inside.
+  for (const Edge& e : w.edges()) {
+    const double mx = 0.5 * (e.a.x + e.b.x), my = 0.5 * (e.a.y + e.b.y);
+    const double nx = -(e.b.y - e.a.y), ny = e.b.x - e.a.x;
+    EXPECT_EQ(w.locate({mx + 1e-3 * nx, my + 1e-3 * ny}), Location::Inside);
+    EXPECT_EQ(w.locate({mx - 1e-3 * nx, my - 1e-3 * ny}), Location::Outside);
+  }
+}
+
+TEST(Workspace, PointLocation) {
+  const Workspace w = parse_poly("0 0\n4 0\n4 4\n0 4\n\n1 1\n2 1\n2 2\n1 2\n", "r.poly");
+  EXPECT_EQ(w.locate({0.5, 0.5}), Location::Inside);
+  EXPECT_EQ(w.locate({1.5, 1.5}), Location::Outside);  // in the hole
+  EXPECT_EQ(w.locate({1, 1.5}), Location::Boundary);   // on the hole
+  EXPECT_EQ(w.locate({4, 4}), Location::Boundary);     // outer vertex
+  EXPECT_EQ(w.locate({2, 0}), Location::Boundary);
+  EXPECT_EQ(w.locate({5, 1}), Location::Outside);
+  EXPECT_EQ(w.locate({-1e-300, 2}), Location::Outside);
+  EXPECT_EQ(w.locate({1e-300, 2}), Location::Inside);
+  const BBox2 b = w.bbox();
+  EXPECT_EQ(b.xmin, 0);
+  EXPECT_EQ(b.xmax, 4);
+  EXPECT_EQ(b.ymax, 4);
+}
+
+TEST(Workspace, ClosedRingsAndCommentsAreAccepted) {
+  const Workspace w = parse_poly("# a room\n0 0 # first\n1 0\n1 1\n0 1\n0 0\n", "c.poly");
+  EXPECT_EQ(w.rings()[0].size(), 4u);
+}
+
+TEST(Workspace, BadInputNamesFileLineAndReason) {
+  expect_error<IoError>("0 0\n1 zero\n1 1\n", {"room.poly:2", "non-numeric", "zero"});
+  expect_error<IoError>("0 0\n1 nan\n1 1\n", {"room.poly:2", "non-finite"});
+  expect_error<IoError>("0 0\n1 inf\n1 1\n", {"room.poly:2", "non-finite"});
+  expect_error<IoError>("0 0\n1\n1 1\n", {"room.poly:2", "found one"});
+  expect_error<IoError>("0 0\n1 0 3\n1 1\n", {"room.poly:2", "found more"});
+  expect_error<IoError>("", {"room.poly", "no vertices"});
+  expect_error<IoError>("# only a comment\n\n", {"room.poly", "no vertices"});
+  expect_error<InvalidWorkspace>("0 0\n1 0\n", {"room.poly:1", "2 distinct vertices", "at least 3"});
+  expect_error<InvalidWorkspace>("0 0\n1 0\n1 0\n1 1\n", {"room.poly:3", "repeated consecutive vertex"});
+  expect_error<InvalidWorkspace>("0 0\n2 2\n2 0\n0 2\n", {"room.poly:", "self-intersecting outer ring", "line 1", "line 3"});
+  expect_error<InvalidWorkspace>("0 0\n1 0\n2 0\n", {"room.poly:", "zero area"});
+  expect_error<InvalidWorkspace>("0 0\n4 0\n4 4\n0 4\n\n5 5\n6 5\n6 6\n", {"room.poly:6", "hole 1 lies outside"});
+  expect_error<InvalidWorkspace>("0 0\n4 0\n4 4\n0 4\n\n3 1\n5 1\n5 2\n3 2\n", {"hole 1 crosses or touches the outer ring"});
+  expect_error<InvalidWorkspace>("0 0\n4 0\n4 4\n0 4\n\n1 1\n2 1\n2 2\n1 2\n\n1.5 1.5\n3 1.5\n3 3\n1.5 3\n",
+                                 {"holes 1 and 2 overlap"});
+  expect_error<InvalidWorkspace>("0 0\n8 0\n8 8\n0 8\n\n1 1\n6 1\n6 6\n1 6\n\n2 2\n3 2\n3 3\n2 3\n",
+                                 {"holes 2 and 1 overlap", "inside hole 1"});
+  expect_error<InvalidWorkspace>("0 0\n4 0\n4 4\n0 4\n\n0 2\n1 1\n1 3\n", {"touches the outer ring"});
+  // A spike that folds back onto itself.
+  expect_error<InvalidWorkspace>("0 0\n4 0\n4 4\n4 2\n", {"self-intersecting"});
+}
+
+TEST(Workspace, WktReader) {
+  const Workspace w = parse_wkt("POLYGON ((0 0, 4 0, 4 4, 0 4, 0 0), (1 1, 2 1, 2 2, 1 2, 1 1))", "m.wkt");
+  EXPECT_EQ(w.rings().size(), 2u);
+  EXPECT_DOUBLE_EQ(w.area(), 15.0);
+  EXPECT_THROW(parse_wkt("LINESTRING (0 0, 1 1)", "m.wkt"), IoError);
+  EXPECT_THROW(parse_wkt("POLYGON ((0 0, 1 x))", "m.wkt"), IoError);
+  EXPECT_THROW(parse_wkt("POLYGON ((0 0, 2 2, 2 0, 0 2, 0 0))", "m.wkt"), InvalidWorkspace);
+  try {
+    parse_wkt("POLYGON ((0 0,\n 4 0,\n 4 nan))", "m.wkt");
+    FAIL();
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.wkt:3"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Workspace, FilesThatAreNotFiles) {
+  const std::string dir = ::testing::TempDir() + "/fdml_dir.poly";
+  std::filesystem::create_directories(dir);
+  EXPECT_THROW(read_poly(dir), IoError);
+  EXPECT_THROW(read_poly(::testing::TempDir() + "/does_not_exist.poly"), IoError);
+  EXPECT_THROW(load_map(test::map_path("LICENSE.vb-fdml2")), IoError);
+}
+
+TEST(Workspace, PolyRoundTrip) {
+  const Workspace a = read_poly(test::map_path("lab_lidar.poly"));
+  const Workspace b = parse_poly(to_poly(a), "copy.poly");
+  ASSERT_EQ(a.rings().size(), b.rings().size());
+  EXPECT_EQ(a.rings()[0], b.rings()[0]);
+}
+
+TEST(SceneGenerator, SeededAndValid) {
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    SceneOptions o;
+    o.holes = static_cast<int>(seed % 4);
+    const Workspace w = generate_scene(seed, o);
+    EXPECT_EQ(w.rings().size(), 1u + o.holes);
+    EXPECT_EQ(w.rings()[0].size(), 70u);
+    EXPECT_EQ(generate_scene(seed, o).rings()[0], w.rings()[0]) << "not deterministic";
+    EXPECT_LT(w.bbox().width(), 3.01);
+  }
+}
+
+}  // namespace
+}  // namespace fdml

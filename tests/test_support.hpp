@@ -1,0 +1,39 @@
+#pragma once
+// Helpers shared by the tests: bundled scenes and seeded sampling.
+#include <string>
+#include <vector>
+
+#include "fdml/geometry/scene_generator.hpp"
+#include "fdml/io/map.hpp"
+
+namespace fdml::test {
+
+inline std::string map_path(const std::string& file) { return std::string(FDML_DATA_DIR) + "/maps/" + file; }
+
+inline std::vector<std::string> shipped_maps() {
+  return {"checkpoint.poly", "lab.poly", "lab_lidar.poly", "lab_refined4.poly", "scene01.poly",
+          "square_room.poly", "square_room_2m.poly"};
+}
+
+/// Scenes for property tests: shipped maps plus generated ones with holes.
+inline std::vector<Workspace> test_scenes() {
+  std::vector<Workspace> s;
+  for (const char* f : {"lab_lidar.poly", "checkpoint.poly", "square_room_2m.poly", "scene01.poly"})
+    s.push_back(read_poly(map_path(f)));
+  SceneOptions holes;
+  holes.vertices = 30;
+  holes.holes = 3;
+  s.push_back(generate_scene(11, holes));
+  s.push_back(generate_scene(12));
+  return s;
+}
+
+inline Point2 random_point_in(const Workspace& w, Rng& rng) {
+  const BBox2& b = w.bbox();
+  for (;;) {
+    const Point2 p{rng.uniform(b.xmin, b.xmax), rng.uniform(b.ymin, b.ymax)};
+    if (w.locate(p) == Location::Inside) return p;
+  }
+}
+
+}  // namespace fdml::test
