@@ -255,7 +255,7 @@ RayHit RayShooter::shoot(Point2 o, Point2 u) const {
       tie = cs[k].edge != best_edge && cs[k].t_lo <= best_hi;
     if (!tie) {
       // The edge is certain; its double t may not be (a nearly parallel edge): then redo t exactly.
-      if (best_hi - best_t > 4 * kEps * best_t) {
+      if (best_hi - best_t > 64 * kEps * best_t) {
         mpq_class t;
         FDML_ASSERT(exact_hit(o, u, m.edges[best_edge].a, m.edges[best_edge].b, t));
         best_t = t.get_d();

@@ -14,7 +14,7 @@ namespace fdml {
 /// When the first point is shared by several edges (a vertex), `edge` is the lowest index.
 struct RayHit {
   bool hit = false;
-  double distance = 0;  ///< t·|dir| rounded to nearest; the choice of t is exact
+  double distance = 0;  ///< t·|dir|, within about 1e-13 relative; the edge and the order of hits are exact
   int edge = -1;        ///< index into Workspace::edges()
 };
 
