@@ -1,0 +1,150 @@
+// Rigour of the interval layer, checked against exact rationals (GMP) and 256-bit MPFR.
+#include <gmpxx.h>
+#include <gtest/gtest.h>
+#include <mpfr.h>
+#include <tbb/parallel_for.h>
+
+#include <numbers>
+
+#include "fdml/geometry/scene_generator.hpp"
+#include "fdml/interval/interval.hpp"
+#include "fdml/interval/trig_table.hpp"
+
+namespace fdml {
+namespace {
+
+class Mp {
+ public:
+  Mp() { mpfr_init2(v, 256); }
+  explicit Mp(double d) : Mp() { mpfr_set_d(v, d, MPFR_RNDN); }
+  ~Mp() { mpfr_clear(v); }
+  Mp(const Mp&) = delete;
+  mpfr_t v;
+};
+
+bool contains(const Interval& i, const mpq_class& x) { return mpq_class(i.inf()) <= x && x <= mpq_class(i.sup()); }
+
+TEST(Rounding, SelfTestPassesOnEveryWorkerThread) {
+  EXPECT_NO_THROW(rounding_self_test());
+  tbb::parallel_for(0, 64, [](int) { rounding_self_test(); });
+}
+
+TEST(Rounding, GuardRestoresTheCallersMode) {
+  const int before = std::fegetround();
+  {
+    RoundingGuard g;
+    EXPECT_EQ(std::fegetround(), FE_UPWARD);
+  }
+  EXPECT_EQ(std::fegetround(), before);
+}
+
+TEST(Interval, ArithmeticEnclosesExactRationals) {
+  RoundingGuard guard;
+  Rng rng(3);
+  auto rnd = [&] {
+    const double mag = std::ldexp(1.0, static_cast<int>(rng.uniform(-40, 40)));
+    return rng.uniform(-1, 1) * mag;
+  };
+  for (int i = 0; i < 100000; ++i) {
+    const double a0 = rnd(), b0 = rnd(), c0 = rnd(), d0 = rnd();
+    const Interval a(std::min(a0, b0), std::max(a0, b0)), b(std::min(c0, d0), std::max(c0, d0));
+    // Exact values at the corners: the interval result must contain each of them.
+    for (double x : {a.inf(), a.sup()})
+      for (double y : {b.inf(), b.sup()}) {
+        const mpq_class qx(x), qy(y);
+        ASSERT_TRUE(contains(a + b, qx + qy));
+        ASSERT_TRUE(contains(a - b, qx - qy));
+        ASSERT_TRUE(contains(a * b, qx * qy));
+        if (b.inf() > 0 || b.sup() < 0) ASSERT_TRUE(contains(a / b, qx / qy));
+      }
+    const Interval s = CGAL::sqrt(Interval(std::abs(a0)));
+    ASSERT_LE(mpq_class(s.inf()) * mpq_class(s.inf()), mpq_class(std::abs(a0)));
+    ASSERT_GE(mpq_class(s.sup()) * mpq_class(s.sup()), mpq_class(std::abs(a0)));
+  }
+}
+
+TEST(RangeHull, MatchesBruteForce) {
+  Rng rng(4);
+  for (int n : {1, 2, 3, 7, 64, 100}) {
+    std::vector<double> lo(n), hi(n);
+    for (int i = 0; i < n; ++i) {
+      lo[i] = rng.uniform(-1, 1);
+      hi[i] = lo[i] + rng.uniform(0, 1);
+    }
+    const RangeHull h(lo, hi);
+    for (int a = 0; a < n; ++a)
+      for (int b = a; b < n; ++b) {
+        const auto [l, u] = h.query(a, b);
+        EXPECT_EQ(l, *std::min_element(lo.begin() + a, lo.begin() + b + 1));
+        EXPECT_EQ(u, *std::max_element(hi.begin() + a, hi.begin() + b + 1));
+      }
+  }
+}
+
+// For ≥ 100,000 random boxes of heading cells, every heading of the box (sampled in 256-bit
+// arithmetic, end points included) lies strictly inside Cone(cw[k0], ccw[k1]), and the rotated
+// offset R(θ)(dx, dy) lies inside the tabulated hull.
+TEST(HeadingTable, EnclosesEveryHeadingAndOffsetOfRandomBoxes) {
+  Rng rng(5);
+  int boxes = 0;
+  Mp pi, theta, phi, c, s, tmp, cross, ox, oy;
+  mpfr_const_pi(pi.v, MPFR_RNDN);
+  while (boxes < 100000) {
+    const int n = std::array{4, 5, 8, 24, 50, 200, 1024}[rng.next() % 7];
+    const double dx = rng.uniform() < 0.3 ? 0.0 : rng.uniform(-0.5, 0.5);
+    const double dy = rng.uniform() < 0.3 ? 0.0 : rng.uniform(-0.5, 0.5);
+    const double dth = rng.uniform(-7, 7), tol = rng.uniform() < 0.5 ? 0.0 : rng.uniform(0, 0.05);
+    const HeadingTable t = make_heading_table(n, dx, dy, dth, tol);
+    for (int trial = 0; trial < 500; ++trial, ++boxes) {
+      const int k0 = static_cast<int>(rng.next() % n);
+      const int len = 1 + static_cast<int>(rng.next() % std::max(1, n / 5));
+      const int k1 = std::min(n - 1, k0 + len - 1);
+      const bool narrow = (k1 - k0 + 1) * t.cell_angle < std::numbers::pi;
+      const auto [xl, xh] = t.has_offset ? t.offset_x.query(k0, k1) : std::pair{0.0, 0.0};
+      const auto [yl, yh] = t.has_offset ? t.offset_y.query(k0, k1) : std::pair{0.0, 0.0};
+      for (int sample = 0; sample < 4; ++sample) {
+        // θ = −π + (k0 + r·(k1 + 1 − k0))·2π/n, with r = 0 and 1 among the samples.
+        const double r = sample == 0 ? 0.0 : sample == 1 ? 1.0 : rng.uniform();
+        mpfr_set_d(tmp.v, k0 + r * (k1 + 1 - k0), MPFR_RNDN);
+        mpfr_mul(theta.v, pi.v, tmp.v, MPFR_RNDN);
+        mpfr_mul_ui(theta.v, theta.v, 2, MPFR_RNDN);
+        mpfr_div_si(theta.v, theta.v, n, MPFR_RNDN);
+        mpfr_sub(theta.v, theta.v, pi.v, MPFR_RNDN);
+        if (t.has_offset) {
+          mpfr_cos(c.v, theta.v, MPFR_RNDN);
+          mpfr_sin(s.v, theta.v, MPFR_RNDN);
+          Mp mdx(dx), mdy(dy);
+          mpfr_mul(ox.v, c.v, mdx.v, MPFR_RNDN);
+          mpfr_mul(tmp.v, s.v, mdy.v, MPFR_RNDN);
+          mpfr_sub(ox.v, ox.v, tmp.v, MPFR_RNDN);
+          mpfr_mul(oy.v, s.v, mdx.v, MPFR_RNDN);
+          mpfr_mul(tmp.v, c.v, mdy.v, MPFR_RNDN);
+          mpfr_add(oy.v, oy.v, tmp.v, MPFR_RNDN);
+          ASSERT_TRUE(mpfr_cmp_d(ox.v, xl) >= 0 && mpfr_cmp_d(ox.v, xh) <= 0) << n << " " << k0 << " " << k1;
+          ASSERT_TRUE(mpfr_cmp_d(oy.v, yl) >= 0 && mpfr_cmp_d(oy.v, yh) <= 0) << n << " " << k0 << " " << k1;
+        }
+        if (!narrow) continue;
+        const double delta = tol * (rng.uniform() < 0.5 ? -1 : 1) * (sample < 2 ? 1.0 : rng.uniform());
+        Mp mdth(dth), mdelta(delta);
+        mpfr_add(phi.v, theta.v, mdth.v, MPFR_RNDN);
+        mpfr_add(phi.v, phi.v, mdelta.v, MPFR_RNDN);
+        mpfr_cos(c.v, phi.v, MPFR_RNDN);
+        mpfr_sin(s.v, phi.v, MPFR_RNDN);
+        // cross(cw, u) > 0 and cross(u, ccw) > 0: u strictly inside the cone.
+        const Point2 a = t.cw[k0], b = t.ccw[k1];
+        Mp ax(a.x), ay(a.y), bx(b.x), by(b.y);
+        mpfr_mul(cross.v, ax.v, s.v, MPFR_RNDN);
+        mpfr_mul(tmp.v, ay.v, c.v, MPFR_RNDN);
+        mpfr_sub(cross.v, cross.v, tmp.v, MPFR_RNDN);
+        ASSERT_GT(mpfr_sgn(cross.v), 0) << "heading clockwise of cw[" << k0 << "], n = " << n;
+        mpfr_mul(cross.v, c.v, by.v, MPFR_RNDN);
+        mpfr_mul(tmp.v, s.v, bx.v, MPFR_RNDN);
+        mpfr_sub(cross.v, cross.v, tmp.v, MPFR_RNDN);
+        ASSERT_GT(mpfr_sgn(cross.v), 0) << "heading counter-clockwise of ccw[" << k1 << "], n = " << n;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace fdml
