@@ -179,7 +179,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
   return BoxClass::Undecided;
 }
 
-Interval enclose(const std::vector<EdgeData>& edges, const Fan& fan) {
+HBounds enclose(const std::vector<EdgeData>& edges, const Fan& fan) {
   std::vector<std::uint32_t> all(edges.size()), out;
   for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
   double lo, hi;

@@ -56,8 +56,13 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo = nullptr, double* h_hi = nullptr);
 
-/// The enclosure [hL, hU] of h over the fan from the full edge list (no reading, no pruning):
-/// contains h(p, φ) for every p ∈ P ∩ W and heading φ of the fan. For tests and diagnostics.
-Interval enclose(const std::vector<EdgeData>& edges, const Fan& fan);
+/// Bounds [lo, hi] of h; lo > hi means that no pose of the fan can see the boundary from inside W.
+struct HBounds {
+  double lo, hi;
+};
+
+/// The enclosure of h over the fan from the full edge list (no reading): contains h(p, φ) for
+/// every p ∈ P ∩ W and heading φ of the fan. For tests and diagnostics.
+HBounds enclose(const std::vector<EdgeData>& edges, const Fan& fan);
 
 }  // namespace fdml::detail

@@ -132,6 +132,8 @@ Location locate_in_ring(const Ring& ring, Point2 p, bool& inside) {
   const std::size_t n = ring.size();
   for (std::size_t i = 0, j = n - 1; i < n; j = i++) {
     const Point2 a = ring[j], b = ring[i];
+    // Exact comparisons of doubles skip the predicates for edges that are clearly irrelevant.
+    if ((a.y > p.y && b.y > p.y) || (a.y < p.y && b.y < p.y) || (a.x < p.x && b.x < p.x)) continue;
     if (on_segment(p, a, b)) return Location::Boundary;
     // Half-open crossing rule on exact comparisons: count edges crossing the ray to +x.
     if ((a.y > p.y) != (b.y > p.y)) {

@@ -1,0 +1,178 @@
+// Soundness of the enclosure of h∘g over a box: h at sample poses (exact ray shooting) must lie
+// in [hL, hU], for random boxes and for boxes built around discontinuities of h.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <numbers>
+
+#include "cspace/enclosure.hpp"
+#include "fdml/cspace/grid.hpp"
+#include "fdml/geometry/pose.hpp"
+#include "fdml/geometry/predicates.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+using detail::Fan;
+
+struct BoxSpec {
+  int n, i0, i1, j0, j1, k0, k1;  // inclusive cell ranges
+};
+
+struct Checker {
+  const Workspace& w;
+  const RayShooter& shooter;
+  std::vector<detail::EdgeData> edges;
+  long boxes = 0, samples = 0;
+  std::vector<double> leaf_widths;
+
+  Checker(const Workspace& ws, const RayShooter& s) : w(ws), shooter(s) {
+    RoundingGuard g;
+    edges = detail::make_edge_data(w);
+  }
+
+  // Checks the box; `forced` are extra poses (inside the box) that must be checked too.
+  void check(const BoxSpec& b, const Motion<double>& g, const HeadingTable& t, Rng& rng,
+             const std::vector<Pose<double>>& forced = {}) {
+    const Grid grid(w.bbox(), b.n);
+    detail::HBounds h;
+    {
+      RoundingGuard guard;
+      const Fan fan = detail::make_fan(t, Interval(grid.x_lo(b.i0), grid.x_hi(b.i1 + 1)),
+                                       Interval(grid.y_lo(b.j0), grid.y_hi(b.j1 + 1)), b.k0, b.k1, 0.0);
+      h = detail::enclose(edges, fan);
+    }
+    ++boxes;
+    const double x0 = grid.x_at(b.i0), x1 = grid.x_at(b.i1 + 1), y0 = grid.y_at(b.j0), y1 = grid.y_at(b.j1 + 1);
+    const double t0 = grid.theta_at(b.k0), t1 = grid.theta_at(b.k1 + 1);
+    int valid = 0;
+    auto test_pose = [&](const Pose<double>& q) {
+      if (w.locate({q.x, q.y}) != Location::Inside) return;
+      const Pose<double> s = compose(q, g);
+      if (w.locate({s.x, s.y}) == Location::Outside) return;
+      const double hv = shooter.h(s.x, s.y, s.theta);
+      ++samples;
+      ++valid;
+      const double slack = 1e-9 * (1 + hv);
+      ASSERT_GE(hv, h.lo - slack) << "pose " << q.x << " " << q.y << " " << q.theta << " box n=" << b.n << " ["
+                                     << b.i0 << "," << b.i1 << "]x[" << b.j0 << "," << b.j1 << "]x[" << b.k0 << ","
+                                     << b.k1 << "]";
+      ASSERT_LE(hv, h.hi + slack) << "pose " << q.x << " " << q.y << " " << q.theta << " box n=" << b.n << " ["
+                                     << b.i0 << "," << b.i1 << "]x[" << b.j0 << "," << b.j1 << "]x[" << b.k0 << ","
+                                     << b.k1 << "]";
+    };
+    for (const Pose<double>& q : forced) test_pose(q);
+    for (int s = 0; s < 64; ++s) {
+      // Corners and faces of the box are sampled too: that is where h jumps.
+      auto coord = [&](double lo, double hi) {
+        const double u = rng.uniform();
+        return u < 0.15 ? lo : u > 0.85 ? std::nextafter(hi, lo) : rng.uniform(lo, hi);
+      };
+      test_pose({coord(x0, x1), coord(y0, y1), coord(t0, t1)});
+    }
+    if (valid > 0 && b.n >= 128 && b.i0 == b.i1 && b.j0 == b.j1 && b.k0 == b.k1) leaf_widths.push_back(h.hi - h.lo);
+  }
+};
+
+std::vector<Workspace> scenes() { return test::test_scenes(); }
+
+TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
+  long total_boxes = 0, total_samples = 0;
+  for (const Workspace& w : scenes()) {
+    const RayShooter shooter(w);
+    Checker c(w, shooter);
+    Rng rng(7);
+    for (int m = 0; m < 6; ++m) {
+      const Motion<double> g = m < 3 ? Motion<double>{0, 0, m * std::numbers::pi / 4}
+                                     : Motion<double>{rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-3, 3)};
+      for (int n : {8, 32, 128, 512}) {
+        const HeadingTable t = make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0);
+        for (int b = 0; b < 700; ++b) {
+          // Sizes from single voxels to a quarter of the grid, biased to small boxes.
+          auto range = [&](int& lo, int& hi) {
+            const int len = std::max(1, static_cast<int>(std::pow(n / 4.0, rng.uniform())));
+            lo = static_cast<int>(rng.next() % (n - len + 1));
+            hi = lo + len - 1;
+          };
+          BoxSpec s{n, 0, 0, 0, 0, 0, 0};
+          range(s.i0, s.i1);
+          range(s.j0, s.j1);
+          range(s.k0, s.k1);
+          c.check(s, g, t, rng);
+          if (HasFatalFailure()) return;
+        }
+      }
+    }
+    total_boxes += c.boxes;
+    total_samples += c.samples;
+    // Not trivially wide: leaf voxels at these resolutions bound h to well under the scene size.
+    std::sort(c.leaf_widths.begin(), c.leaf_widths.end());
+    ASSERT_FALSE(c.leaf_widths.empty());
+    const double median = c.leaf_widths[c.leaf_widths.size() / 2];
+    std::printf("%s: median leaf enclosure width %.3f (bbox %.2f x %.2f)\n", w.name().c_str(), median, w.bbox().width(), w.bbox().height());
+    EXPECT_LT(median, 0.1 * std::max(w.bbox().width(), w.bbox().height())) << w.name();
+  }
+  EXPECT_GE(total_boxes, 100000);
+  std::printf("%ld boxes, %ld sample poses checked\n", total_boxes, total_samples);
+}
+
+// Boxes around poses whose ray grazes a reflex vertex (reading the vertex or the wall behind),
+// and around rays along an edge; the exact grazing pose is among the checked poses.
+TEST(Enclosure, ContainsHAcrossDiscontinuities) {
+  long boxes = 0;
+  for (const Workspace& w : scenes()) {
+    const RayShooter shooter(w);
+    Checker c(w, shooter);
+    Rng rng(8);
+    std::vector<Point2> reflex;
+    for (const Ring& ring : w.rings())
+      for (std::size_t v = 0; v < ring.size(); ++v) {
+        const Point2 p = ring[(v + ring.size() - 1) % ring.size()], q = ring[v], r = ring[(v + 1) % ring.size()];
+        if (orientation(p, q, r) < 0) reflex.push_back(q);  // right turn with free space on the left
+      }
+    if (reflex.empty()) continue;
+    for (int trial = 0; trial < 3000; ++trial) {
+      const Point2 v = reflex[rng.next() % reflex.size()];
+      const Point2 p = test::random_point_in(w, rng);
+      const double phi = std::atan2(v.y - p.y, v.x - p.x);
+      const int n = std::array{16, 64, 256, 1024}[rng.next() % 4];
+      const Grid grid(w.bbox(), n);
+      const bool translate = rng.uniform() < 0.3;
+      const Motion<double> g{translate ? rng.uniform(-0.2, 0.2) : 0.0, translate ? rng.uniform(-0.2, 0.2) : 0.0,
+                             rng.uniform(-3, 3)};
+      // Choose the pose so that the sensor at q ⊕ g sits at p looking at v.
+      const double theta = wrap_angle(phi - g.dtheta);
+      const Pose<double> q{p.x - (g.dx * std::cos(theta) - g.dy * std::sin(theta)),
+                           p.y - (g.dx * std::sin(theta) + g.dy * std::cos(theta)), theta};
+      if (q.x < w.bbox().xmin || q.x >= w.bbox().xmax || q.y < w.bbox().ymin || q.y >= w.bbox().ymax) continue;
+      const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
+      const int r = static_cast<int>(rng.next() % 3);  // a voxel, or a few voxels around it
+      BoxSpec s{n, std::max(0, i - r), std::min(n - 1, i + r), std::max(0, j - r), std::min(n - 1, j + r),
+                std::max(0, k - r), std::min(n - 1, k + r)};
+      const HeadingTable t = make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0);
+      c.check(s, g, t, rng, {q});
+      if (HasFatalFailure()) return;
+    }
+    // Rays along edges: the sensor behind a vertex, looking along the edge.
+    for (int trial = 0; trial < 1000; ++trial) {
+      const Edge& e = w.edges()[rng.next() % w.edges().size()];
+      const double s_back = rng.uniform(0.01, 0.5);
+      const Pose<double> q{e.a.x - s_back * (e.b.x - e.a.x), e.a.y - s_back * (e.b.y - e.a.y),
+                           std::atan2(e.b.y - e.a.y, e.b.x - e.a.x)};
+      if (w.locate({q.x, q.y}) != Location::Inside) continue;
+      const int n = std::array{16, 64, 256}[rng.next() % 3];
+      const Grid grid(w.bbox(), n);
+      const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
+      const HeadingTable t = make_heading_table(n, 0, 0, 0, 0.0);
+      c.check(BoxSpec{n, i, i, j, j, k, k}, Motion<double>{0, 0, 0}, t, rng, {q});
+      if (HasFatalFailure()) return;
+    }
+    boxes += c.boxes;
+  }
+  EXPECT_GT(boxes, 10000);
+}
+
+}  // namespace
+}  // namespace fdml
