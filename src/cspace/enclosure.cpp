@@ -31,12 +31,14 @@ bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double
   const Interval fb = Interval(n.x) * bx + Interval(n.y) * by - c;
   if (fa.sup() < 0 && fb.sup() < 0) return false;
   if (fa.inf() >= 0 && fb.inf() >= 0) return true;
-  if (fa.sup() < 0 && fb.inf() > 0) {
-    const Interval s = -fa / (fb - fa);  // f(s) = fa + s(fb − fa) ≥ 0 ⇔ s ≥ −fa/(fb − fa)
-    s0 = std::max(s0, s.inf());
-  } else if (fb.sup() < 0 && fa.inf() > 0) {
-    const Interval s = fa / (fa - fb);
-    s1 = std::min(s1, s.sup());
+  // f(s) = fa + s(fb − fa). With fa certainly negative, f(s) ≥ 0 needs s ≥ |fa|/(|fa| + fb),
+  // which is smallest for the least |fa| and the largest fb; symmetrically at the other end.
+  if (fa.sup() < 0) {
+    const Interval na(-fa.sup());
+    s0 = std::max(s0, (na / (na + fb.sup())).inf());
+  } else if (fb.sup() < 0) {
+    const Interval nb(-fb.sup());
+    s1 = std::min(s1, (Interval(fa.sup()) / (Interval(fa.sup()) + nb)).sup());
   }
   return s0 <= s1;
 }
@@ -69,16 +71,11 @@ Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, doub
   }
   f.px = x;
   f.py = y;
-  // Narrow means the cone spans less than π/2, so the front half-plane below is valid.
+  // Narrow: the cone spans less than π/2, so it is convex and some box face bounds it behind.
   f.narrow = (k1 - k0 + 1) * t.cell_angle < 0.5 * M_PI;
   if (f.narrow) {
     f.cw = t.cw[k0];
     f.ccw = t.ccw[k1];
-    const Point2 m{f.cw.x + f.ccw.x, f.cw.y + f.ccw.y};
-    const Interval d1 = Interval(m.x) * f.cw.x + Interval(m.y) * f.cw.y;
-    const Interval d2 = Interval(m.x) * f.ccw.x + Interval(m.y) * f.ccw.y;
-    f.has_front = d1.inf() > 0 && d2.inf() > 0;
-    f.front = m;
   }
   return f;
 }
@@ -97,10 +94,13 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out) {
     const double cl = (Interval(nl.x) * f.px + Interval(nl.y) * f.py).inf();
     if (!clip(e.ax, e.ay, e.bx, e.by, nr, cr, s0, s1)) return false;
     if (!clip(e.ax, e.ay, e.bx, e.by, nl, cl, s0, s1)) return false;
-    if (f.has_front) {
-      const double cf = (Interval(f.front.x) * f.px + Interval(f.front.y) * f.py).inf();
-      if (!clip(e.ax, e.ay, e.bx, e.by, f.front, cf, s0, s1)) return false;
-    }
+    // The box faces whose normals lie in the polar cone: with the two cone edges, these are all
+    // the facets of P ⊕ Cone, so the clip is to the exact fan (and nested fans give nested clips).
+    const double px0 = f.px.inf(), px1 = f.px.sup(), py0 = f.py.inf(), py1 = f.py.sup();
+    if (f.cw.x >= 0 && f.ccw.x >= 0 && !clip(e.ax, e.ay, e.bx, e.by, {1, 0}, px0, s0, s1)) return false;
+    if (f.cw.x <= 0 && f.ccw.x <= 0 && !clip(e.ax, e.ay, e.bx, e.by, {-1, 0}, -px1, s0, s1)) return false;
+    if (f.cw.y >= 0 && f.ccw.y >= 0 && !clip(e.ax, e.ay, e.bx, e.by, {0, 1}, py0, s0, s1)) return false;
+    if (f.cw.y <= 0 && f.ccw.y <= 0 && !clip(e.ax, e.ay, e.bx, e.by, {0, -1}, -py1, s0, s1)) return false;
   }
   // Enclose the clipped piece's end points.
   const Interval dx = Interval(e.bx) - e.ax, dy = Interval(e.by) - e.ay;

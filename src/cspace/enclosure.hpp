@@ -24,8 +24,6 @@ struct Fan {
   Interval px, py;
   bool narrow = false;
   Point2 cw, ccw;     ///< valid when narrow
-  bool has_front = false;
-  Point2 front;       ///< m with m·v ≥ 0 for every v in the cone (valid when has_front)
 };
 
 /// The fan of a box of heading cells [k0, k1] and xy bounds, for one measurement's table.

@@ -1,0 +1,131 @@
+// Adaptive refinement against the dense per-voxel classification (DESIGN §3, "Adaptive = dense").
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <numbers>
+
+#include "fdml/cspace/grid.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
+#include "fdml/localize/localizer.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+struct Case {
+  std::string name;
+  std::vector<Motion<double>> motions;
+  double tolerance;
+  int max_outliers = 0;
+  double motion_tol_xy = 0, motion_tol_theta = 0;
+};
+
+std::vector<Case> cases() {
+  const double q = std::numbers::pi / 4;
+  return {
+      {"one reading", {{0, 0, 0}}, 0.02},
+      {"three rotations", {{0, 0, 0}, {0, 0, q}, {0, 0, 2 * q}}, 0.01},
+      {"six rotations", {{0, 0, 0}, {0, 0, q}, {0, 0, 2 * q}, {0, 0, 3 * q}, {0, 0, 4 * q}, {0, 0, 5 * q}}, 0.0},
+      {"translations", {{0, 0, 0}, {0.1, 0, q}, {0.1, 0.05, 3 * q}, {-0.05, 0.1, -q}}, 0.02},
+      {"outlier allowed", {{0, 0, 0}, {0, 0, q}, {0, 0, 2 * q}, {0, 0, 3 * q}}, 0.01, 1},
+      {"motion tolerance", {{0, 0, 0}, {0.1, 0, q}, {0, 0, 2 * q}}, 0.01, 0, 0.01, 0.01},
+  };
+}
+
+bool subset(const VoxelCloud& a, const VoxelCloud& b) {
+  return std::includes(b.keys().begin(), b.keys().end(), a.keys().begin(), a.keys().end());
+}
+
+TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
+  std::vector<Workspace> ws;
+  for (const char* f : {"lab_lidar.poly", "checkpoint.poly", "scene01.poly"}) ws.push_back(read_poly(test::map_path(f)));
+  SceneOptions holes;
+  holes.vertices = 24;
+  holes.holes = 3;
+  ws.push_back(generate_scene(21, holes));
+  long consistent_checked = 0, comparisons = 0;
+  for (const Workspace& w : ws) {
+    const Localizer L(w);
+    const RayShooter shooter(w);
+    Rng rng(99);
+    for (const Case& c : cases()) {
+      for (int n : {24, 32}) {
+        const Point2 p = test::random_point_in(w, rng);
+        const Pose<double> truth{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+        std::vector<Measurement> ms;
+        for (const Motion<double>& g : c.motions) {
+          Measurement m;
+          m.motion = g;
+          const Pose<double> s = compose(truth, g);
+          if (w.locate({s.x, s.y}) != Location::Inside) continue;
+          m.distance = shooter.h(s.x, s.y, s.theta) + rng.uniform(-c.tolerance, c.tolerance);
+          if (m.distance <= 0) continue;
+          ms.push_back(m);
+        }
+        if (ms.empty()) continue;
+        LocalizeOptions o;
+        o.resolution = n;
+        o.tolerance = c.tolerance;
+        o.max_outliers = c.max_outliers;
+        o.motion_tolerance_xy = c.motion_tol_xy;
+        o.motion_tolerance_theta = c.motion_tol_theta;
+        o.prune_edges = false;
+        const VoxelCloud dense = L.classify_dense(ms, o);
+        const VoxelCloud unpruned = L.localize(ms, o).cloud;
+        o.prune_edges = true;
+        const VoxelCloud pruned = L.localize(ms, o).cloud;
+        ++comparisons;
+        ASSERT_EQ(unpruned.keys(), dense.keys()) << w.name() << " / " << c.name << " n=" << n;
+        ASSERT_TRUE(subset(pruned, dense)) << w.name() << " / " << c.name << " n=" << n;
+        // Every voxel that holds a consistent pose is in both clouds: the truth, and samples
+        // drawn inside the dense cloud's voxels.
+        const Grid grid(w.bbox(), n);
+        std::vector<Pose<double>> probes{truth};
+        for (int s = 0; s < 1000 && !dense.empty(); ++s) {
+          const VoxelIndex v = VoxelCloud::index_of(dense.keys()[rng.next() % dense.size()]);
+          probes.push_back({grid.x_at(v.i + rng.uniform()), grid.y_at(v.j + rng.uniform()),
+                            grid.theta_at(v.k + rng.uniform())});
+        }
+        for (const Pose<double>& q : probes) {
+          if (w.locate({q.x, q.y}) != Location::Inside) continue;
+          int bad = 0;
+          bool valid = true;
+          for (const Measurement& m : ms) {
+            const Pose<double> s = compose(q, m.motion);
+            if (w.locate({s.x, s.y}) != Location::Inside) valid = false;
+            const double eps = c.tolerance + 1e-12;
+            if (std::abs(shooter.h(s.x, s.y, s.theta) - m.distance) > eps) ++bad;
+          }
+          if (!valid || bad > c.max_outliers || c.motion_tol_xy > 0) continue;
+          ++consistent_checked;
+          const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
+          ASSERT_TRUE(pruned.contains(i, j, k)) << w.name() << " / " << c.name << " n=" << n;
+          ASSERT_TRUE(dense.contains(i, j, k)) << w.name() << " / " << c.name << " n=" << n;
+        }
+      }
+    }
+  }
+  EXPECT_GE(comparisons, 40);
+  EXPECT_GT(consistent_checked, 200);
+  std::printf("%ld comparisons, %ld consistent poses checked\n", comparisons, consistent_checked);
+}
+
+TEST(Refine, OutputIsDeterministicAcrossRuns) {
+  const Localizer L(read_poly(test::map_path("checkpoint.poly")));
+  std::vector<Measurement> ms;
+  const double d[] = {3.1, 2.2, 5.0, 1.7};
+  for (int i = 0; i < 4; ++i) {
+    Measurement m;
+    m.motion = {0, 0, i * std::numbers::pi / 4};
+    m.distance = d[i];
+    ms.push_back(m);
+  }
+  LocalizeOptions o;
+  o.resolution = 128;
+  o.tolerance = 0.05;
+  const Result a = L.localize(ms, o);
+  for (int r = 0; r < 3; ++r) EXPECT_EQ(L.localize(ms, o).cloud.keys(), a.cloud.keys());
+}
+
+}  // namespace
+}  // namespace fdml
