@@ -31,6 +31,8 @@ MeasurementSet parse_measurements(const std::string& text, const std::string& na
     std::string what = e.what();
     if (const auto p = what.find("parse error"); p != std::string::npos) what = what.substr(p);
     throw IoError(name + ":" + std::to_string(line) + ": malformed JSON (" + what + ")");
+  } catch (const json::exception& e) {
+    throw IoError(name + ": malformed JSON (" + e.what() + ")");
   }
   const std::string f = name + ": ";
   if (!j.is_object()) throw InvalidMeasurement(f + "top level must be a JSON object");
