@@ -1,0 +1,227 @@
+// The localizer's result and the sensor model of DESIGN §6: each option stays certified (the
+// truth's voxel is in the cloud) and has the effect it should.
+#include <gtest/gtest.h>
+
+#include <numbers>
+
+#include "fdml/cspace/grid.hpp"
+#include "fdml/error.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
+#include "fdml/localize/localizer.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+constexpr double kStep = std::numbers::pi / 4;
+
+std::vector<Measurement> readings(const RayShooter& s, const Pose<double>& q, const std::vector<Motion<double>>& gs) {
+  std::vector<Measurement> ms;
+  for (const Motion<double>& g : gs) {
+    Measurement m;
+    m.motion = g;
+    const Pose<double> p = compose(q, g);
+    m.distance = s.h(p.x, p.y, p.theta);
+    ms.push_back(m);
+  }
+  return ms;
+}
+
+std::vector<Motion<double>> rotations(int k) {
+  std::vector<Motion<double>> g;
+  for (int i = 0; i < k; ++i) g.push_back({0, 0, i * kStep});
+  return g;
+}
+
+bool truth_in(const Result& r, const Workspace& w, const Pose<double>& q) {
+  const Grid g(w.bbox(), r.resolution);
+  return r.cloud.contains(g.cell_x(q.x), g.cell_y(q.y), g.cell_theta(q.theta));
+}
+
+class LabTest : public ::testing::Test {
+ protected:
+  Workspace w = read_poly(test::map_path("lab_lidar.poly"));
+  RayShooter shooter{w};
+  Localizer L{w};
+  Rng rng{17};
+  Pose<double> random_pose() {
+    const Point2 p = test::random_point_in(w, rng);
+    return {p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+  }
+};
+
+TEST_F(LabTest, SixReadingsGiveRankedEstimatesAroundTheTruth) {
+  int unique = 0;
+  for (int t = 0; t < 20; ++t) {
+    const Pose<double> q = random_pose();
+    LocalizeOptions o;
+    o.resolution = 200;
+    const Result r = L.localize(readings(shooter, q, rotations(6)), o);
+    ASSERT_TRUE(truth_in(r, w, q));
+    ASSERT_FALSE(r.estimates.empty());
+    ASSERT_EQ(r.estimates.size(), static_cast<std::size_t>(r.components));
+    unique += r.status == Status::Unique;
+    for (std::size_t i = 1; i < r.estimates.size(); ++i) EXPECT_LE(r.estimates[i - 1].loss, r.estimates[i].loss);
+    std::size_t voxels = 0;
+    bool in_some_box = false;
+    for (const Estimate& e : r.estimates) {
+      voxels += e.voxels;
+      EXPECT_GE(e.pose.x, e.box[0]);
+      EXPECT_LE(e.pose.x, e.box[1]);
+      double dth = e.pose.theta - e.box[4];
+      while (dth < 0) dth += 2 * std::numbers::pi;
+      EXPECT_LE(dth, e.box[5] - e.box[4] + 1e-12);
+      in_some_box = in_some_box || (q.x >= e.box[0] && q.x <= e.box[1] && q.y >= e.box[2] && q.y <= e.box[3]);
+    }
+    EXPECT_EQ(voxels, r.cloud.size());
+    EXPECT_TRUE(in_some_box);
+    // Exact readings: the best estimate fits them at least as well as the voxel centre it started from.
+    EXPECT_LT(r.estimates[0].loss, 1e-2);
+  }
+  EXPECT_GE(unique, 15) << "six readings in the lab should usually pin the pose down";
+}
+
+TEST_F(LabTest, StatusInconsistentForImpossibleReadings) {
+  std::vector<Measurement> ms = readings(shooter, random_pose(), rotations(3));
+  for (Measurement& m : ms) m.distance = 50;  // longer than any ray in a 5.7 m room
+  LocalizeOptions o;
+  const Result r = L.localize(ms, o);
+  EXPECT_EQ(r.status, Status::Inconsistent);
+  EXPECT_TRUE(r.cloud.empty());
+  EXPECT_TRUE(r.estimates.empty());
+}
+
+TEST_F(LabTest, BudgetsAreReportedNotEmptyAnswers) {
+  const std::vector<Measurement> ms = readings(shooter, random_pose(), rotations(1));
+  LocalizeOptions o;
+  o.resolution = 512;
+  o.memory_budget_mib = 16;  // a 2-manifold at n = 512 needs far more
+  Result r = L.localize(ms, o);
+  EXPECT_EQ(r.status, Status::BudgetExceeded);
+  EXPECT_FALSE(r.message.empty());
+  o.memory_budget_mib = 2048;
+  o.time_budget_ms = 1;
+  r = L.localize(ms, o);
+  EXPECT_EQ(r.status, Status::BudgetExceeded);
+  EXPECT_NE(r.message.find("time"), std::string::npos);
+  o.resolution = 100000;
+  EXPECT_THROW(L.localize(ms, o), ResourceLimit);
+}
+
+TEST_F(LabTest, BadQueriesAreRejected) {
+  LocalizeOptions o;
+  EXPECT_THROW(L.localize({}, o), InvalidMeasurement);
+  std::vector<Measurement> ms = readings(shooter, random_pose(), rotations(2));
+  o.resolution = 3;
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  o.resolution = 64;
+  ms[0].distance = -1;
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  ms[0].distance = 1;
+  ms[1].motion.dx = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  ms[1].motion.dx = 0;
+  ms[1].distance = std::numeric_limits<double>::quiet_NaN();  // no return without a max range
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  ms[1].distance = 1;
+  o.tolerance = -0.1;
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+}
+
+TEST_F(LabTest, RelativeToleranceIsCertified) {
+  for (int t = 0; t < 30; ++t) {
+    const Pose<double> q = random_pose();
+    std::vector<Measurement> ms = readings(shooter, q, rotations(4));
+    for (Measurement& m : ms) m.distance *= 1 + rng.uniform(-0.02, 0.02);
+    LocalizeOptions o;
+    o.resolution = 128;
+    o.relative_tolerance = 0.0205;  // ε = 0.0205·d ≥ 0.02·h
+    ASSERT_TRUE(truth_in(L.localize(ms, o), w, q));
+  }
+}
+
+TEST_F(LabTest, NoReturnReadingsAreCertifiedAndConstrain) {
+  int constrained = 0;
+  for (int t = 0; t < 30; ++t) {
+    const Pose<double> q = random_pose();
+    std::vector<Measurement> ms = readings(shooter, q, rotations(4));
+    // The sensor's range is just below the longest reading: that one becomes "no return".
+    std::size_t longest = 0;
+    for (std::size_t i = 0; i < ms.size(); ++i)
+      if (ms[i].distance > ms[longest].distance) longest = i;
+    const double range = 0.9 * ms[longest].distance;
+    for (Measurement& m : ms) m.max_range = range;
+    ms[longest].distance = std::numeric_limits<double>::quiet_NaN();
+    LocalizeOptions o;
+    o.resolution = 96;
+    const Result with = L.localize(ms, o);
+    ASSERT_TRUE(truth_in(with, w, q));
+    std::vector<Measurement> without;
+    for (std::size_t i = 0; i < ms.size(); ++i)
+      if (i != longest) without.push_back(ms[i]);
+    const Result less = L.localize(without, o);
+    ASSERT_TRUE(std::includes(less.cloud.keys().begin(), less.cloud.keys().end(), with.cloud.keys().begin(),
+                              with.cloud.keys().end()));
+    constrained += with.cloud.size() < less.cloud.size();
+  }
+  EXPECT_GT(constrained, 20) << "a no-return reading should usually remove poses";
+}
+
+TEST_F(LabTest, OutliersAllowedKeepTheTruth) {
+  int lost_without = 0;
+  for (int t = 0; t < 30; ++t) {
+    const Pose<double> q = random_pose();
+    std::vector<Measurement> ms = readings(shooter, q, rotations(6));
+    ms[t % 6].distance += 0.7;  // e.g. a person walked through the beam
+    LocalizeOptions o;
+    o.resolution = 96;
+    o.tolerance = 0.005;
+    o.max_outliers = 1;
+    ASSERT_TRUE(truth_in(L.localize(ms, o), w, q));
+    o.max_outliers = 0;
+    lost_without += !truth_in(L.localize(ms, o), w, q);
+  }
+  EXPECT_GT(lost_without, 20) << "without the outlier allowance the corrupted reading should exclude the truth";
+}
+
+TEST_F(LabTest, MotionToleranceIsCertified) {
+  for (int t = 0; t < 30; ++t) {
+    const Pose<double> q = random_pose();
+    std::vector<Motion<double>> nominal{{0, 0, 0}, {0.15, 0, kStep}, {0.15, 0.05, 2 * kStep}, {0, -0.1, 3 * kStep}};
+    std::vector<Motion<double>> actual = nominal;
+    for (std::size_t i = 1; i < actual.size(); ++i) {
+      actual[i].dx += rng.uniform(-0.007, 0.007);  // |error| ≤ 0.0099 < δxy
+      actual[i].dy += rng.uniform(-0.007, 0.007);
+      actual[i].dtheta += rng.uniform(-0.01, 0.01);
+    }
+    bool inside = true;
+    for (const Motion<double>& g : actual) {
+      const Pose<double> s = compose(q, g);
+      inside = inside && w.locate({s.x, s.y}) == Location::Inside;
+    }
+    if (!inside) continue;
+    std::vector<Measurement> ms = readings(shooter, q, actual);
+    for (std::size_t i = 0; i < ms.size(); ++i) ms[i].motion = nominal[i];
+    LocalizeOptions o;
+    o.resolution = 96;
+    o.motion_tolerance_xy = 0.01;
+    o.motion_tolerance_theta = 0.01;
+    ASSERT_TRUE(truth_in(L.localize(ms, o), w, q)) << t;
+  }
+}
+
+TEST(Localizer, SquareRoomIsAmbiguous) {
+  const Workspace w = read_poly(test::map_path("square_room_2m.poly"));
+  const RayShooter s(w);
+  const Localizer L(w);
+  LocalizeOptions o;
+  o.resolution = 64;
+  const Pose<double> q{0.6, 0.7, 0.3};
+  const Result r = L.localize(readings(s, q, rotations(6)), o);
+  EXPECT_EQ(r.status, Status::Ambiguous);
+  EXPECT_GE(r.components, 4) << "a square has four symmetric poses";
+  EXPECT_TRUE(truth_in(r, w, q));
+}
+
+}  // namespace
+}  // namespace fdml
