@@ -1,0 +1,146 @@
+// Verification suite (DESIGN §3 "Completeness"): on every shipped scene and on generated scenes
+// with holes, for random and adversarial poses, with and without bounded noise and with short
+// translations, the true pose's voxel is in the certified cloud in every trial.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <numbers>
+
+#include "fdml/cspace/grid.hpp"
+#include "fdml/geometry/predicates.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
+#include "fdml/localize/localizer.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+struct Scene {
+  Workspace w;
+  RayShooter shooter;
+  Localizer localizer;
+  std::vector<Point2> reflex;
+  explicit Scene(Workspace ws) : w(ws), shooter(w), localizer(w) {
+    for (const Ring& r : w.rings())
+      for (std::size_t v = 0; v < r.size(); ++v)
+        if (orientation(r[(v + r.size() - 1) % r.size()], r[v], r[(v + 1) % r.size()]) < 0) reflex.push_back(r[v]);
+  }
+};
+
+struct Stats {
+  long trials = 0, adversarial = 0;
+  std::map<int, std::vector<double>> fraction;  // per k: cloud voxels / n³
+  std::map<int, std::vector<int>> components;
+};
+
+int resolution_for(int k) { return k == 1 ? 40 : k == 2 ? 64 : 128; }
+
+// A pose whose first beam grazes a reflex vertex: the sensor sees the vertex itself first.
+bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
+  if (s.reflex.empty()) return false;
+  for (int tries = 0; tries < 50; ++tries) {
+    const Point2 v = s.reflex[rng.next() % s.reflex.size()];
+    const Point2 p = test::random_point_in(s.w, rng);
+    const double dist = std::hypot(v.x - p.x, v.y - p.y);
+    if (dist < 1e-3) continue;
+    const RayHit hit = s.shooter.shoot(p, Point2{v.x - p.x, v.y - p.y});
+    if (!hit.hit || std::abs(hit.distance - dist) > 1e-9 * (1 + dist)) continue;  // v not visible
+    q = {p.x, p.y, std::atan2(v.y - p.y, v.x - p.x)};
+    // The wall behind the vertex: the reading just past it on either side, whichever is longer.
+    behind = std::max(s.shooter.h(p.x, p.y, q.theta + 1e-7), s.shooter.h(p.x, p.y, q.theta - 1e-7));
+    return true;
+  }
+  return false;
+}
+
+void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool adversarial, Stats& st) {
+  Pose<double> q;
+  double behind = 0;
+  if (adversarial) {
+    if (!grazing_pose(s, rng, q, behind)) return;
+  } else {
+    const Point2 p = test::random_point_in(s.w, rng);
+    q = {p.x, p.y, rng.uniform(-kPi, kPi)};
+  }
+  const double sigma = noise ? std::array{0.002, 0.01, 0.03}[rng.next() % 3] : 0.0;
+  std::vector<Measurement> ms;
+  for (int i = 0; i < k; ++i) {
+    Measurement m;
+    m.motion = {0, 0, wrap_angle(i * kPi / 4)};
+    if (translate && i > 0) {
+      m.motion.dx = rng.uniform(-0.15, 0.15);
+      m.motion.dy = rng.uniform(-0.15, 0.15);
+    }
+    const Pose<double> sp = compose(q, m.motion);
+    if (s.w.locate({sp.x, sp.y}) != Location::Inside) {
+      m.motion.dx = m.motion.dy = 0;  // keep the sensor inside W
+    }
+    const Pose<double> sp2 = compose(q, m.motion);
+    m.distance = s.shooter.h(sp2.x, sp2.y, sp2.theta);
+    if (adversarial && i == 0 && rng.uniform() < 0.5) m.distance = behind;
+    m.distance += sigma > 0 ? rng.uniform(-sigma, sigma) : 0.0;
+    if (m.distance <= 1e-6) return;
+    ms.push_back(m);
+  }
+  LocalizeOptions o;
+  o.resolution = resolution_for(k);
+  o.tolerance = sigma;
+  const Result r = s.localizer.localize(ms, o);
+  ASSERT_NE(r.status, Status::BudgetExceeded);
+  const Grid g(s.w.bbox(), o.resolution);
+  const int i = g.cell_x(q.x), j = g.cell_y(q.y), kk = g.cell_theta(q.theta);
+  ASSERT_TRUE(r.cloud.contains(i, j, kk)) << s.w.name() << " pose " << q.x << " " << q.y << " " << q.theta << " k=" << k
+                                          << " noise " << sigma << " translate " << translate << " adversarial "
+                                          << adversarial;
+  ++st.trials;
+  st.adversarial += adversarial;
+  const double n3 = std::pow(static_cast<double>(o.resolution), 3);
+  st.fraction[k].push_back(r.cloud.size() / n3);
+  st.components[k].push_back(r.components);
+}
+
+TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
+  std::vector<Workspace> ws;
+  for (const std::string& f : test::shipped_maps()) ws.push_back(read_poly(test::map_path(f)));
+  ws.push_back(generate_scene(70));  // the paper's random scene
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SceneOptions o;
+    o.vertices = 40;
+    o.holes = 2 + static_cast<int>(seed);
+    ws.push_back(generate_scene(100 + seed, o));
+  }
+  Stats st;
+  Rng rng(2024);
+  for (const Workspace& w : ws) {
+    const Scene s(w);
+    for (int k : {1, 2, 3, 6})
+      for (int variant = 0; variant < 8; ++variant) {
+        const bool noise = variant & 1, translate = variant & 2, adversarial = variant & 4;
+        const int reps = k == 1 ? 4 : 9;
+        for (int rep = 0; rep < reps; ++rep) {
+          run_trial(s, rng, k, noise, translate, adversarial, st);
+          if (HasFatalFailure()) return;
+        }
+      }
+  }
+  EXPECT_GE(st.trials, 2000);
+  EXPECT_GE(st.adversarial, 500);
+  for (auto& [k, f] : st.fraction) {
+    std::sort(f.begin(), f.end());
+    auto& c = st.components[k];
+    std::sort(c.begin(), c.end());
+    std::printf("k=%d: %zu trials, cloud fraction of n^3 median %.2e max %.2e, components median %d max %d\n", k,
+                f.size(), f[f.size() / 2], f.back(), c[c.size() / 2], c.back());
+  }
+  std::printf("%ld trials (%ld adversarial), truth in the cloud in all of them\n", st.trials, st.adversarial);
+  // Not trivially large: with six readings the cloud is a tiny fraction of the configuration space.
+  const auto& f6 = st.fraction[6];
+  EXPECT_LT(f6[f6.size() / 2], 1e-4);
+  EXPECT_LT(f6.back(), 5e-3);
+}
+
+}  // namespace
+}  // namespace fdml
