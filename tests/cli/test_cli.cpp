@@ -1,0 +1,123 @@
+// The command-line contract of DESIGN §8, exercised through the real executable.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string out, err;
+};
+
+CliRun run_cli(const std::string& args) {
+  // ctest runs test cases in parallel processes: keep their files apart.
+  const std::string dir = ::testing::TempDir() + "/fdml_" + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  std::filesystem::create_directories(dir);
+  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
+  const std::string cmd = std::string(FDML_CLI) + " " + args + " >" + out + " 2>" + err + " </dev/null";
+  const int status = std::system(cmd.c_str());
+  auto slurp = [](const std::string& p) {
+    std::ifstream f(p);
+    std::stringstream s;
+    s << f.rdbuf();
+    return s.str();
+  };
+  return {WEXITSTATUS(status), slurp(out), slurp(err)};
+}
+
+std::string write_temp(const std::string& name, const std::string& text) {
+  const std::string dir = ::testing::TempDir() + "/fdml_" + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  std::filesystem::create_directories(dir);
+  const std::string p = dir + "/" + name;
+  std::ofstream(p) << text;
+  return p;
+}
+
+void expect_one_line_error(const CliRun& r, const std::string& fragment) {
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find(fragment), std::string::npos) << "'" << fragment << "' not in: " << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
+TEST(Cli, SimulateThenLocalizeFollowsTheContract) {
+  const CliRun sim = run_cli("simulate --map lab_lidar --seed 5 --noise 0.01");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const auto m = nlohmann::json::parse(sim.out);
+  ASSERT_EQ(m["measurements"].size(), 6u);
+  EXPECT_EQ(m["tolerance"], 0.01);
+  ASSERT_TRUE(m.contains("truth"));
+  const std::string mf = write_temp("m.json", sim.out), cf = ::testing::TempDir() + "/cloud.txt";
+  const CliRun loc = run_cli("localize --map lab_lidar --measurements " + mf + " --resolution 120 --json --cloud " + cf);
+  ASSERT_EQ(loc.code, 0) << loc.err;
+  const auto j = nlohmann::json::parse(loc.out);
+  for (const char* key : {"status", "mode", "resolution", "cloud_voxels", "components", "estimates", "timing_ms"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["mode"], "certified");
+  EXPECT_EQ(j["resolution"], 120);
+  ASSERT_GE(j["estimates"].size(), 1u);
+  for (const char* key : {"x", "y", "theta", "loss", "voxels"}) EXPECT_TRUE(j["estimates"][0].contains(key)) << key;
+  // The cloud file holds the truth and has the documented format.
+  std::ifstream f(cf);
+  std::string line;
+  std::size_t voxels = 0;
+  bool found = false, header = false;
+  const double tx = m["truth"][0], ty = m["truth"][1], tt = m["truth"][2];
+  while (std::getline(f, line)) {
+    if (line[0] == '#') {
+      header = true;
+      continue;
+    }
+    std::istringstream ls(line);
+    std::array<double, 6> b;
+    for (double& v : b) ASSERT_TRUE(ls >> v) << line;
+    ++voxels;
+    found = found || (b[0] <= tx && tx <= b[1] && b[2] <= ty && ty <= b[3] && b[4] <= tt && tt <= b[5]);
+  }
+  EXPECT_TRUE(header);
+  EXPECT_EQ(voxels, j["cloud_voxels"].get<std::size_t>());
+  EXPECT_TRUE(found) << "the truth is not in the exported cloud";
+}
+
+TEST(Cli, SimulateFromAPose) {
+  const CliRun sim = run_cli("simulate --map square-room --pose 0.5,1,0 --k 2 --step 3.141592653589793");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const auto m = nlohmann::json::parse(sim.out);
+  EXPECT_NEAR(m["measurements"][0]["distance"].get<double>(), 1.5, 1e-12);
+  EXPECT_NEAR(m["measurements"][1]["distance"].get<double>(), 0.5, 1e-12);
+}
+
+TEST(Cli, BadInputGetsOneLineNamingTheFileAndProblem) {
+  const std::string good = write_temp("good.json", R"({"measurements": [{"motion": [0,0,0], "distance": 1}]})");
+  expect_one_line_error(run_cli("localize --map nowhere.poly --measurements " + good), "nowhere.poly");
+  const std::string self = write_temp("bowtie.poly", "0 0\n2 2\n2 0\n0 2\n");
+  expect_one_line_error(run_cli("localize --map " + self + " --measurements " + good), "self-intersecting");
+  const std::string empty = write_temp("empty.poly", "");
+  expect_one_line_error(run_cli("localize --map " + empty + " --measurements " + good), "empty.poly");
+  expect_one_line_error(run_cli("localize --map " + ::testing::TempDir() + " --measurements " + good),
+                        "unsupported map format");
+  const std::string bad = write_temp("bad.json", R"({"measurements": [{"motion": [0,0,0], "distance": -2}]})");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + bad), "bad.json: measurements[0].distance");
+  const std::string broken = write_temp("broken.json", "{\"measurements\": [");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + broken), "broken.json:1: malformed JSON");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --resolution 2"), "resolution");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --resolution 100000"), "memory budget");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --mode fancy"), "unknown mode 'fancy'");
+  expect_one_line_error(run_cli("simulate --map lab --pose 100,100,0"), "not inside the workspace");
+  expect_one_line_error(run_cli("simulate --map lab --pose 1,x,0"), "--pose");
+}
+
+TEST(Cli, Demo) {
+  const CliRun r = run_cli("demo");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("status: unique"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("truth's voxel in the certified cloud: yes"), std::string::npos) << r.out;
+}
+
+}  // namespace
