@@ -100,6 +100,17 @@ void print_result(const Result& r, const std::optional<Pose<double>>& truth, con
                 e.box[1], e.box[2], e.box[3], e.box[4], e.box[5]);
   }
   if (r.estimates.size() > show) std::printf("... %zu more estimates\n", r.estimates.size() - show);
+  if (!r.estimates.empty()) {
+    // The true pose lies in one component's box; for the best estimate, how far it can be.
+    const Estimate& e = r.estimates[0];
+    const double ex = std::max(e.pose.x - e.box[0], e.box[1] - e.pose.x);
+    const double ey = std::max(e.pose.y - e.box[2], e.box[3] - e.pose.y);
+    double from_lo = angle_difference(e.pose.theta, e.box[4]);
+    if (from_lo < 0) from_lo += 2 * std::numbers::pi;
+    const double et = std::max(from_lo, e.box[5] - e.box[4] - from_lo);
+    std::printf("certified error bound of #1 (if the truth is in its component): |dx| <= %.4f m, |dy| <= %.4f m, "
+                "|dtheta| <= %.4f rad\n", ex, ey, std::abs(et));
+  }
   const double cw = box.width() / r.resolution, ch = box.height() / r.resolution;
   std::printf("voxel size: %.4f m x %.4f m x %.4f rad\n", cw, ch, 2 * std::numbers::pi / r.resolution);
   std::printf("time: %.1f ms (setup %.1f, classify %.1f, components %.1f, estimates %.1f)\n", r.timing.total_ms,
