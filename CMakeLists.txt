@@ -41,6 +41,7 @@ add_library(fdml
   src/cspace/enclosure.cpp
   src/cspace/refine.cpp
   src/cspace/dense.cpp
+  src/cspace/heuristic.cpp
   src/cloud/voxel_cloud.cpp
   src/localize/localizer.cpp
   src/io/poly.cpp

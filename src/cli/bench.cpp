@@ -1,23 +1,39 @@
-// `fdml bench`: query-time benchmark of the certified localizer (medians over seeded poses).
+// `fdml bench`: the paper's Section IV-D experiment (Table I, Fig. 2) for both modes, and a
+// query-time benchmark of the certified localizer (`--speed`).
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <sstream>
+#include <unistd.h>
 
 #include "cli/common.hpp"
 #include "fdml/cspace/grid.hpp"
+#include "fdml/geometry/scene_generator.hpp"
 
 namespace fdml::cli {
 namespace {
 
+using Clock = std::chrono::steady_clock;
+constexpr double kPi = std::numbers::pi;
+
 double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return std::nan("");
   std::sort(v.begin(), v.end());
   const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5));
   return v[i];
+}
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? std::nan("") : s / v.size();
 }
 
 long peak_rss_kib() {
@@ -28,49 +44,190 @@ long peak_rss_kib() {
   return -1;
 }
 
-}  // namespace
+// Linux resets the peak-RSS counter when 5 is written to clear_refs.
+void reset_peak_rss() { std::ofstream("/proc/self/clear_refs") << "5"; }
 
-int run_bench(int, const std::vector<std::string>& args) {
-  CLI::App app{"fdml bench"};
-  std::string map = "lab_lidar", resolutions = "200,256,512,1024", csv;
-  int poses = 20, k = 6, dense_n = 0;
-  app.add_option("--map", map);
-  app.add_option("--resolutions", resolutions);
-  app.add_option("--poses", poses);
-  app.add_option("--k", k);
-  app.add_option("--dense", dense_n, "also time the dense per-voxel classification at this n");
-  app.add_option("--csv", csv);
-  std::vector<std::string> rev(args.rbegin(), args.rend());
-  app.parse(rev);
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string t; std::getline(in, t, ',');)
+    if (!t.empty()) out.push_back(t);
+  return out;
+}
 
+// Paper's Fig. 2 bound UB(n) = 2·(3ρ/(4π))^(1/3)/n with ρ = 510; success below 2·UB(n).
+double ub(int n) { return 2 * std::cbrt(3 * 510.0 / (4 * kPi)) / n; }
+
+// Error in the unit cube: x by the width, y by the height, θ by 2π (wrapped).
+double unit_error(const Pose<double>& a, const Pose<double>& b, const BBox2& box) {
+  const double dx = (a.x - b.x) / box.width(), dy = (a.y - b.y) / box.height();
+  const double dt = angle_difference(a.theta, b.theta) / (2 * kPi);
+  return std::sqrt(dx * dx + dy * dy + dt * dt);
+}
+
+struct Cell {
+  std::string scene, mode;
+  int n = 0;
+  std::vector<double> w_err, l_err, estimates, time_ms;
+  int w_success = 0, l_success = 0, truth_in = 0, trials = 0, budget = 0;
+  long peak_kib = 0;
+};
+
+class Progress {
+ public:
+  explicit Progress(long total) : total_(total), start_(Clock::now()) {}
+  void step(const std::string& what) {
+    ++done_;
+    const double secs = std::chrono::duration<double>(Clock::now() - start_).count();
+    if (secs < 1 || !isatty(2)) return;
+    const int width = 30, filled = static_cast<int>(width * done_ / total_);
+    std::fprintf(stderr, "\r[%s%s] %3ld%%  %-40s eta %4.0fs", std::string(filled, '=').c_str(),
+                 std::string(width - filled, ' ').c_str(), 100 * done_ / total_, what.c_str(),
+                 secs / done_ * (total_ - done_));
+  }
+  ~Progress() {
+    if (isatty(2) && std::chrono::duration<double>(Clock::now() - start_).count() >= 1) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  long total_, done_ = 0;
+  Clock::time_point start_;
+};
+
+// A minimal SVG line chart.
+struct Series {
+  std::string name, colour;
+  std::vector<double> x, y;
+  bool dashed = false;
+};
+
+void write_chart(const std::string& path, const std::string& title, const std::string& ylabel,
+                 const std::vector<Series>& series, bool log_y) {
+  const double W = 640, H = 420, L = 70, R = 170, T = 40, B = 50;
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const Series& s : series)
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.y[i]) || (log_y && s.y[i] <= 0)) continue;
+      x0 = std::min(x0, s.x[i]);
+      x1 = std::max(x1, s.x[i]);
+      const double y = log_y ? std::log10(s.y[i]) : s.y[i];
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
+    }
+  if (x0 > x1) return;
+  if (!log_y) y0 = std::min(y0, 0.0);
+  if (y1 - y0 < 1e-12) y1 = y0 + 1;
+  if (x1 - x0 < 1e-12) x1 = x0 + 1;
+  auto px = [&](double x) { return L + (x - x0) / (x1 - x0) * (W - L - R); };
+  auto py = [&](double y) { return H - B - ((log_y ? std::log10(y) : y) - y0) / (y1 - y0) * (H - T - B); };
+  std::ofstream f(path);
+  f << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
+    << "\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
+  f << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">" << title << "</text>\n";
+  f << "<line x1=\"" << L << "\" y1=\"" << H - B << "\" x2=\"" << W - R << "\" y2=\"" << H - B << "\" stroke=\"black\"/>\n";
+  f << "<line x1=\"" << L << "\" y1=\"" << T << "\" x2=\"" << L << "\" y2=\"" << H - B << "\" stroke=\"black\"/>\n";
+  for (int t = 0; t <= 4; ++t) {
+    const double xv = x0 + t * (x1 - x0) / 4;
+    f << "<text x=\"" << px(xv) << "\" y=\"" << H - B + 16 << "\" text-anchor=\"middle\">" << std::lround(xv)
+      << "</text>\n";
+    const double yv = y0 + t * (y1 - y0) / 4;
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", log_y ? std::pow(10, yv) : yv);
+    const double yp = H - B - t * (H - T - B) / 4;
+    f << "<text x=\"" << L - 6 << "\" y=\"" << yp + 4 << "\" text-anchor=\"end\">" << buf << "</text>\n";
+    f << "<line x1=\"" << L << "\" y1=\"" << yp << "\" x2=\"" << W - R << "\" y2=\"" << yp
+      << "\" stroke=\"#ddd\"/>\n";
+  }
+  f << "<text x=\"" << (L + W - R) / 2 << "\" y=\"" << H - 12 << "\" text-anchor=\"middle\">resolution n</text>\n";
+  f << "<text transform=\"translate(16," << (T + H - B) / 2 << ") rotate(-90)\" text-anchor=\"middle\">" << ylabel
+    << "</text>\n";
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    const Series& se = series[s];
+    f << "<polyline fill=\"none\" stroke=\"" << se.colour << "\" stroke-width=\"2\""
+      << (se.dashed ? " stroke-dasharray=\"6,4\"" : "") << " points=\"";
+    for (std::size_t i = 0; i < se.x.size(); ++i)
+      if (std::isfinite(se.y[i]) && (!log_y || se.y[i] > 0)) f << px(se.x[i]) << "," << py(se.y[i]) << " ";
+    f << "\"/>\n";
+    const double ly = T + 10 + 18 * s;
+    f << "<line x1=\"" << W - R + 10 << "\" y1=\"" << ly << "\" x2=\"" << W - R + 30 << "\" y2=\"" << ly
+      << "\" stroke=\"" << se.colour << "\" stroke-width=\"2\"" << (se.dashed ? " stroke-dasharray=\"6,4\"" : "")
+      << "/>\n<text x=\"" << W - R + 35 << "\" y=\"" << ly + 4 << "\">" << se.name << "</text>\n";
+  }
+  f << "</svg>\n";
+}
+
+const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"};
+
+void write_plots(const std::string& dir, const std::vector<Cell>& cells) {
+  std::filesystem::create_directories(dir);
+  std::map<std::string, std::vector<const Cell*>> by;  // scene/mode → cells in n order
+  for (const Cell& c : cells) by[c.scene + " " + c.mode].push_back(&c);
+  std::vector<Series> err, time, succ;
+  int colour = 0;
+  std::vector<double> ns;
+  for (auto& [name, cs] : by) {
+    Series e{name, kColours[colour % 6]}, t{name, kColours[colour % 6]}, w{name + " W", kColours[colour % 6]},
+        l{name + " L", kColours[colour % 6]};
+    e.dashed = t.dashed = cs.front()->mode == "heuristic";
+    l.dashed = true;
+    for (const Cell* c : cs) {
+      e.x.push_back(c->n);
+      e.y.push_back(mean(c->w_err));
+      t.x.push_back(c->n);
+      t.y.push_back(percentile(c->time_ms, 0.5));
+      w.x.push_back(c->n);
+      w.y.push_back(100.0 * c->w_success / std::max(1, c->trials));
+      l.x.push_back(c->n);
+      l.y.push_back(100.0 * c->l_success / std::max(1, c->trials));
+      if (colour == 0) ns.push_back(c->n);
+    }
+    err.push_back(e);
+    time.push_back(t);
+    succ.push_back(w);
+    succ.push_back(l);
+    ++colour;
+  }
+  Series bound{"UB(n)", "black"};
+  bound.dashed = true;
+  for (double n : ns) {
+    bound.x.push_back(n);
+    bound.y.push_back(ub(static_cast<int>(n)));
+  }
+  err.push_back(bound);
+  write_chart(dir + "/fig2a_error.svg", "Mean W-error vs n (unit cube), with the bound UB(n)", "W-error", err, true);
+  write_chart(dir + "/fig2b_time.svg", "Median query time vs n", "time per query (ms)", time, true);
+  write_chart(dir + "/success.svg", "W-success (solid) and L-success (dashed) vs n", "success rate (%)", succ, false);
+}
+
+int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n,
+              const std::string& csv) {
   Workspace w = load_workspace(map);
   std::vector<MeasurementSet> sets;
   for (int s = 0; s < poses; ++s)
-    sets.push_back(simulate_readings(w, random_pose(w, 1000 + s), k, std::numbers::pi / 4, 0, 0, s));
+    sets.push_back(simulate_readings(w, random_pose(w, 1000 + s), k, kPi / 4, 0, 0, s));
   const std::string name = w.name();
   const std::size_t nedges = w.edges().size();
   Localizer L(std::move(w));
-  std::vector<int> ns;
-  std::stringstream rs(resolutions);
-  for (std::string t; std::getline(rs, t, ',');) ns.push_back(std::stoi(t));
-  std::printf("scene %s (%zu edges), k = %d, %d poses\n", name.c_str(), nedges, k, poses);
+  std::printf("scene %s (%zu edges), k = %d, %d poses, certified mode\n", name.c_str(), nedges, k, poses);
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
-              "truth%", "rss_MiB");
+              "truth%", "peak_MiB");
   std::ofstream out;
   if (!csv.empty()) {
     out.open(csv);
     out << "scene,n,median_ms,p90_ms,max_ms,median_boxes,median_voxels,truth_rate,peak_rss_mib\n";
   }
-  for (int n : ns) {
+  for (const std::string& ns : split(resolutions)) {
+    const int n = std::stoi(ns);
     std::vector<double> t, boxes, voxels;
     int truth_in = 0;
     LocalizeOptions o;
     o.resolution = n;
+    reset_peak_rss();
     L.localize(sets[0].measurements, o);  // warm the per-resolution cache, as a robot would
     for (const MeasurementSet& s : sets) {
-      const auto t0 = std::chrono::steady_clock::now();
+      const auto t0 = Clock::now();
       const Result r = L.localize(s.measurements, o);
-      t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      t.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
       boxes.push_back(static_cast<double>(r.boxes_classified));
       voxels.push_back(static_cast<double>(r.cloud.size()));
       const Grid g(L.workspace().bbox(), n);
@@ -87,15 +244,133 @@ int run_bench(int, const std::vector<std::string>& args) {
   if (dense_n > 0) {
     LocalizeOptions o;
     o.resolution = dense_n;
-    const auto t0 = std::chrono::steady_clock::now();
+    const auto t0 = Clock::now();
     const VoxelCloud dense = L.classify_dense(sets[0].measurements, o);
-    const double td = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    const auto t1 = std::chrono::steady_clock::now();
+    const double td = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    const auto t1 = Clock::now();
     const Result r = L.localize(sets[0].measurements, o);
-    const double ta = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+    const double ta = std::chrono::duration<double, std::milli>(Clock::now() - t1).count();
     std::printf("dense n = %d: %.1f ms (%zu voxels); adaptive %.2f ms (%zu voxels); ratio %.0fx\n", dense_n, td,
                 dense.size(), ta, r.cloud.size(), td / ta);
   }
+  return 0;
+}
+
+}  // namespace
+
+int run_bench(int, const std::vector<std::string>& args) {
+  CLI::App app{"fdml bench"};
+  std::string scenes = "square-room,lab,floor-plan,random", resolutions = "50,75,100,125,150,175,200",
+              modes = "certified,heuristic", csv, plots;
+  int trials = 100, k = 6, dense_n = 0;
+  std::uint64_t seed = 1;
+  bool quick = false, speed = false;
+  std::string map = "lab";
+  app.add_option("--scenes", scenes, "comma-separated: square-room, lab, floor-plan, random, or map files");
+  app.add_option("--resolutions", resolutions, "comma-separated n values");
+  app.add_option("--trials", trials, "trials per cell");
+  app.add_option("--k", k, "readings per trial");
+  app.add_option("--modes", modes, "certified,heuristic");
+  app.add_option("--seed", seed, "seed of poses and random scenes");
+  app.add_option("--csv", csv, "write the per-cell table as CSV");
+  app.add_option("--plots", plots, "write SVG plots into this folder");
+  app.add_flag("--quick", quick, "a small grid (n = 50, 100; 3 trials) for CI");
+  app.add_flag("--speed", speed, "query-time benchmark of the certified mode instead");
+  app.add_option("--map", map, "--speed: the scene");
+  app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)");
+  app.add_option("--dense", dense_n, "--speed: also time the dense classification at this n");
+  std::vector<std::string> rev(args.rbegin(), args.rend());
+  try {
+    app.parse(rev);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  if (speed) {
+    const bool default_res = resolutions == "50,75,100,125,150,175,200";
+    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, trials == 100 ? 20 : trials, k, dense_n, csv);
+  }
+  if (quick) {
+    resolutions = "50,100";
+    trials = 3;
+  }
+  const std::vector<std::string> scene_list = split(scenes), mode_list = split(modes), res_list = split(resolutions);
+  std::vector<Cell> cells;
+  Progress progress(static_cast<long>(scene_list.size()) * res_list.size() * mode_list.size() * trials);
+  for (const std::string& scene : scene_list) {
+    const bool random = scene == "random";
+    std::unique_ptr<Localizer> fixed;
+    if (!random) fixed = std::make_unique<Localizer>(load_workspace(scene));
+    for (const std::string& rs : res_list) {
+      const int n = std::stoi(rs);
+      for (const std::string& mode : mode_list) {
+        Cell c;
+        c.scene = scene;
+        c.mode = mode;
+        c.n = n;
+        reset_peak_rss();
+        for (int t = 0; t < trials; ++t) {
+          // The same poses (and random scenes) for every n and mode.
+          const std::uint64_t s = seed * 1000003 + static_cast<std::uint64_t>(t);
+          std::unique_ptr<Localizer> fresh;
+          if (random) fresh = std::make_unique<Localizer>(generate_scene(s));
+          const Localizer& L = random ? *fresh : *fixed;
+          const Workspace& w = L.workspace();
+          const MeasurementSet set = simulate_readings(w, random_pose(w, s), k, kPi / 4, 0, 0, s);
+          LocalizeOptions o;
+          o.resolution = n;
+          o.mode = mode == "heuristic" ? Mode::Heuristic : Mode::Certified;
+          const auto t0 = Clock::now();
+          const Result r = L.localize(set.measurements, o);
+          c.time_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+          ++c.trials;
+          if (r.status == Status::BudgetExceeded) ++c.budget;
+          const Grid g(w.bbox(), n);
+          c.truth_in += r.cloud.contains(g.cell_x(set.truth->x), g.cell_y(set.truth->y), g.cell_theta(set.truth->theta));
+          c.estimates.push_back(static_cast<double>(r.estimates.size()));
+          if (!r.estimates.empty()) {
+            double best = 1e300;
+            for (const Estimate& e : r.estimates) best = std::min(best, unit_error(e.pose, *set.truth, w.bbox()));
+            const double lerr = unit_error(r.estimates[0].pose, *set.truth, w.bbox());
+            c.w_err.push_back(best);
+            c.l_err.push_back(lerr);
+            c.w_success += best < 2 * ub(n);
+            c.l_success += lerr < 2 * ub(n);
+          }
+          progress.step(scene + " n=" + rs + " " + mode);
+        }
+        c.peak_kib = peak_rss_kib();
+        cells.push_back(std::move(c));
+      }
+    }
+  }
+  std::printf("%-12s %-10s %4s %7s %7s %9s %9s %7s %8s %10s %10s %9s\n", "scene", "mode", "n", "W-succ", "L-succ",
+              "W-error", "estimates", "truth", "budget", "median_ms", "p95_ms", "peak_MiB");
+  for (const Cell& c : cells)
+    std::printf("%-12s %-10s %4d %6.1f%% %6.1f%% %9.4f %9.2f %6.1f%% %8d %10.2f %10.2f %9.1f\n", c.scene.c_str(),
+                c.mode.c_str(), c.n, 100.0 * c.w_success / c.trials, 100.0 * c.l_success / c.trials, mean(c.w_err),
+                mean(c.estimates), 100.0 * c.truth_in / c.trials, c.budget, percentile(c.time_ms, 0.5),
+                percentile(c.time_ms, 0.95), c.peak_kib / 1024.0);
+  // Certified vs heuristic speed, per scene and n, from this run.
+  std::map<std::pair<std::string, int>, std::map<std::string, double>> med;
+  for (const Cell& c : cells) med[{c.scene, c.n}][c.mode] = percentile(c.time_ms, 0.5);
+  bool header = false;
+  for (const auto& [key, m] : med)
+    if (m.count("certified") && m.count("heuristic")) {
+      if (!header) std::printf("\nspeed ratio heuristic/certified (median query time, this run):\n");
+      header = true;
+      std::printf("%-12s n=%4d  %8.1fx\n", key.first.c_str(), key.second, m.at("heuristic") / m.at("certified"));
+    }
+  if (!csv.empty()) {
+    std::ofstream out(csv);
+    out << "scene,mode,n,trials,w_success,l_success,mean_w_error,mean_estimates,truth_in_cloud,budget_exceeded,"
+           "median_ms,p95_ms,peak_rss_mib,ub\n";
+    for (const Cell& c : cells)
+      out << c.scene << "," << c.mode << "," << c.n << "," << c.trials << "," << 1.0 * c.w_success / c.trials << ","
+          << 1.0 * c.l_success / c.trials << "," << mean(c.w_err) << "," << mean(c.estimates) << ","
+          << 1.0 * c.truth_in / c.trials << "," << c.budget << "," << percentile(c.time_ms, 0.5) << ","
+          << percentile(c.time_ms, 0.95) << "," << c.peak_kib / 1024.0 << "," << ub(c.n) << "\n";
+  }
+  if (!plots.empty()) write_plots(plots, cells);
   return 0;
 }
 

@@ -9,6 +9,7 @@
 #include <mutex>
 #include <numbers>
 
+#include "cspace/heuristic.hpp"
 #include "cspace/refine.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
@@ -144,7 +145,8 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
       if (m.distance <= 0) throw InvalidMeasurement(where + ".distance: must be > 0");
     }
   }
-  if (o.mode == Mode::Heuristic) throw InvalidMeasurement("mode: 'heuristic' is not available yet in this build");
+  if (o.mode == Mode::Heuristic && (o.max_outliers > 0 || o.motion_tolerance_xy > 0 || o.motion_tolerance_theta > 0))
+    throw InvalidMeasurement("mode: 'heuristic' supports neither max_outliers nor motion tolerances (use certified)");
 }
 
 }  // namespace
@@ -180,7 +182,9 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   validate(rs, o);
   const int n = o.resolution;
   const double budget = o.memory_budget_mib * 1024 * 1024;
-  const double fixed = CellMask::bytes_needed(n) + 64.0 * n * rs.size() * (std::log2(n) + 4);
+  const double fixed = o.mode == Mode::Heuristic
+                           ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
+                           : CellMask::bytes_needed(n) + 64.0 * n * rs.size() * (std::log2(n) + 4);
   if (fixed > budget)
     throw ResourceLimit("resolution " + std::to_string(n) + " needs " + std::to_string(static_cast<long>(fixed / 1048576)) +
                         " MiB for its tables, over the memory budget of " +
@@ -189,22 +193,44 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   res.mode = o.mode;
   res.resolution = n;
   const auto gd = impl_->grid_for(n);
-  const detail::Problem p = impl_->problem(rs, o, *gd);
-  res.timing.setup_ms = ms_since(t0);
-
-  const auto t1 = Clock::now();
-  detail::RefineLimits lim;
-  lim.max_voxels = static_cast<std::uint64_t>((budget - fixed) / kBytesPerVoxel);
-  lim.deadline = t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000));
-  detail::RefineStats st;
-  res.cloud = VoxelCloud(n, detail::refine(p, lim, st));
-  res.boxes_classified = st.boxes;
-  res.timing.classify_ms = ms_since(t1);
-  if (st.budget_exceeded) {
+  const auto deadline = t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000));
+  bool over_budget = false;
+  std::string why;
+  if (o.mode == Mode::Heuristic) {
+    std::vector<detail::HeuristicReading> hr;
+    for (const Measurement& m : rs) {
+      const double eps = (std::isnan(m.tolerance) ? o.tolerance : m.tolerance) +
+                         (m.no_return() ? 0.0 : o.relative_tolerance * m.distance);
+      hr.push_back(m.no_return() ? detail::HeuristicReading{m.motion, m.max_range - eps, std::numeric_limits<double>::infinity()}
+                                 : detail::HeuristicReading{m.motion, m.distance - eps, m.distance + eps});
+    }
+    res.timing.setup_ms = ms_since(t0);
+    const auto t1 = Clock::now();
+    detail::HeuristicStats hs;
+    res.cloud = VoxelCloud(n, detail::classify_heuristic(impl_->w, impl_->shooter, gd->grid, hr, deadline, hs));
+    res.boxes_classified = hs.corners;
+    res.timing.classify_ms = ms_since(t1);
+    over_budget = hs.budget_exceeded;
+    why = "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded";
+  } else {
+    const detail::Problem p = impl_->problem(rs, o, *gd);
+    res.timing.setup_ms = ms_since(t0);
+    const auto t1 = Clock::now();
+    detail::RefineLimits lim;
+    lim.max_voxels = static_cast<std::uint64_t>((budget - fixed) / kBytesPerVoxel);
+    lim.deadline = deadline;
+    detail::RefineStats st;
+    res.cloud = VoxelCloud(n, detail::refine(p, lim, st));
+    res.boxes_classified = st.boxes;
+    res.timing.classify_ms = ms_since(t1);
+    over_budget = st.budget_exceeded;
+    why = Clock::now() > lim.deadline ? "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded"
+                                      : "memory budget exceeded: the cloud would exceed " +
+                                            std::to_string(lim.max_voxels) + " voxels";
+  }
+  if (over_budget) {
     res.status = Status::BudgetExceeded;
-    res.message = Clock::now() > lim.deadline ? "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded"
-                                              : "memory budget exceeded: the cloud would exceed " +
-                                                    std::to_string(lim.max_voxels) + " voxels";
+    res.message = why;
     res.timing.total_ms = ms_since(t0);
     return res;
   }
@@ -264,9 +290,29 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     const double th0 = -std::numbers::pi + k_first * ct;
     e.box = {b.xmin + a.i0 * b.width() / n, b.xmin + (a.i1 + 1) * b.width() / n,
              b.ymin + a.j0 * b.height() / n, b.ymin + (a.j1 + 1) * b.height() / n, th0, th0 + k_count * ct};
-    e.pose = {a.sx / a.count, a.sy / a.count, std::atan2(a.ss, a.sc)};
-    e.loss = impl_->loss(e.pose, rs);
+    e.pose = {a.sx / a.count, a.sy / a.count, std::atan2(a.ss, a.sc)};  // centre, circular mean in θ
   }
+  // Seed each component's estimate with the best of its centre and (a sample of) its voxel
+  // centres: a long or curved component's centre can sit far from where the readings fit.
+  std::vector<std::vector<std::uint32_t>> members(res.components);
+  for (std::size_t v = 0; v < res.cloud.size(); ++v) members[label[v]].push_back(static_cast<std::uint32_t>(v));
+  const std::size_t per_component =
+      std::max<std::size_t>(8, 20000 / std::max<std::size_t>(1, static_cast<std::size_t>(res.components)));
+  tbb::parallel_for(0, res.components, [&](int c) {
+    Estimate& e = res.estimates[c];
+    e.loss = impl_->loss(e.pose, rs);
+    const auto& mem = members[c];
+    const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
+    for (std::size_t t = 0; t < mem.size(); t += stride) {
+      const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
+      const Pose<double> q{gd->grid.x_at(idx.i + 0.5), gd->grid.y_at(idx.j + 0.5), gd->grid.theta_at(idx.k + 0.5)};
+      const double l = impl_->loss(q, rs);
+      if (l < e.loss) {
+        e.loss = l;
+        e.pose = q;
+      }
+    }
+  });
   // Local least squares (pattern search inside the component's box) for the best candidates.
   std::vector<int> order(res.components);
   for (int c = 0; c < res.components; ++c) order[c] = c;
@@ -274,7 +320,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const int nref = std::min<int>(o.refine_estimates, res.components);
   tbb::parallel_for(0, nref, [&](int r) {
     Estimate& e = res.estimates[order[r]];
-    double step[3] = {0.25 * (e.box[1] - e.box[0]), 0.25 * (e.box[3] - e.box[2]), 0.25 * (e.box[5] - e.box[4])};
+    double step[3] = {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct};  // half a voxel
     Pose<double> q = e.pose;
     double l = e.loss;
     for (int it = 0; it < 24; ++it) {

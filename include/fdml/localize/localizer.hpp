@@ -69,7 +69,7 @@ struct Result {
   int components = 0;
   std::vector<Estimate> estimates;  ///< sorted by loss
   Timing timing;
-  std::uint64_t boxes_classified = 0;
+  std::uint64_t boxes_classified = 0;  ///< certified: boxes classified; heuristic: corners sampled
   std::string message;              ///< why, for BudgetExceeded
 };
 
