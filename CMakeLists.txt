@@ -26,7 +26,7 @@ find_library(GMPXX_LIBRARY gmpxx REQUIRED)
 find_path(MPFI_INCLUDE_DIR mpfi.h REQUIRED)
 
 # The interval code needs the compiler to respect the dynamic rounding mode.
-set(FDML_STRICT_FP_FLAGS -frounding-math -fno-fast-math)
+set(FDML_STRICT_FP_FLAGS -frounding-math -fno-fast-math -ffp-contract=off)
 
 add_library(fdml
   src/error.cpp
@@ -48,6 +48,7 @@ add_library(fdml
   src/io/wkt.cpp
   src/io/measurements_json.cpp
   src/io/result_json.cpp
+  src/io/render.cpp
 )
 add_library(fdml::fdml ALIAS fdml)
 target_include_directories(fdml PUBLIC
@@ -63,6 +64,33 @@ target_include_directories(fdml_cli PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(fdml_cli PRIVATE fdml::fdml CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(fdml_cli PRIVATE -Wall -Wextra)
 target_compile_definitions(fdml_cli PRIVATE FDML_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+
+if(FDML_WITH_PYTHON)
+  find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(fdml_python src/python/module.cpp)
+  set_target_properties(fdml_python PROPERTIES OUTPUT_NAME fdml LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
+  target_link_libraries(fdml_python PRIVATE fdml::fdml)
+endif()
+
+# Install: headers, library, executable and a relocatable package config.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS fdml EXPORT fdmlTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS fdml_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/fdml DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(FDML_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/fdml)
+install(EXPORT fdmlTargets NAMESPACE fdml:: DESTINATION ${FDML_CMAKE_DIR})
+if(NOT DEFINED BUILD_SHARED_LIBS)
+  set(BUILD_SHARED_LIBS OFF)
+endif()
+configure_package_config_file(cmake/fdmlConfig.cmake.in ${PROJECT_BINARY_DIR}/fdmlConfig.cmake
+  INSTALL_DESTINATION ${FDML_CMAKE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/fdmlConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/fdmlConfig.cmake ${PROJECT_BINARY_DIR}/fdmlConfigVersion.cmake
+  DESTINATION ${FDML_CMAKE_DIR})
 
 if(FDML_BUILD_TESTS)
   enable_testing()

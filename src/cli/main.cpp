@@ -15,6 +15,7 @@
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 #include "fdml/io/map.hpp"
+#include "fdml/io/render.hpp"
 #include "fdml/cspace/grid.hpp"
 
 namespace fdml::cli {
@@ -117,6 +118,41 @@ void print_result(const Result& r, const std::optional<Pose<double>>& truth, con
               r.timing.setup_ms, r.timing.classify_ms, r.timing.components_ms, r.timing.estimates_ms);
 }
 
+// Localizes, adds one single-reading cloud per reading (at a resolution kept small: a single
+// reading's preimage is a thick surface), and writes the picture by its extension.
+std::string write_picture(const Localizer& L, const MeasurementSet& set, const LocalizeOptions& o, const Result& r,
+                          const std::string& out, int preimage_n) {
+  RenderInput in;
+  in.workspace = &L.workspace();
+  in.cloud = r.cloud;
+  in.estimates = r.estimates;
+  in.truth = set.truth;
+  in.title = "fdml: " + std::string(to_string(r.status)) + ", n = " + std::to_string(r.resolution);
+  for (const Measurement& m : set.measurements) {
+    LocalizeOptions one = o;
+    one.resolution = preimage_n;
+    one.mode = Mode::Certified;
+    one.max_outliers = 0;
+    const Result single = L.localize({m}, one);
+    in.preimages.push_back(single.status == Status::BudgetExceeded ? VoxelCloud() : single.cloud);
+  }
+  const std::string ext = std::filesystem::path(out).extension().string();
+  if (ext == ".ply") write_text_file(out, render_ply(in));
+  else if (ext == ".obj") write_text_file(out, render_obj(in));
+  else if (ext == ".svg" || ext == ".png") {
+    const std::string svg = ext == ".svg" ? out : out.substr(0, out.size() - 4) + ".svg";
+    write_text_file(svg, render_svg(in));
+    const std::string png = svg.substr(0, svg.size() - 4) + ".png";
+    const bool have_png = svg_to_png(svg, png);
+    if (ext == ".png" && !have_png)
+      throw IoError(out + ": PNG output needs rsvg-convert (Debian package librsvg2-bin); the SVG is at " + svg);
+    return have_png ? svg + " and " + png : svg;
+  } else {
+    throw IoError(out + ": unknown picture format '" + ext + "' (expected .svg, .png, .ply or .obj)");
+  }
+  return out;
+}
+
 LocalizeOptions options_for(const MeasurementSet& set) {
   LocalizeOptions o;
   o.tolerance = set.tolerance;
@@ -186,6 +222,18 @@ int main(int argc, char** argv) {
   gen->add_option("--radius", so.mean_radius, "mean radius");
   gen->add_option("--out", gen_out, "output .poly file (default: stdout)");
 
+  // render
+  auto* ren = app.add_subcommand("render", "draw the workspace, preimages, cloud and estimates");
+  std::string ren_map, ren_meas, ren_out, ren_mode = "certified", view = "2d";
+  int ren_n = 200, ren_pre = 64;
+  ren->add_option("--map", ren_map, "map file or bundled scene name")->required();
+  ren->add_option("--measurements", ren_meas, "measurement JSON")->required();
+  ren->add_option("--resolution", ren_n, "grid cells per axis");
+  ren->add_option("--mode", ren_mode, "certified | heuristic");
+  ren->add_option("--view", view, "2d (SVG/PNG) or 3d (PLY/OBJ)");
+  ren->add_option("--preimage-resolution", ren_pre, "resolution of the single-reading clouds");
+  ren->add_option("--out", ren_out, "PIC.svg, PIC.png, cloud.ply or cloud.obj")->required();
+
   // bench
   auto* bench = app.add_subcommand("bench", "speed benchmark of the certified localizer");
   bench->allow_extras();
@@ -247,6 +295,23 @@ int main(int argc, char** argv) {
       const VoxelIndex t{Grid(box, demo_n).cell_x(truth.x), Grid(box, demo_n).cell_y(truth.y),
                          Grid(box, demo_n).cell_theta(truth.theta)};
       std::printf("truth's voxel in the certified cloud: %s\n", r.cloud.contains(t.i, t.j, t.k) ? "yes" : "NO");
+      std::printf("picture: %s\n", write_picture(L, s, o, r, "fdml-demo.svg", 64).c_str());
+      return 0;
+    }
+    if (*ren) {
+      Workspace w = load_workspace(ren_map);
+      const MeasurementSet set = read_measurements(ren_meas);
+      LocalizeOptions o = options_for(set);
+      o.resolution = ren_n;
+      if (ren_mode == "heuristic") o.mode = Mode::Heuristic;
+      else if (ren_mode != "certified") throw InvalidMeasurement("--mode: unknown mode '" + ren_mode + "'");
+      const std::string ext = std::filesystem::path(ren_out).extension().string();
+      if (view == "3d" && ext != ".ply" && ext != ".obj") throw IoError(ren_out + ": --view 3d writes .ply or .obj");
+      if (view == "2d" && (ext == ".ply" || ext == ".obj")) throw IoError(ren_out + ": --view 2d writes .svg or .png");
+      if (view != "2d" && view != "3d") throw InvalidMeasurement("--view: expected 2d or 3d, found '" + view + "'");
+      const Localizer L(std::move(w));
+      const Result r = L.localize(set.measurements, o);
+      std::printf("%s\n", write_picture(L, set, o, r, ren_out, std::min(ren_pre, ren_n)).c_str());
       return 0;
     }
     if (*gen) {

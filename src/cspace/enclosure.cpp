@@ -33,10 +33,12 @@ bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double
   if (fa.inf() >= 0 && fb.inf() >= 0) return true;
   // f(s) = fa + s(fb − fa). With fa certainly negative, f(s) ≥ 0 needs s ≥ |fa|/(|fa| + fb),
   // which is smallest for the least |fa| and the largest fb; symmetrically at the other end.
+  // Both ends are handled independently, so a narrower box can only clip more (proofs 05).
   if (fa.sup() < 0) {
     const Interval na(-fa.sup());
     s0 = std::max(s0, (na / (na + fb.sup())).inf());
-  } else if (fb.sup() < 0) {
+  }
+  if (fb.sup() < 0) {
     const Interval nb(-fb.sup());
     s1 = std::min(s1, (Interval(fa.sup()) / (Interval(fa.sup()) + nb)).sup());
   }

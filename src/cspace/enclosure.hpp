@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "fdml/geometry/workspace.hpp"
-#include "fdml/interval/interval.hpp"
+#include "interval/interval.hpp"
 #include "fdml/interval/trig_table.hpp"
 
 namespace fdml::detail {
@@ -27,7 +27,7 @@ struct Fan {
 };
 
 /// The fan of a box of heading cells [k0, k1] and xy bounds, for one measurement's table.
-/// `pos_tol` widens P (motion tolerance δxy).
+/// `pos_tol` widens P (motion tolerance δxy). Proof: proofs/03-enclosure.md (E0).
 Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol);
 
 /// What one edge contributes: squared-distance bounds to its part inside the fan.
@@ -37,6 +37,7 @@ struct EdgeBound {
 };
 
 /// Bounds for edge e; false if no ray of the fan can reach e from its free side.
+/// Proof: proofs/03-enclosure.md (E1, E2, E3, E4, E5).
 bool bound_edge(const EdgeData& e, const Fan& fan, EdgeBound& out);
 
 /// The reading interval a measurement accepts: h ∈ [lo, hi] (hi = ∞ for "no return").
@@ -50,6 +51,7 @@ enum class BoxClass : std::uint8_t { Excluded, Undecided };
 /// surviving list is written to `out` (may alias nothing). With prune, edges farther than
 /// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading).
 /// `h_lo`, `h_hi` receive the enclosure of h over the fan (over the kept edges).
+/// Proof: proofs/03-enclosure.md (E, soundness) and proofs/03-enclosure.md (E6, pruning).
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo = nullptr, double* h_hi = nullptr);
@@ -61,6 +63,7 @@ struct HBounds {
 
 /// The enclosure of h over the fan from the full edge list (no reading): contains h(p, φ) for
 /// every p ∈ P ∩ W and heading φ of the fan. For tests and diagnostics.
+/// Proof: proofs/03-enclosure.md (E).
 HBounds enclose(const std::vector<EdgeData>& edges, const Fan& fan);
 
 }  // namespace fdml::detail

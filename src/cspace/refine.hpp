@@ -49,14 +49,15 @@ struct RefineStats {
 
 /// Adaptive refinement from the root box down to single voxels; returns the sorted keys of the
 /// surviving voxels (deterministic). Parallel with oneTBB.
+/// Proof: proofs/04-completeness.md (C) and proofs/05-adaptive-vs-dense.md (A).
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats);
 
 /// Classifies every voxel independently with the full edge list (the reference for tests and
-/// the "dense" benchmark). O(n³ · E · k).
+/// the "dense" benchmark). O(n³ · E · k). Proof: proofs/05-adaptive-vs-dense.md (A).
 std::vector<std::uint64_t> classify_dense(const Problem& p);
 
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
-/// writes the children's lists. Exposed for tests.
+/// writes the children's lists. Exposed for tests. Proof: proofs/04-completeness.md (C, C2).
 bool classify_box(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests);
 

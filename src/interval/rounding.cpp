@@ -1,7 +1,7 @@
 #include <cfloat>
 
 #include "fdml/error.hpp"
-#include "fdml/interval/interval.hpp"
+#include "interval/interval.hpp"
 
 namespace fdml {
 

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "fdml/error.hpp"
-#include "fdml/interval/interval.hpp"
+#include "interval/interval.hpp"
 
 namespace fdml {
 
@@ -115,7 +115,10 @@ Point2 widened_direction(const CosSin& u, int sign) {
   const Point2 v{c - e * s, s + e * c};
   const Interval cross = u.c * Interval(v.y) - u.s * Interval(v.x);
   const Interval dot = u.c * Interval(v.x) + u.s * Interval(v.y);
-  const bool ok = sign < 0 ? cross.sup() < 0 : cross.inf() > 0;
+  // Strictly on the required side, and by less than 3·kConeWiden (nested cones, proofs 05 A1).
+  const Interval norm = CGAL::sqrt(Interval(v.x) * v.x + Interval(v.y) * v.y);
+  const Interval limit = norm * (3 * kConeWiden);
+  const bool ok = sign < 0 ? (cross.sup() < 0 && cross.inf() > -limit.inf()) : (cross.inf() > 0 && cross.sup() < limit.inf());
   if (!ok || !(dot.inf() > 0)) throw InternalError("heading table: cone direction check failed");
   return v;
 }

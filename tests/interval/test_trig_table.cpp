@@ -7,7 +7,7 @@
 #include <numbers>
 
 #include "fdml/geometry/scene_generator.hpp"
-#include "fdml/interval/interval.hpp"
+#include "interval/interval.hpp"
 #include "fdml/interval/trig_table.hpp"
 
 namespace fdml {

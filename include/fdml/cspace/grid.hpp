@@ -11,6 +11,7 @@ namespace fdml {
 
 /// Grid geometry with outward-rounded cell boundaries: cell i spans at most
 /// [x_lo[i], x_hi[i+1]] (and likewise in y), which contains the exact real cell.
+/// Proof: proofs/01-floating-point.md (F2).
 class Grid {
  public:
   Grid(const BBox2& box, int n);
@@ -37,6 +38,7 @@ class Grid {
 
 /// n × n mask of the xy-cells that may meet W, with 2D prefix sums for O(1) range queries.
 /// Conservative: a cell marked 0 certainly does not meet the closed workspace.
+/// Proof: proofs/04-completeness.md (C, step 1).
 class CellMask {
  public:
   CellMask() = default;

@@ -10,6 +10,7 @@
 namespace fdml {
 
 /// Range hull over index ranges of per-cell enclosures [lo_k, hi_k]: O(n log n) build, O(1) query.
+/// Proof: proofs/02-heading-tables.md (T3).
 class RangeHull {
  public:
   RangeHull() = default;
@@ -37,6 +38,7 @@ struct HeadingTable {
 /// Builds the table for motion (dx, dy, dθ) with heading tolerance dtheta_tol ≥ 0.
 /// \pre n ≥ 4. Running time O(n) interval operations plus O(n/32) MPFI evaluations, and
 /// O(n log n) for the range hulls. \throws InternalError if a rigorous check fails.
+/// Proof: proofs/02-heading-tables.md (T1, T2).
 HeadingTable make_heading_table(int n, double dx, double dy, double dtheta, double dtheta_tol);
 
 }  // namespace fdml

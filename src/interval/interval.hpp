@@ -15,6 +15,7 @@ using Interval = CGAL::Interval_nt<false>;
 /// Sets upward rounding and clears flush-to-zero / denormals-are-zero on this thread, restoring
 /// both on destruction. Hold one inside each TBB task: the rounding mode is per thread and TBB
 /// does not carry it into tasks; a -ffast-math library in the process can set FTZ/DAZ.
+/// Proof: proofs/01-floating-point.md (F3, F1).
 class RoundingGuard {
  public:
   RoundingGuard() : csr_(_mm_getcsr()), round_(std::fegetround()) {
@@ -35,7 +36,7 @@ class RoundingGuard {
 };
 
 /// Checks that, under a RoundingGuard on the calling thread, additions and divisions round
-/// upward and subnormals survive. \throws InternalError if not.
+/// upward and subnormals survive. \throws InternalError if not. Proof: proofs/01-floating-point.md (F3).
 void rounding_self_test();
 
 }  // namespace fdml

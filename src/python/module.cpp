@@ -1,0 +1,224 @@
+// Python bindings (adapters only): Workspace, readings as arrays, localize() with the GIL released.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <limits>
+
+#include "fdml/fdml.hpp"
+
+namespace py = pybind11;
+
+namespace {
+
+fdml::Workspace workspace_from_rings(const std::vector<py::array_t<double, py::array::c_style | py::array::forcecast>>& rings,
+                                     const std::string& name) {
+  std::vector<fdml::Ring> rs;
+  for (const auto& a : rings) {
+    if (a.ndim() != 2 || a.shape(1) != 2) throw fdml::InvalidWorkspace(name + ": each ring must be an (N, 2) array");
+    fdml::Ring r;
+    auto v = a.unchecked<2>();
+    for (py::ssize_t i = 0; i < v.shape(0); ++i) r.push_back({v(i, 0), v(i, 1)});
+    rs.push_back(std::move(r));
+  }
+  fdml::RingSource src;
+  src.file = name;
+  fdml::Workspace w = fdml::Workspace::from_rings(std::move(rs), src);
+  w.set_name(name);
+  return w;
+}
+
+std::vector<fdml::Measurement> readings_from(const py::object& obj) {
+  std::vector<fdml::Measurement> out;
+  if (py::isinstance<py::array>(obj) || py::isinstance<py::list>(obj) || py::isinstance<py::tuple>(obj)) {
+    bool objects = false;
+    if (!py::isinstance<py::array>(obj)) {
+      const py::sequence seq = obj.cast<py::sequence>();
+      objects = py::len(seq) > 0 && py::isinstance<fdml::Measurement>(seq[0]);
+    }
+    if (objects) {
+      for (const py::handle h : obj) out.push_back(h.cast<fdml::Measurement>());
+      return out;
+    }
+    const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+    if (!a || a.ndim() != 2 || a.shape(1) != 4)
+      throw fdml::InvalidMeasurement("measurements: expected a (k, 4) array of [dx, dy, dtheta, distance]");
+    auto v = a.unchecked<2>();
+    for (py::ssize_t i = 0; i < v.shape(0); ++i) {
+      fdml::Measurement m;
+      m.motion = {v(i, 0), v(i, 1), v(i, 2)};
+      m.distance = v(i, 3);
+      out.push_back(m);
+    }
+    return out;
+  }
+  throw fdml::InvalidMeasurement("measurements: expected a (k, 4) array or a list of Measurement");
+}
+
+struct PyResult {
+  fdml::Result r;
+  fdml::BBox2 box;
+};
+
+}  // namespace
+
+PYBIND11_MODULE(fdml, m) {
+  m.doc() = "Certified robot localization from a few distance measurements";
+  m.attr("__version__") = fdml::version_string;
+
+  auto base = py::register_exception<fdml::Error>(m, "Error", PyExc_RuntimeError);
+  py::register_exception<fdml::InvalidWorkspace>(m, "InvalidWorkspace", base.ptr());
+  py::register_exception<fdml::InvalidMeasurement>(m, "InvalidMeasurement", base.ptr());
+  py::register_exception<fdml::IoError>(m, "IoError", base.ptr());
+  py::register_exception<fdml::ResourceLimit>(m, "ResourceLimit", base.ptr());
+
+  py::class_<fdml::Workspace>(m, "Workspace", "A validated polygon with holes")
+      .def_static("load", &fdml::load_map, py::arg("path"), "Reads a .poly or .wkt file")
+      .def_static("from_rings", &workspace_from_rings, py::arg("rings"), py::arg("name") = "<array>",
+                  "Outer ring first, then holes: a list of (N, 2) arrays")
+      .def_property_readonly("bbox", [](const fdml::Workspace& w) {
+        const fdml::BBox2 b = w.bbox();
+        return py::make_tuple(b.xmin, b.ymin, b.xmax, b.ymax);
+      })
+      .def_property_readonly("area", &fdml::Workspace::area)
+      .def_property_readonly("rings", [](const fdml::Workspace& w) {
+        py::list out;
+        for (const fdml::Ring& r : w.rings()) {
+          py::array_t<double> a({static_cast<py::ssize_t>(r.size()), py::ssize_t{2}});
+          auto v = a.mutable_unchecked<2>();
+          for (std::size_t i = 0; i < r.size(); ++i) {
+            v(i, 0) = r[i].x;
+            v(i, 1) = r[i].y;
+          }
+          out.append(a);
+        }
+        return out;
+      })
+      .def("contains", [](const fdml::Workspace& w, double x, double y) { return w.locate({x, y}) != fdml::Location::Outside; })
+      .def("h", [](const fdml::Workspace& w, double x, double y, double theta) {
+        return fdml::RayShooter(w).h(x, y, theta);
+      }, "Ray length h(x, y, theta) (builds a ray-shooting index per call; use Localizer.predict for many)");
+
+  py::class_<fdml::Measurement>(m, "Measurement")
+      .def(py::init([](double dx, double dy, double dtheta, py::object distance, py::object tolerance, py::object max_range) {
+             fdml::Measurement r;
+             r.motion = {dx, dy, dtheta};
+             r.distance = distance.is_none() ? std::numeric_limits<double>::quiet_NaN() : distance.cast<double>();
+             if (!tolerance.is_none()) r.tolerance = tolerance.cast<double>();
+             if (!max_range.is_none()) r.max_range = max_range.cast<double>();
+             return r;
+           }),
+           py::arg("dx") = 0.0, py::arg("dy") = 0.0, py::arg("dtheta") = 0.0, py::arg("distance") = py::none(),
+           py::arg("tolerance") = py::none(), py::arg("max_range") = py::none())
+      .def_property_readonly("motion", [](const fdml::Measurement& r) { return py::make_tuple(r.motion.dx, r.motion.dy, r.motion.dtheta); })
+      .def_readonly("distance", &fdml::Measurement::distance);
+
+  py::class_<PyResult>(m, "Result")
+      .def_property_readonly("status", [](const PyResult& p) { return std::string(fdml::to_string(p.r.status)); })
+      .def_property_readonly("mode", [](const PyResult& p) { return std::string(fdml::to_string(p.r.mode)); })
+      .def_property_readonly("resolution", [](const PyResult& p) { return p.r.resolution; })
+      .def_property_readonly("components", [](const PyResult& p) { return p.r.components; })
+      .def_property_readonly("message", [](const PyResult& p) { return p.r.message; })
+      .def_property_readonly("estimates", [](const PyResult& p) {
+        py::array_t<double> a({static_cast<py::ssize_t>(p.r.estimates.size()), py::ssize_t{3}});
+        auto v = a.mutable_unchecked<2>();
+        for (std::size_t i = 0; i < p.r.estimates.size(); ++i) {
+          v(i, 0) = p.r.estimates[i].pose.x;
+          v(i, 1) = p.r.estimates[i].pose.y;
+          v(i, 2) = p.r.estimates[i].pose.theta;
+        }
+        return a;
+      }, "(m, 3) array of x, y, theta, best first")
+      .def_property_readonly("losses", [](const PyResult& p) {
+        py::array_t<double> a(static_cast<py::ssize_t>(p.r.estimates.size()));
+        auto v = a.mutable_unchecked<1>();
+        for (std::size_t i = 0; i < p.r.estimates.size(); ++i) v(i) = p.r.estimates[i].loss;
+        return a;
+      })
+      .def_property_readonly("voxels", [](const PyResult& p) {
+        std::vector<std::size_t> v;
+        for (const fdml::Estimate& e : p.r.estimates) v.push_back(e.voxels);
+        return v;
+      })
+      .def_property_readonly("boxes", [](const PyResult& p) {
+        py::array_t<double> a({static_cast<py::ssize_t>(p.r.estimates.size()), py::ssize_t{6}});
+        auto v = a.mutable_unchecked<2>();
+        for (std::size_t i = 0; i < p.r.estimates.size(); ++i)
+          for (int c = 0; c < 6; ++c) v(i, c) = p.r.estimates[i].box[c];
+        return a;
+      }, "(m, 6) certified boxes: xmin, xmax, ymin, ymax, thetamin, thetamax")
+      .def_property_readonly("cloud", [](const PyResult& p) {
+        const auto& keys = p.r.cloud.keys();
+        py::array_t<double> a({static_cast<py::ssize_t>(keys.size()), py::ssize_t{6}});
+        auto v = a.mutable_unchecked<2>();
+        for (std::size_t i = 0; i < keys.size(); ++i) {
+          const fdml::VoxelIndex x = fdml::VoxelCloud::index_of(keys[i]);
+          const auto b = fdml::voxel_bounds(p.box, p.r.resolution, x.i, x.j, x.k);
+          for (int c = 0; c < 6; ++c) v(i, c) = b[c];
+        }
+        return a;
+      }, "(N, 6) voxel bounds: xmin, xmax, ymin, ymax, thetamin, thetamax")
+      .def_property_readonly("timing_ms", [](const PyResult& p) { return p.r.timing.total_ms; })
+      .def("__repr__", [](const PyResult& p) {
+        return "<fdml.Result " + std::string(fdml::to_string(p.r.status)) + ", " + std::to_string(p.r.components) +
+               " component(s), " + std::to_string(p.r.cloud.size()) + " voxels>";
+      });
+
+  py::class_<fdml::Localizer>(m, "Localizer", "Preprocesses a workspace once, then answers many queries")
+      .def(py::init<fdml::Workspace>(), py::arg("workspace"))
+      .def("localize",
+           [](const fdml::Localizer& L, const py::object& measurements, int resolution, const std::string& mode,
+              double tolerance, double relative_tolerance, int max_outliers, double motion_tolerance_xy,
+              double motion_tolerance_theta, double time_budget_ms, double memory_budget_mib) {
+             fdml::LocalizeOptions o;
+             o.resolution = resolution;
+             if (mode == "certified") o.mode = fdml::Mode::Certified;
+             else if (mode == "heuristic") o.mode = fdml::Mode::Heuristic;
+             else throw fdml::InvalidMeasurement("mode: unknown mode '" + mode + "'");
+             o.tolerance = tolerance;
+             o.relative_tolerance = relative_tolerance;
+             o.max_outliers = max_outliers;
+             o.motion_tolerance_xy = motion_tolerance_xy;
+             o.motion_tolerance_theta = motion_tolerance_theta;
+             o.time_budget_ms = time_budget_ms;
+             o.memory_budget_mib = memory_budget_mib;
+             const std::vector<fdml::Measurement> rs = readings_from(measurements);
+             PyResult out;
+             {
+               py::gil_scoped_release release;
+               out.r = L.localize(rs, o);
+             }
+             out.box = L.workspace().bbox();
+             return out;
+           },
+           py::arg("measurements"), py::arg("resolution") = 200, py::arg("mode") = "certified",
+           py::arg("tolerance") = 0.0, py::arg("relative_tolerance") = 0.0, py::arg("max_outliers") = 0,
+           py::arg("motion_tolerance_xy") = 0.0, py::arg("motion_tolerance_theta") = 0.0,
+           py::arg("time_budget_ms") = 60000.0, py::arg("memory_budget_mib") = 2048.0,
+           "Every pose consistent with the readings; the GIL is released while it runs")
+      .def("predict", [](const fdml::Localizer& L, double x, double y, double theta, double dx, double dy, double dtheta) {
+        return L.predicted_reading({x, y, theta}, {dx, dy, dtheta});
+      }, py::arg("x"), py::arg("y"), py::arg("theta"), py::arg("dx") = 0.0, py::arg("dy") = 0.0, py::arg("dtheta") = 0.0,
+      "h((x, y, theta) ⊕ (dx, dy, dtheta)); NaN outside the workspace");
+
+  m.def("localize", [](const fdml::Workspace& w, const py::object& measurements, int resolution, const std::string& mode,
+                       double tolerance) {
+    const fdml::Localizer L(w);
+    fdml::LocalizeOptions o;
+    o.resolution = resolution;
+    if (mode == "certified") o.mode = fdml::Mode::Certified;
+    else if (mode == "heuristic") o.mode = fdml::Mode::Heuristic;
+    else throw fdml::InvalidMeasurement("mode: unknown mode '" + mode + "'");
+    o.tolerance = tolerance;
+    const std::vector<fdml::Measurement> rs = readings_from(measurements);
+    PyResult out;
+    {
+      py::gil_scoped_release release;
+      out.r = L.localize(rs, o);
+    }
+    out.box = w.bbox();
+    return out;
+  }, py::arg("workspace"), py::arg("measurements"), py::arg("resolution") = 200, py::arg("mode") = "certified",
+     py::arg("tolerance") = 0.0, "One-shot localize (builds a Localizer)");
+}

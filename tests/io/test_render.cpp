@@ -1,0 +1,134 @@
+// Pictures: the SVG is well-formed XML with the expected elements, its projected cloud covers the
+// truth, and the meshes' headers and counts match the clouds.
+#include <gtest/gtest.h>
+
+#include <numbers>
+#include <regex>
+#include <sstream>
+
+#include "fdml/geometry/ray_shooter.hpp"
+#include "fdml/io/render.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+// Minimal well-formedness check: balanced, properly nested tags, quoted attributes, no stray '<'.
+bool well_formed(const std::string& x, std::string& why) {
+  std::vector<std::string> stack;
+  std::size_t i = 0;
+  while ((i = x.find('<', i)) != std::string::npos) {
+    if (x.compare(i, 4, "<!--") == 0) {
+      i = x.find("-->", i);
+      if (i == std::string::npos) return why = "unterminated comment", false;
+      continue;
+    }
+    const std::size_t end = x.find('>', i);
+    if (end == std::string::npos) return why = "unterminated tag", false;
+    std::string tag = x.substr(i + 1, end - i - 1);
+    if (tag.find('<') != std::string::npos) return why = "'<' inside a tag", false;
+    if (std::count(tag.begin(), tag.end(), '"') % 2) return why = "unbalanced quotes in <" + tag + ">", false;
+    if (tag[0] == '?') {
+    } else if (tag[0] == '/') {
+      if (stack.empty() || stack.back() != tag.substr(1)) return why = "mismatched </" + tag.substr(1) + ">", false;
+      stack.pop_back();
+    } else if (tag.back() != '/') {
+      stack.push_back(tag.substr(0, tag.find_first_of(" \n\t")));
+    }
+    i = end + 1;
+  }
+  if (!stack.empty()) return why = "unclosed <" + stack.back() + ">", false;
+  return true;
+}
+
+std::size_t count(const std::string& s, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
+  return n;
+}
+
+class RenderTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    SceneOptions o;
+    o.holes = 2;
+    w = generate_scene(9, o);
+    const RayShooter s(w);
+    const Localizer L(w);
+    Rng rng(3);
+    const Point2 p = test::random_point_in(w, rng);
+    truth = {p.x, p.y, 0.4};
+    std::vector<Measurement> ms;
+    for (int i = 0; i < 4; ++i) {
+      Measurement m;
+      m.motion = {0, 0, i * std::numbers::pi / 4};
+      const Pose<double> sp = compose(truth, m.motion);
+      m.distance = s.h(sp.x, sp.y, sp.theta);
+      ms.push_back(m);
+    }
+    LocalizeOptions o64;
+    o64.resolution = 64;
+    r = L.localize(ms, o64);
+    in.workspace = &w;
+    in.cloud = r.cloud;
+    in.estimates = r.estimates;
+    in.truth = truth;
+    LocalizeOptions o24;
+    o24.resolution = 24;
+    for (const Measurement& m : ms) in.preimages.push_back(L.localize({m}, o24).cloud);
+  }
+  Workspace w = read_poly(test::map_path("square_room_2m.poly"));
+  Pose<double> truth;
+  Result r;
+  RenderInput in;
+};
+
+TEST_F(RenderTest, SvgIsWellFormedAndShowsEverything) {
+  const std::string svg = render_svg(in);
+  std::string why;
+  ASSERT_TRUE(well_formed(svg, why)) << why;
+  EXPECT_EQ(count(svg, "class=\"ring\""), w.rings().size());
+  EXPECT_EQ(count(svg, "<g class=\"estimate"), r.estimates.size());
+  EXPECT_EQ(count(svg, "class=\"estimate best\""), 1u);
+  EXPECT_EQ(count(svg, "<g class=\"preimage\""), in.preimages.size());
+  EXPECT_EQ(count(svg, "class=\"truth\""), 1u);
+  EXPECT_EQ(count(svg, "class=\"scale\""), 1u);
+  EXPECT_EQ(count(svg, "class=\"legend\""), 1u);
+}
+
+TEST_F(RenderTest, ProjectedCloudCoversTheTruth) {
+  const std::string svg = render_svg(in);
+  const std::size_t t = svg.find("<g class=\"truth\"");
+  ASSERT_NE(t, std::string::npos);
+  std::smatch m;
+  const std::string tail = svg.substr(t);
+  ASSERT_TRUE(std::regex_search(tail, m, std::regex("cx=\"([0-9.]+)\" cy=\"([0-9.]+)\"")));
+  const double cx = std::stod(m[1]), cy = std::stod(m[2]);
+  const std::size_t c0 = svg.find("<g class=\"cloud\""), c1 = svg.find("</g>", c0);
+  const std::string cloud = svg.substr(c0, c1 - c0);
+  const std::regex rect("<rect x=\"([0-9.]+)\" y=\"([0-9.]+)\" width=\"([0-9.]+)\" height=\"([0-9.]+)\"/>");
+  bool covered = false;
+  for (auto it = std::sregex_iterator(cloud.begin(), cloud.end(), rect); it != std::sregex_iterator(); ++it) {
+    const double x = std::stod((*it)[1]), y = std::stod((*it)[2]), wd = std::stod((*it)[3]), ht = std::stod((*it)[4]);
+    covered = covered || (x - 0.01 <= cx && cx <= x + wd + 0.01 && y - 0.01 <= cy && cy <= y + ht + 0.01);
+  }
+  EXPECT_TRUE(covered) << "the truth's pixel is not under the projected cloud";
+}
+
+TEST_F(RenderTest, MeshCountsMatchTheClouds) {
+  std::size_t voxels = in.cloud.size();
+  for (const VoxelCloud& c : in.preimages) voxels += c.size();
+  ASSERT_GT(voxels, 0u);
+  const std::string ply = render_ply(in);
+  EXPECT_EQ(ply.rfind("ply\nformat ascii 1.0\n", 0), 0u);
+  EXPECT_NE(ply.find("element vertex " + std::to_string(8 * voxels) + "\n"), std::string::npos);
+  EXPECT_NE(ply.find("element face " + std::to_string(6 * voxels) + "\n"), std::string::npos);
+  const std::string body = ply.substr(ply.find("end_header\n") + 11);
+  EXPECT_EQ(static_cast<std::size_t>(std::count(body.begin(), body.end(), '\n')), 14 * voxels);
+  const std::string obj = render_obj(in);
+  EXPECT_EQ(count(obj, "\nv "), 8 * voxels);
+  EXPECT_EQ(count(obj, "\nf "), 6 * voxels);
+}
+
+}  // namespace
+}  // namespace fdml

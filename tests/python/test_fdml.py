@@ -1,0 +1,71 @@
+"""Tests of the Python module (run with /usr/bin/python3 -m pytest)."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+import fdml
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "maps")
+
+
+def readings(ws, pose, k=6):
+    loc = fdml.Localizer(ws)
+    rows = []
+    for i in range(k):
+        dth = i * math.pi / 4
+        rows.append([0.0, 0.0, dth, loc.predict(*pose, 0.0, 0.0, dth)])
+    return np.array(rows)
+
+
+def test_localize_from_file_finds_the_truth():
+    ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
+    truth = (0.8825, 0.3716, -1.5744)
+    r = fdml.Localizer(ws).localize(readings(ws, truth), resolution=128)
+    assert r.status == "unique"
+    est = r.estimates
+    assert est.shape == (1, 3) and est.dtype == np.float64
+    assert abs(est[0, 0] - truth[0]) < 0.05 and abs(est[0, 1] - truth[1]) < 0.05
+    cloud = r.cloud
+    assert cloud.shape[1] == 6 and cloud.shape[0] == sum(r.voxels)
+    inside = ((cloud[:, 0] <= truth[0]) & (truth[0] <= cloud[:, 1]) & (cloud[:, 2] <= truth[1]) &
+              (truth[1] <= cloud[:, 3]) & (cloud[:, 4] <= truth[2]) & (truth[2] <= cloud[:, 5]))
+    assert inside.any()
+    assert r.losses[0] < 1e-3
+
+
+def test_workspace_from_numpy_rings_with_a_hole():
+    outer = np.array([[0, 0], [4, 0], [4, 3], [0, 3]], dtype=float)
+    hole = np.array([[1, 1], [2, 1], [2, 2], [1, 2]], dtype=float)
+    ws = fdml.Workspace.from_rings([outer, hole], "room")
+    assert ws.area == pytest.approx(11.0)
+    assert ws.contains(0.5, 0.5) and not ws.contains(1.5, 1.5)
+    assert ws.h(0.5, 1.5, 0.0) == pytest.approx(0.5)
+    ms = [fdml.Measurement(dtheta=i * math.pi / 2, distance=d) for i, d in enumerate([0.5, 1.5, 0.5, 1.5])]
+    r = fdml.localize(ws, ms, resolution=64)
+    assert r.status in ("unique", "ambiguous")
+    assert len(r.estimates) == r.components
+
+
+def test_errors_carry_the_library_message():
+    with pytest.raises(fdml.InvalidWorkspace, match="self-intersecting"):
+        fdml.Workspace.from_rings([np.array([[0, 0], [2, 2], [2, 0], [0, 2]], dtype=float)])
+    with pytest.raises(fdml.IoError, match="nowhere.poly"):
+        fdml.Workspace.load("nowhere.poly")
+    ws = fdml.Workspace.load(os.path.join(DATA, "square_room_2m.poly"))
+    with pytest.raises(fdml.InvalidMeasurement, match="distance"):
+        fdml.localize(ws, np.array([[0, 0, 0, -1.0]]))
+    with pytest.raises(fdml.InvalidMeasurement, match=r"\(k, 4\)"):
+        fdml.localize(ws, np.zeros((2, 3)))
+    with pytest.raises(fdml.Error):
+        fdml.localize(ws, np.array([[0, 0, 0, 1.0]]), resolution=2)
+    assert issubclass(fdml.InvalidMeasurement, RuntimeError)
+
+
+def test_heuristic_mode_and_inconsistent_status():
+    ws = fdml.Workspace.load(os.path.join(DATA, "square_room_2m.poly"))
+    r = fdml.localize(ws, np.array([[0, 0, 0, 50.0], [0, 0, 1, 50.0]]), resolution=32)
+    assert r.status == "inconsistent" and r.estimates.shape == (0, 3)
+    h = fdml.localize(ws, readings(ws, (0.6, 0.7, 0.3), 3), resolution=32, mode="heuristic")
+    assert h.mode == "heuristic" and h.cloud.shape[0] > 0
