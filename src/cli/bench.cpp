@@ -15,6 +15,7 @@
 
 #include "cli/common.hpp"
 #include "fdml/cspace/grid.hpp"
+#include "fdml/error.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 
 namespace fdml::cli {
@@ -97,7 +98,7 @@ class Progress {
 // A minimal SVG line chart.
 struct Series {
   std::string name, colour;
-  std::vector<double> x, y;
+  std::vector<double> x = {}, y = {};
   bool dashed = false;
 };
 
@@ -158,45 +159,71 @@ void write_chart(const std::string& path, const std::string& title, const std::s
 
 const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"};
 
-void write_plots(const std::string& dir, const std::vector<Cell>& cells) {
+// One plotted point per scene, mode and n (what the CSV holds).
+struct Point {
+  std::string scene, mode;
+  int n;
+  double w_error, median_ms, w_success, l_success;  // rates in [0, 1]
+};
+
+void write_plots(const std::string& dir, const std::vector<Point>& points) {
   std::filesystem::create_directories(dir);
-  std::map<std::string, std::vector<const Cell*>> by;  // scene/mode → cells in n order
-  for (const Cell& c : cells) by[c.scene + " " + c.mode].push_back(&c);
+  std::map<std::string, std::vector<Point>> by;  // "scene mode" → points in n order
+  std::map<std::string, int> colour_of;          // one colour per scene; heuristic dashed
+  for (const Point& p : points) {
+    by[p.scene + " " + p.mode].push_back(p);
+    colour_of.emplace(p.scene, static_cast<int>(colour_of.size()));
+  }
   std::vector<Series> err, time, succ;
-  int colour = 0;
   std::vector<double> ns;
-  for (auto& [name, cs] : by) {
-    Series e{name, kColours[colour % 6]}, t{name, kColours[colour % 6]}, w{name + " W", kColours[colour % 6]},
-        l{name + " L", kColours[colour % 6]};
-    e.dashed = t.dashed = cs.front()->mode == "heuristic";
-    l.dashed = true;
-    for (const Cell* c : cs) {
-      e.x.push_back(c->n);
-      e.y.push_back(mean(c->w_err));
-      t.x.push_back(c->n);
-      t.y.push_back(percentile(c->time_ms, 0.5));
-      w.x.push_back(c->n);
-      w.y.push_back(100.0 * c->w_success / std::max(1, c->trials));
-      l.x.push_back(c->n);
-      l.y.push_back(100.0 * c->l_success / std::max(1, c->trials));
-      if (colour == 0) ns.push_back(c->n);
+  for (auto& [name, ps] : by) {
+    std::sort(ps.begin(), ps.end(), [](const Point& a, const Point& b) { return a.n < b.n; });
+    const char* colour = kColours[colour_of[ps.front().scene] % 6];
+    const bool dashed = ps.front().mode == "heuristic";
+    Series e{name, colour, {}, {}, dashed}, t{name, colour, {}, {}, dashed};
+    Series w{name + " W", colour, {}, {}, dashed}, l{name + " L", colour, {}, {}, true};
+    for (const Point& p : ps) {
+      e.x.push_back(p.n);
+      e.y.push_back(p.w_error);
+      t.x.push_back(p.n);
+      t.y.push_back(p.median_ms);
+      w.x.push_back(p.n);
+      w.y.push_back(100 * p.w_success);
+      l.x.push_back(p.n);
+      l.y.push_back(100 * p.l_success);
+      if (std::find(ns.begin(), ns.end(), p.n) == ns.end()) ns.push_back(p.n);
     }
     err.push_back(e);
     time.push_back(t);
     succ.push_back(w);
-    succ.push_back(l);
-    ++colour;
+    if (!dashed) succ.push_back(l);  // L-success of the certified mode; the heuristic's is in the CSV
   }
-  Series bound{"UB(n)", "black"};
-  bound.dashed = true;
+  std::sort(ns.begin(), ns.end());
+  Series bound{"UB(n)", "black", {}, {}, true};
   for (double n : ns) {
     bound.x.push_back(n);
     bound.y.push_back(ub(static_cast<int>(n)));
   }
   err.push_back(bound);
-  write_chart(dir + "/fig2a_error.svg", "Mean W-error vs n (unit cube), with the bound UB(n)", "W-error", err, true);
-  write_chart(dir + "/fig2b_time.svg", "Median query time vs n", "time per query (ms)", time, true);
-  write_chart(dir + "/success.svg", "W-success (solid) and L-success (dashed) vs n", "success rate (%)", succ, false);
+  write_chart(dir + "/fig2a_error.svg", "Mean W-error vs n (unit cube), with the bound UB(n); dashed: heuristic",
+              "W-error", err, true);
+  write_chart(dir + "/fig2b_time.svg", "Median query time vs n; dashed: heuristic", "time per query (ms)", time, true);
+  write_chart(dir + "/success.svg", "W-success (solid, dashed: heuristic) and certified L-success (dashed) vs n",
+              "success rate (%)", succ, false);
+}
+
+std::vector<Point> read_points(const std::string& csv) {
+  std::ifstream in(csv);
+  if (!in) throw IoError(csv + ": cannot open file");
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<Point> out;
+  while (std::getline(in, line)) {
+    const std::vector<std::string> f = split(line);
+    if (f.size() < 14) throw IoError(csv + ": expected 14 columns in '" + line + "'");
+    out.push_back({f[0], f[1], std::stoi(f[2]), std::stod(f[6]), std::stod(f[10]), std::stod(f[4]), std::stod(f[5])});
+  }
+  return out;
 }
 
 int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n,
@@ -279,11 +306,17 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_option("--map", map, "--speed: the scene");
   app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)");
   app.add_option("--dense", dense_n, "--speed: also time the dense classification at this n");
+  std::string replot;
+  app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
   std::vector<std::string> rev(args.rbegin(), args.rend());
   try {
     app.parse(rev);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  }
+  if (!replot.empty()) {
+    write_plots(plots.empty() ? "." : plots, read_points(replot));
+    return 0;
   }
   if (speed) {
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
@@ -370,7 +403,13 @@ int run_bench(int, const std::vector<std::string>& args) {
           << 1.0 * c.truth_in / c.trials << "," << c.budget << "," << percentile(c.time_ms, 0.5) << ","
           << percentile(c.time_ms, 0.95) << "," << c.peak_kib / 1024.0 << "," << ub(c.n) << "\n";
   }
-  if (!plots.empty()) write_plots(plots, cells);
+  if (!plots.empty()) {
+    std::vector<Point> points;
+    for (const Cell& c : cells)
+      points.push_back({c.scene, c.mode, c.n, mean(c.w_err), percentile(c.time_ms, 0.5), 1.0 * c.w_success / c.trials,
+                        1.0 * c.l_success / c.trials});
+    write_plots(plots, points);
+  }
   return 0;
 }
 
