@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
         } while (map.locate({truth.x, truth.y}) != fdml::Location::Inside);
         std::printf("step %2d: (robot carried away)\n", step);
       }
-      // Read, then plan a motion: turn 45° in place, or go 0.2 m forward if there is room.
+      // Read the sensor (here: the map plus bounded noise).
       fdml::Measurement m;
       m.motion = since_start;
       m.distance = world.h(truth.x, truth.y, truth.theta) + rng.uniform(-0.004, 0.004);
@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
         for (fdml::Measurement& w : window) w.motion = then(inv, w.motion);
         since_start = then(inv, since_start);
       }
-      if (window.size() >= 3) {
+      if (window.size() >= 4) {
         const std::vector<fdml::Measurement> readings(window.begin(), window.end());
         const fdml::Result r = localizer.localize(readings, options);
         if (r.status == fdml::Status::Inconsistent) {
@@ -80,10 +80,9 @@ int main(int argc, char** argv) {
           std::printf("step %2d: %s with %d hypotheses\n", step, fdml::to_string(r.status), r.components);
         }
       }
+      // Turn 45° between readings (informative), and every third step also drive 0.2 m if free.
       fdml::Motion<double> g{0, 0, std::numbers::pi / 4};
-      const fdml::Pose<double> ahead = fdml::compose(truth, fdml::Motion<double>{0.2, 0, 0});
-      if (world.h(truth.x, truth.y, truth.theta) > 0.5 && map.locate({ahead.x, ahead.y}) == fdml::Location::Inside)
-        g = {0.2, 0, 0};
+      if (step % 3 == 2 && world.h(truth.x, truth.y, truth.theta) > 0.5) g = {0.2, 0, std::numbers::pi / 4};
       truth = fdml::compose(truth, g);
       since_start = then(since_start, g);
     }
