@@ -351,7 +351,7 @@ int run_bench(int, const std::vector<std::string>& args) {
           const MeasurementSet set = simulate_readings(w, random_pose(w, s), k, kPi / 4, 0, 0, s);
           LocalizeOptions o;
           o.resolution = n;
-          o.mode = mode == "heuristic" ? Mode::Heuristic : Mode::Certified;
+          o.mode = parse_mode(mode);
           const auto t0 = Clock::now();
           const Result r = L.localize(set.measurements, o);
           c.time_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());

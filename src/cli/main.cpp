@@ -251,9 +251,7 @@ int main(int argc, char** argv) {
       Workspace w = load_workspace(map);
       MeasurementSet set = read_measurements(meas_file);
       LocalizeOptions o = options_for(set);
-      if (mode == "certified") o.mode = Mode::Certified;
-      else if (mode == "heuristic") o.mode = Mode::Heuristic;
-      else throw InvalidMeasurement("--mode: unknown mode '" + mode + "' (expected certified or heuristic)");
+      o.mode = parse_mode(mode);
       o.resolution = resolution;
       o.max_outliers = max_outliers;
       o.relative_tolerance = rel_tol;
@@ -303,8 +301,7 @@ int main(int argc, char** argv) {
       const MeasurementSet set = read_measurements(ren_meas);
       LocalizeOptions o = options_for(set);
       o.resolution = ren_n;
-      if (ren_mode == "heuristic") o.mode = Mode::Heuristic;
-      else if (ren_mode != "certified") throw InvalidMeasurement("--mode: unknown mode '" + ren_mode + "'");
+      o.mode = parse_mode(ren_mode);
       const std::string ext = std::filesystem::path(ren_out).extension().string();
       if (view == "3d" && ext != ".ply" && ext != ".obj") throw IoError(ren_out + ": --view 3d writes .ply or .obj");
       if (view == "2d" && (ext == ".ply" || ext == ".obj")) throw IoError(ren_out + ": --view 2d writes .svg or .png");

@@ -17,6 +17,12 @@
 namespace fdml {
 
 const char* to_string(Mode m) { return m == Mode::Certified ? "certified" : "heuristic"; }
+Mode parse_mode(const std::string& name) {
+  if (name == "certified") return Mode::Certified;
+  if (name == "heuristic") return Mode::Heuristic;
+  throw InvalidMeasurement("mode: unknown mode '" + name + "' (expected certified or heuristic)");
+}
+
 const char* to_string(Status s) {
   switch (s) {
     case Status::Unique: return "unique";

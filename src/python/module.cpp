@@ -61,6 +61,17 @@ struct PyResult {
   fdml::BBox2 box;
 };
 
+PyResult run_localize(const fdml::Localizer& L, const py::object& measurements, const fdml::LocalizeOptions& o) {
+  const std::vector<fdml::Measurement> rs = readings_from(measurements);
+  PyResult out;
+  {
+    py::gil_scoped_release release;
+    out.r = L.localize(rs, o);
+  }
+  out.box = L.workspace().bbox();
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(fdml, m) {
@@ -173,9 +184,7 @@ PYBIND11_MODULE(fdml, m) {
               double motion_tolerance_theta, double time_budget_ms, double memory_budget_mib) {
              fdml::LocalizeOptions o;
              o.resolution = resolution;
-             if (mode == "certified") o.mode = fdml::Mode::Certified;
-             else if (mode == "heuristic") o.mode = fdml::Mode::Heuristic;
-             else throw fdml::InvalidMeasurement("mode: unknown mode '" + mode + "'");
+             o.mode = fdml::parse_mode(mode);
              o.tolerance = tolerance;
              o.relative_tolerance = relative_tolerance;
              o.max_outliers = max_outliers;
@@ -183,14 +192,7 @@ PYBIND11_MODULE(fdml, m) {
              o.motion_tolerance_theta = motion_tolerance_theta;
              o.time_budget_ms = time_budget_ms;
              o.memory_budget_mib = memory_budget_mib;
-             const std::vector<fdml::Measurement> rs = readings_from(measurements);
-             PyResult out;
-             {
-               py::gil_scoped_release release;
-               out.r = L.localize(rs, o);
-             }
-             out.box = L.workspace().bbox();
-             return out;
+             return run_localize(L, measurements, o);
            },
            py::arg("measurements"), py::arg("resolution") = 200, py::arg("mode") = "certified",
            py::arg("tolerance") = 0.0, py::arg("relative_tolerance") = 0.0, py::arg("max_outliers") = 0,
@@ -207,18 +209,9 @@ PYBIND11_MODULE(fdml, m) {
     const fdml::Localizer L(w);
     fdml::LocalizeOptions o;
     o.resolution = resolution;
-    if (mode == "certified") o.mode = fdml::Mode::Certified;
-    else if (mode == "heuristic") o.mode = fdml::Mode::Heuristic;
-    else throw fdml::InvalidMeasurement("mode: unknown mode '" + mode + "'");
+    o.mode = fdml::parse_mode(mode);
     o.tolerance = tolerance;
-    const std::vector<fdml::Measurement> rs = readings_from(measurements);
-    PyResult out;
-    {
-      py::gil_scoped_release release;
-      out.r = L.localize(rs, o);
-    }
-    out.box = w.bbox();
-    return out;
+    return run_localize(L, measurements, o);
   }, py::arg("workspace"), py::arg("measurements"), py::arg("resolution") = 200, py::arg("mode") = "certified",
      py::arg("tolerance") = 0.0, "One-shot localize (builds a Localizer)");
 }

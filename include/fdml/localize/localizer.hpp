@@ -31,6 +31,8 @@ enum class Mode { Certified, Heuristic };
 enum class Status { Unique, Ambiguous, Inconsistent, BudgetExceeded };
 
 const char* to_string(Mode m);
+/// "certified" or "heuristic". \throws InvalidMeasurement naming the unknown mode.
+Mode parse_mode(const std::string& name);
 const char* to_string(Status s);
 
 struct LocalizeOptions {
