@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(fdml VERSION 0.1.0 LANGUAGES CXX)
 
 option(FDML_BUILD_TESTS "Build the unit and verification tests" OFF)
-option(FDML_WITH_OPENCL "Build the OpenCL backend of the dense sampler" OFF)
+option(FDML_WITH_OPENCL "Build the OpenCL backend of the heuristic's corner sampler (if OpenCL is found)" ON)
 option(FDML_WITH_PYTHON "Build the Python module" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -51,6 +51,16 @@ add_library(fdml
   src/io/render.cpp
 )
 add_library(fdml::fdml ALIAS fdml)
+if(FDML_WITH_OPENCL)
+  find_package(OpenCL QUIET)
+  if(OpenCL_FOUND)
+    target_sources(fdml PRIVATE src/opencl/corner_sampler.cpp)
+    target_compile_definitions(fdml PRIVATE FDML_HAVE_OPENCL)
+    target_link_libraries(fdml PRIVATE OpenCL::OpenCL)
+  else()
+    message(STATUS "fdml: OpenCL not found, building without the OpenCL backend")
+  endif()
+endif()
 target_include_directories(fdml PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
   PRIVATE ${PROJECT_SOURCE_DIR}/src ${MPFI_INCLUDE_DIR})

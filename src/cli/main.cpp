@@ -180,6 +180,8 @@ int main(int argc, char** argv) {
   loc->add_option("--measurements", meas_file, "measurement JSON")->required();
   loc->add_option("--resolution", resolution, "grid cells per axis");
   loc->add_option("--mode", mode, "certified | heuristic");
+  std::string device = "cpu";
+  loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
   loc->add_flag("--json", as_json, "print one JSON object");
   loc->add_option("--max-outliers", max_outliers, "readings allowed to disagree");
@@ -252,6 +254,8 @@ int main(int argc, char** argv) {
       MeasurementSet set = read_measurements(meas_file);
       LocalizeOptions o = options_for(set);
       o.mode = parse_mode(mode);
+      if (device == "opencl") o.device = Device::OpenCl;
+      else if (device != "cpu") throw InvalidMeasurement("--device: unknown device '" + device + "' (expected cpu or opencl)");
       o.resolution = resolution;
       o.max_outliers = max_outliers;
       o.relative_tolerance = rel_tol;

@@ -7,6 +7,9 @@
 
 #include "fdml/cloud/voxel_cloud.hpp"
 #include "fdml/error.hpp"
+#ifdef FDML_HAVE_OPENCL
+#include "opencl/corner_sampler.hpp"
+#endif
 
 namespace fdml::detail {
 namespace {
@@ -97,7 +100,8 @@ void block_or(int n, bool to_voxels, const std::vector<std::uint8_t>& in, std::v
 
 std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShooter& shooter, const Grid& grid,
                                               const std::vector<HeuristicReading>& readings,
-                                              std::chrono::steady_clock::time_point deadline, HeuristicStats& stats) {
+                                              std::chrono::steady_clock::time_point deadline, HeuristicStats& stats,
+                                              const OpenClCornerSampler* device) {
   const int n = grid.n(), m = n + 1;
   const std::size_t nv = static_cast<std::size_t>(n) * n * n, nc = static_cast<std::size_t>(m) * m * m;
   FDML_ASSERT(!readings.empty());
@@ -149,6 +153,38 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
     if (r == 0) std::fill(needed.begin(), needed.end(), 1);
     else dilate(n, candidate, needed, scratch);
     if (r > 0) block_or(n, false, needed, corner_needed, corner_tmp);
+#ifdef FDML_HAVE_OPENCL
+    if (device) {
+      // Every corner on the device; validity and the boundary rule as on the CPU path.
+      std::vector<double> xs(m), ys(m);
+      std::vector<unsigned char> valid(static_cast<std::size_t>(m) * m);
+      for (int a = 0; a < m; ++a) {
+        xs[a] = grid.x_at(a);
+        ys[a] = grid.y_at(a);
+      }
+      for (std::size_t c = 0; c < valid.size(); ++c) valid[c] = static_cast<Location>(inside[c]) != Location::Outside;
+      const std::vector<double> h = device->sample(w.edges(), xs, ys, trig[r].offset, trig[r].dir, valid);
+      rays += nc;
+      tbb::parallel_for(0, m, [&](int ci) {
+        for (int cj = 0; cj < m; ++cj)
+          for (int ck = 0; ck < m; ++ck) {
+            const std::size_t id = cid(ci, cj, ck);
+            const auto where = static_cast<Location>(inside[static_cast<std::size_t>(ci) * m + cj]);
+            const Point2 off = trig[r].offset[ck];
+            const bool moved = off.x != 0 || off.y != 0;
+            double v = h[id];
+            if (where == Location::Outside || (moved && w.locate({grid.x_at(ci) + off.x, grid.y_at(cj) + off.y}) == Location::Outside)) {
+              corner[id] = 0;
+              continue;
+            }
+            if (!moved && where == Location::Boundary) v = 0.0;
+            else if (std::isnan(v))  // a near-tie on the device: decide it with the exact shooter
+              v = shooter.shoot({grid.x_at(ci) + off.x, grid.y_at(cj) + off.y}, trig[r].dir[ck]).distance;
+            corner[id] = (v >= rd.lo ? kGe : 0) | (v <= rd.hi ? kLe : 0);
+          }
+      });
+    } else
+#endif
     tbb::parallel_for(0, m, [&](int ci) {
       if (std::chrono::steady_clock::now() > deadline) abort = true;
       if (abort.load(std::memory_order_relaxed)) return;

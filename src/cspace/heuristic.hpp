@@ -25,8 +25,10 @@ struct HeuristicStats {
 /// Sorted keys of the voxels in ∩_i dilate(S_i). Corners are evaluated only where the result
 /// can still change: S_i is needed only on the dilation of the candidates left by readings
 /// 1..i−1, so the output equals the dense definition. Memory: one byte per corner and per voxel.
+/// `device`: an OpenCL corner sampler, or nullptr for the exact CPU ray shooter.
 std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShooter& shooter, const Grid& grid,
                                               const std::vector<HeuristicReading>& readings,
-                                              std::chrono::steady_clock::time_point deadline, HeuristicStats& stats);
+                                              std::chrono::steady_clock::time_point deadline, HeuristicStats& stats,
+                                              const class OpenClCornerSampler* device = nullptr);
 
 }  // namespace fdml::detail

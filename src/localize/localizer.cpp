@@ -10,6 +10,9 @@
 #include <numbers>
 
 #include "cspace/heuristic.hpp"
+#ifdef FDML_HAVE_OPENCL
+#include "opencl/corner_sampler.hpp"
+#endif
 #include "cspace/refine.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
@@ -54,12 +57,28 @@ struct GridData {
 
 }  // namespace
 
+bool opencl_available() {
+#ifdef FDML_HAVE_OPENCL
+  return detail::opencl_available();
+#else
+  return false;
+#endif
+}
+
 struct Localizer::Impl {
   Workspace w;
   RayShooter shooter;
   std::vector<detail::EdgeData> edges;
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
+#ifdef FDML_HAVE_OPENCL
+  mutable std::unique_ptr<detail::OpenClCornerSampler> device;
+  const detail::OpenClCornerSampler* opencl() const {
+    std::lock_guard lock(cache_mutex);
+    if (!device) device = std::make_unique<detail::OpenClCornerSampler>();
+    return device.get();
+  }
+#endif
 
   explicit Impl(Workspace ws) : w(std::move(ws)), shooter(w) {
     RoundingGuard guard;
@@ -151,6 +170,8 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
       if (m.distance <= 0) throw InvalidMeasurement(where + ".distance: must be > 0");
     }
   }
+  if (o.device == Device::OpenCl && o.mode != Mode::Heuristic)
+    throw InvalidMeasurement("device: OpenCL runs the heuristic mode's corner sampling only (use --mode heuristic)");
   if (o.mode == Mode::Heuristic && (o.max_outliers > 0 || o.motion_tolerance_xy > 0 || o.motion_tolerance_theta > 0))
     throw InvalidMeasurement("mode: 'heuristic' supports neither max_outliers nor motion tolerances (use certified)");
 }
@@ -213,7 +234,15 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     res.timing.setup_ms = ms_since(t0);
     const auto t1 = Clock::now();
     detail::HeuristicStats hs;
-    res.cloud = VoxelCloud(n, detail::classify_heuristic(impl_->w, impl_->shooter, gd->grid, hr, deadline, hs));
+    const detail::OpenClCornerSampler* device = nullptr;
+    if (o.device == Device::OpenCl) {
+#ifdef FDML_HAVE_OPENCL
+      device = impl_->opencl();
+#else
+      throw Error("device: this build has no OpenCL support (configure with FDML_WITH_OPENCL=ON)");
+#endif
+    }
+    res.cloud = VoxelCloud(n, detail::classify_heuristic(impl_->w, impl_->shooter, gd->grid, hr, deadline, hs, device));
     res.boxes_classified = hs.corners;
     res.timing.classify_ms = ms_since(t1);
     over_budget = hs.budget_exceeded;

@@ -28,16 +28,21 @@ struct Measurement {
 };
 
 enum class Mode { Certified, Heuristic };
+/// Where the heuristic's corner sampling runs (the certified mode always runs on the CPU).
+enum class Device { Cpu, OpenCl };
 enum class Status { Unique, Ambiguous, Inconsistent, BudgetExceeded };
 
 const char* to_string(Mode m);
 /// "certified" or "heuristic". \throws InvalidMeasurement naming the unknown mode.
 Mode parse_mode(const std::string& name);
+/// Whether this build has OpenCL and a usable double-precision device.
+bool opencl_available();
 const char* to_string(Status s);
 
 struct LocalizeOptions {
   int resolution = 200;            ///< n: cells per axis
   Mode mode = Mode::Certified;
+  Device device = Device::Cpu;     ///< OpenCl: heuristic corner sampling on an OpenCL device
   double tolerance = 0;            ///< default ε_abs for readings without their own
   double relative_tolerance = 0;   ///< ε_rel: ε = ε_abs + ε_rel·d
   int max_outliers = 0;            ///< a box survives if at most this many readings discard it
