@@ -2,6 +2,8 @@
 // truth's voxel is in the cloud) and has the effect it should.
 #include <gtest/gtest.h>
 
+#include <tbb/global_control.h>
+
 #include <numbers>
 
 #include "fdml/cspace/grid.hpp"
@@ -207,6 +209,32 @@ TEST_F(LabTest, MotionToleranceIsCertified) {
     o.motion_tolerance_xy = 0.01;
     o.motion_tolerance_theta = 0.01;
     ASSERT_TRUE(truth_in(L.localize(ms, o), w, q)) << t;
+  }
+}
+
+TEST_F(LabTest, ResultsAreIdenticalAcrossThreadCounts) {
+  for (int t = 0; t < 3; ++t) {
+    const Pose<double> q = random_pose();
+    std::vector<Measurement> ms = readings(shooter, q, rotations(t == 0 ? 2 : 6));
+    for (Measurement& m : ms) m.distance += rng.uniform(-0.01, 0.01);
+    LocalizeOptions o;
+    o.resolution = 128;
+    o.tolerance = 0.01;
+    std::vector<Result> rs;
+    for (int threads : {1, 2, 8}) {
+      tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+      rs.push_back(L.localize(ms, o));
+    }
+    for (const Result& r : rs) {
+      ASSERT_EQ(r.cloud.keys(), rs[0].cloud.keys());
+      ASSERT_EQ(r.estimates.size(), rs[0].estimates.size());
+      for (std::size_t e = 0; e < r.estimates.size(); ++e) {
+        EXPECT_EQ(r.estimates[e].pose.x, rs[0].estimates[e].pose.x);
+        EXPECT_EQ(r.estimates[e].pose.theta, rs[0].estimates[e].pose.theta);
+        EXPECT_EQ(r.estimates[e].loss, rs[0].estimates[e].loss);
+        EXPECT_EQ(r.estimates[e].box, rs[0].estimates[e].box);
+      }
+    }
   }
 }
 
