@@ -6,6 +6,7 @@
 
 namespace fdml {
 
+/// Integer voxel coordinates (i: x, j: y, k: θ).
 struct VoxelIndex {
   int i, j, k;
   friend bool operator==(const VoxelIndex&, const VoxelIndex&) = default;
@@ -14,21 +15,27 @@ struct VoxelIndex {
 /// A set of voxels (i, j, k) of an n-grid, θ (k) periodic. Stored as sorted 63-bit keys.
 class VoxelCloud {
  public:
+  /// The empty cloud (n = 0).
   VoxelCloud() = default;
   /// \pre keys sorted and unique, each from key_of with this n.
   VoxelCloud(int n, std::vector<std::uint64_t> keys);
+  /// Sortable key of voxel (i, j, k); \pre 0 ≤ i, j, k < 2^21. O(1).
   static std::uint64_t key_of(int i, int j, int k) {
     return (static_cast<std::uint64_t>(i) << 42) | (static_cast<std::uint64_t>(j) << 21) | static_cast<std::uint64_t>(k);
   }
+  /// Inverse of key_of. O(1).
   static VoxelIndex index_of(std::uint64_t key) {
     return {static_cast<int>(key >> 42), static_cast<int>((key >> 21) & 0x1FFFFF), static_cast<int>(key & 0x1FFFFF)};
   }
 
+  /// Resolution of the grid the cloud lives on.
   int n() const { return n_; }
+  /// Number of voxels. O(1).
   std::size_t size() const { return keys_.size(); }
   bool empty() const { return keys_.empty(); }
+  /// The sorted keys (deterministic order: by i, then j, then k).
   const std::vector<std::uint64_t>& keys() const { return keys_; }
-  /// O(log N).
+  /// Whether voxel (i, j, k) is in the cloud. O(log N).
   bool contains(int i, int j, int k) const;
 
   /// Set intersection, O(N + M). \pre same n

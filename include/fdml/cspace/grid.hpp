@@ -14,9 +14,14 @@ namespace fdml {
 /// Proof: proofs/01-floating-point.md (F2).
 class Grid {
  public:
+  /// Grid of n cells per axis over `box` × [−π, π). \pre n ≥ 1, box non-degenerate. O(n) exact
+  /// rational boundary computations.
   Grid(const BBox2& box, int n);
+  /// Cells per axis.
   int n() const { return n_; }
+  /// The xy-domain, bbox(W).
   const BBox2& box() const { return box_; }
+  /// Boundary i (0 ≤ i ≤ n) of the x axis rounded down / up; likewise in y. O(1).
   double x_lo(int i) const { return xlo_[i]; }
   double x_hi(int i) const { return xhi_[i]; }
   double y_lo(int j) const { return ylo_[j]; }
@@ -24,8 +29,9 @@ class Grid {
   /// Nearest-double cell bounds (for output, not for certification).
   double x_at(double i) const { return box_.xmin + i * box_.width() / n_; }
   double y_at(double j) const { return box_.ymin + j * box_.height() / n_; }
+  /// −π + k·2π/n (nearest double), k possibly fractional.
   double theta_at(double k) const;
-  /// Index of the cell containing x (clamped to [0, n)).
+  /// Index of the cell containing x, y or θ (θ in [−π, π)), clamped to [0, n). O(1).
   int cell_x(double x) const;
   int cell_y(double y) const;
   int cell_theta(double theta) const;
@@ -41,12 +47,15 @@ class Grid {
 /// Proof: proofs/04-completeness.md (C, step 1).
 class CellMask {
  public:
+  /// An empty mask (n = 0).
   CellMask() = default;
   /// O(n² + n·E). \pre grid.n() ≥ 1
   CellMask(const Workspace& w, const Grid& grid);
   /// Whether some cell in [i0, i1] × [j0, j1] (inclusive, clamped) may meet W.
   bool any(int i0, int i1, int j0, int j1) const;
+  /// Whether cell (i, j) may meet W. O(1).
   bool cell(int i, int j) const { return any(i, i, j, j); }
+  /// Cells per axis.
   int n() const { return n_; }
   /// Bytes a mask of resolution n needs (for budget checks before allocating).
   static double bytes_needed(int n) { return (n + 1.0) * (n + 1.0) * sizeof(std::uint32_t) + 2.0 * n * n; }

@@ -19,7 +19,7 @@ inline double wrap_angle(double a) {
 }
 
 /// Smallest signed difference a − b, wrapped to [−π, π).
-inline double angle_difference(double a, double b) { return wrap_angle(a - b); }
+inline double angle_difference(double a, double b) { return wrap_angle(a - b); }  // O(1)
 
 /// A planar pose: position (x, y) and heading theta, counter-clockwise from +x.
 template <class T>

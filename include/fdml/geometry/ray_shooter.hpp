@@ -24,12 +24,14 @@ struct RayHit {
 /// Construction O(E·G) for a G×G grid; a query visits the cells along the ray up to the hit.
 class RayShooter {
  public:
+  /// Builds the grid index over w's edges (copied). O(E · cells per edge).
   explicit RayShooter(const Workspace& w);
   ~RayShooter();
   RayShooter(RayShooter&&) noexcept;
   RayShooter& operator=(RayShooter&&) noexcept;
 
-  /// Shoots from `origin` along the double vector `dir` (need not be unit, must be non-zero).
+  /// Shoots from `origin` along the double vector `dir` (need not be unit). \pre dir ≠ 0
+  /// (FDML_ASSERT). Typically O(cells crossed up to the hit); exact rational arithmetic on near-ties.
   RayHit shoot(Point2 origin, Point2 dir) const;
   /// Shoots along (cos theta, sin theta) as computed in double.
   RayHit shoot(Point2 origin, double theta) const;

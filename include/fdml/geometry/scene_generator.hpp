@@ -7,6 +7,7 @@
 
 namespace fdml {
 
+/// Parameters of generate_scene.
 struct SceneOptions {
   int vertices = 70;        ///< vertices of the outer ring
   double mean_radius = 1.0; ///< mean distance of the outer vertices from the centre
@@ -26,6 +27,7 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& options = {});
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) : state_(seed) {}
+  /// Next 64 random bits. O(1).
   std::uint64_t next() {
     std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
     z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;

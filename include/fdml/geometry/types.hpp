@@ -5,6 +5,7 @@
 
 namespace fdml {
 
+/// A point or vector in the plane (metres).
 struct Point2 {
   double x = 0, y = 0;
   friend bool operator==(const Point2&, const Point2&) = default;
@@ -17,6 +18,7 @@ struct BBox2 {
   double height() const { return ymax - ymin; }
 };
 
+/// A closed polygonal ring, vertices in order, without repeating the first at the end.
 using Ring = std::vector<Point2>;
 
 /// A boundary edge of the workspace, oriented so that the free space lies on its left.

@@ -28,9 +28,13 @@ class Workspace {
   /// Running time O(V log V) expected for V vertices (grid-accelerated crossing search).
   static Workspace from_rings(std::vector<Ring> rings, const RingSource& source = {});
 
+  /// Rings as normalised (outer first, counter-clockwise; holes clockwise).
   const std::vector<Ring>& rings() const { return rings_; }
+  /// All boundary edges, free space on their left; indices are RayHit::edge values.
   const std::vector<Edge>& edges() const { return edges_; }
+  /// Bounding box of the outer ring.
   const BBox2& bbox() const { return bbox_; }
+  /// A label for messages and output (the file name by default).
   const std::string& name() const { return name_; }
   void set_name(std::string name) { name_ = std::move(name); }
   /// Area of the free space (outer area minus holes).

@@ -14,6 +14,7 @@ namespace fdml {
 class RangeHull {
  public:
   RangeHull() = default;
+  /// Builds the sparse tables. \pre lo.size() == hi.size() ≥ 1. O(n log n).
   RangeHull(std::vector<double> lo, std::vector<double> hi);
   /// min lo_k and max hi_k over k in [a, b] (inclusive). \pre 0 ≤ a ≤ b < n
   std::pair<double, double> query(int a, int b) const;

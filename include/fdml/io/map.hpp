@@ -11,11 +11,12 @@ namespace fdml {
 /// outer, `#` comments. \throws IoError (unreadable file, bad token) or InvalidWorkspace, each
 /// naming the file and line.
 Workspace read_poly(const std::string& path);
-/// Parses `.poly` text; `name` is used in error messages.
+/// Parses `.poly` text; `name` is used in error messages. \throws as read_poly. O(V log V).
 Workspace parse_poly(const std::string& text, const std::string& name);
 
 /// Reads a WKT `POLYGON ((x y, ...), (hole...), ...)`. \throws IoError or InvalidWorkspace.
 Workspace read_wkt(const std::string& path);
+/// Parses WKT text; `name` is used in error messages. \throws as read_wkt.
 Workspace parse_wkt(const std::string& text, const std::string& name);
 
 /// Chooses the reader from the extension (.poly, .wkt). \throws IoError on other extensions.

@@ -19,8 +19,9 @@ struct MeasurementSet {
 /// Parses `{"tolerance": ε, "measurements": [{"motion": [dx, dy, dθ], "distance": d}, ...]}`.
 /// \throws IoError (unreadable, malformed JSON) or InvalidMeasurement naming the file and field.
 MeasurementSet parse_measurements(const std::string& text, const std::string& name);
+/// Reads and parses a measurement file. \throws IoError, InvalidMeasurement (as above).
 MeasurementSet read_measurements(const std::string& path);
-/// Writes a measurement file (17 significant digits).
+/// Writes a measurement file (17 significant digits; what read_measurements reads back).
 std::string to_json(const MeasurementSet& set);
 
 /// The `fdml localize --json` object (DESIGN §8).
@@ -29,6 +30,7 @@ std::string result_to_json(const Result& r, const std::optional<Pose<double>>& t
 /// The cloud file (DESIGN §7): `#` header lines, then `xmin xmax ymin ymax thetamin thetamax`
 /// per voxel with 17 significant digits.
 std::string cloud_to_text(const VoxelCloud& cloud, const BBox2& box);
+/// Writes `text` to `path`. \throws IoError naming the file if it cannot be written.
 void write_text_file(const std::string& path, const std::string& text);
 
 }  // namespace fdml

@@ -27,11 +27,15 @@ struct Measurement {
   bool no_return() const { return distance != distance; }
 };
 
+/// Certified: interval enclosures, never loses a consistent pose. Heuristic: the paper's marching
+/// voxels (corner sampling + dilation), the baseline.
 enum class Mode { Certified, Heuristic };
 /// Where the heuristic's corner sampling runs (the certified mode always runs on the CPU).
 enum class Device { Cpu, OpenCl };
+/// One component; several; none (no pose of this map fits the readings); a budget ran out.
 enum class Status { Unique, Ambiguous, Inconsistent, BudgetExceeded };
 
+/// "certified" / "heuristic", and the status names of DESIGN §5 ("unique", …).
 const char* to_string(Mode m);
 /// "certified" or "heuristic". \throws InvalidMeasurement naming the unknown mode.
 Mode parse_mode(const std::string& name);
@@ -39,6 +43,7 @@ Mode parse_mode(const std::string& name);
 bool opencl_available();
 const char* to_string(Status s);
 
+/// Query options; the defaults are the paper's setting at n = 200 with exact readings.
 struct LocalizeOptions {
   int resolution = 200;            ///< n: cells per axis
   Mode mode = Mode::Certified;
@@ -64,10 +69,12 @@ struct Estimate {
   std::array<double, 6> box{};
 };
 
+/// Wall-clock time of each stage of one query, in milliseconds.
 struct Timing {
   double setup_ms = 0, classify_ms = 0, components_ms = 0, estimates_ms = 0, total_ms = 0;
 };
 
+/// The answer to one query (DESIGN §5): status, cloud, components and ranked estimates.
 struct Result {
   Status status = Status::Inconsistent;
   Mode mode = Mode::Certified;
@@ -93,6 +100,7 @@ class Localizer {
   Localizer(Localizer&&) noexcept;
   Localizer& operator=(Localizer&&) noexcept;
 
+  /// The workspace it was built for.
   const Workspace& workspace() const;
 
   /// Every pose consistent with the readings, as a cloud, components and ranked estimates.
@@ -102,12 +110,15 @@ class Localizer {
   /// Certified mode: proofs/04-completeness.md (C) and proofs/06-proximity.md (P).
   Result localize(const std::vector<Measurement>& readings, const LocalizeOptions& options) const;
 
-  /// h(q ⊕ g) by exact ray shooting; NaN if the sensor position is outside W.
+  /// h(q ⊕ g) by exact ray shooting; NaN if the sensor position is outside W. O(V) for the
+  /// point location plus one ray.
   double predicted_reading(const Pose<double>& q, const Motion<double>& g) const;
-  /// L(q) = Σ (d_i − h(q ⊕ g_i))² (no-return readings add max(0, max_range − h)²).
+  /// L(q) = Σ (d_i − h(q ⊕ g_i))² (no-return readings add max(0, max_range − h)²). One ray per
+  /// reading; sensor positions outside W are not checked.
   double loss(const Pose<double>& q, const std::vector<Measurement>& readings) const;
 
   /// The dense reference: every voxel classified on its own with the full edge list.
+  /// \throws as localize(). O(n³ · E · k): for tests and benchmarks at small n only.
   VoxelCloud classify_dense(const std::vector<Measurement>& readings, const LocalizeOptions& options) const;
 
  private:
