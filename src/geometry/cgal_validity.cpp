@@ -9,6 +9,8 @@
 namespace fdml {
 
 bool cgal_is_valid_polygon_with_holes(const std::vector<Ring>& rings) {
+  // Our own checks explain failures on one line; CGAL's multi-line warnings would only repeat them.
+  const auto previous = CGAL::set_warning_handler([](const char*, const char*, const char*, int, const char*) {});
   using K = CGAL::Exact_predicates_exact_constructions_kernel;
   using Polygon = CGAL::Polygon_2<K>;
   using Traits = CGAL::Gps_segment_traits_2<K>;
@@ -20,7 +22,9 @@ bool cgal_is_valid_polygon_with_holes(const std::vector<Ring>& rings) {
   CGAL::Polygon_with_holes_2<K> pwh(to_polygon(rings.front()));
   for (std::size_t i = 1; i < rings.size(); ++i) pwh.add_hole(to_polygon(rings[i]));
   Traits traits;
-  return CGAL::is_valid_polygon_with_holes(pwh, traits);
+  const bool ok = CGAL::is_valid_polygon_with_holes(pwh, traits);
+  CGAL::set_warning_handler(previous);
+  return ok;
 }
 
 }  // namespace fdml

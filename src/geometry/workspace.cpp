@@ -127,6 +127,19 @@ void check_crossings(const std::vector<Edge>& edges, const std::vector<int>& rin
   }
 }
 
+constexpr double kMaxCoordinate = 1e150;
+constexpr std::size_t kCgalCheckMaxVertices = 20000;
+
+// Exact orientation of a simple ring: the turn at its lowest-then-leftmost vertex, which is convex.
+// (The shoelace sum can underflow or cancel for extreme coordinates.)
+bool is_counter_clockwise(const Ring& ring) {
+  std::size_t m = 0;
+  for (std::size_t v = 1; v < ring.size(); ++v)
+    if (ring[v].y < ring[m].y || (ring[v].y == ring[m].y && ring[v].x < ring[m].x)) m = v;
+  const std::size_t n = ring.size();
+  return orientation(ring[(m + n - 1) % n], ring[m], ring[(m + 1) % n]) > 0;
+}
+
 Location locate_in_ring(const Ring& ring, Point2 p, bool& inside) {
   inside = false;
   const std::size_t n = ring.size();
@@ -152,9 +165,13 @@ Workspace Workspace::from_rings(std::vector<Ring> rings, const RingSource& sourc
   for (std::size_t r = 0; r < rings.size(); ++r) {
     Ring& ring = rings[r];
     const int ri = static_cast<int>(r);
-    for (std::size_t v = 0; v < ring.size(); ++v)
+    for (std::size_t v = 0; v < ring.size(); ++v) {
       if (!std::isfinite(ring[v].x) || !std::isfinite(ring[v].y))
         diag.fail(ri, static_cast<int>(v), "non-finite coordinate (NaN or infinity)");
+      // Squared distances must stay finite for the interval bounds to mean anything.
+      if (std::abs(ring[v].x) > kMaxCoordinate || std::abs(ring[v].y) > kMaxCoordinate)
+        diag.fail(ri, static_cast<int>(v), "coordinate magnitude above 1e150 (squared distances would overflow)");
+    }
     if (ring.size() >= 2 && ring.front() == ring.back()) ring.pop_back();  // explicitly closed ring
     if (ring.size() < 3)
       diag.fail(ri, 0,
@@ -184,6 +201,8 @@ Workspace Workspace::from_rings(std::vector<Ring> rings, const RingSource& sourc
     if (collinear(rings[r]))
       diag.fail(static_cast<int>(r), 0, Diagnostics::ring_name(static_cast<int>(r)) + " has zero area");
 
+  if (std::max(box.width(), box.height()) < 1e-100)
+    diag.fail_file("workspace extent below 1e-100 (squared distances would underflow)");
   std::vector<Edge> all;
   for (std::size_t r = 0; r < rings.size(); ++r)
     for (std::size_t v = 0; v < rings[r].size(); ++v)
@@ -210,12 +229,16 @@ Workspace Workspace::from_rings(std::vector<Ring> rings, const RingSource& sourc
   double area = 0;
   for (std::size_t r = 0; r < rings.size(); ++r) {
     Ring& ring = rings[r];
-    const double a = signed_area(ring);
     const bool want_ccw = r == 0;
-    if ((a > 0) != want_ccw) std::reverse(ring.begin(), ring.end());
+    if (is_counter_clockwise(ring) != want_ccw) std::reverse(ring.begin(), ring.end());
+    const double a = signed_area(ring);
     area += r == 0 ? std::abs(a) : -std::abs(a);
   }
-  if (!cgal_is_valid_polygon_with_holes(rings))
+  // CGAL's check is a second opinion on the exact checks above; it locates points naively
+  // (O(V²)), so very large polygons rely on those checks alone.
+  std::size_t vertices = 0;
+  for (const Ring& ring : rings) vertices += ring.size();
+  if (vertices <= kCgalCheckMaxVertices && !cgal_is_valid_polygon_with_holes(rings))
     diag.fail_file("invalid polygon with holes (rejected by CGAL's validity check)");
 
   w.rings_ = std::move(rings);

@@ -1,0 +1,108 @@
+// Hostile inputs: each gets the error (or status) it should, and nothing crashes, hangs or
+// allocates what it cannot hold.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+
+#include "fdml/error.hpp"
+#include "fdml/io/map.hpp"
+#include "fdml/io/measurements.hpp"
+#include "fdml/localize/localizer.hpp"
+
+namespace fdml {
+namespace {
+
+template <class E>
+std::string error_of(auto&& f) {
+  try {
+    f();
+  } catch (const E& e) {
+    return e.what();
+  }
+  return "<no error>";
+}
+
+Measurement reading(double dtheta, double d) {
+  Measurement m;
+  m.motion = {0, 0, dtheta};
+  m.distance = d;
+  return m;
+}
+
+TEST(Hostile, ExtremeCoordinates) {
+  EXPECT_EQ(error_of<InvalidWorkspace>([] { parse_poly("0 0\n1e300 0\n1e300 1e300\n0 1e300\n", "big.poly"); }),
+            "big.poly:2: coordinate magnitude above 1e150 (squared distances would overflow)");
+  EXPECT_EQ(error_of<InvalidWorkspace>([] { parse_poly("0 0\n1e-300 0\n1e-300 1e-300\n0 1e-300\n", "tiny.poly"); }),
+            "tiny.poly: workspace extent below 1e-100 (squared distances would underflow)");
+  // Far from the origin but sane: accepted, oriented exactly.
+  const Workspace far = parse_poly("1e12 1e12\n1e12 1.000000000001e12\n1.000000000001e12 1.000000000001e12\n", "far.poly");
+  EXPECT_GT(far.area(), 0);
+  EXPECT_EQ(error_of<InvalidMeasurement>([] { parse_measurements(R"({"measurements": [{"motion": [0,0,0], "distance": 1e200}]})", "m.json"); }),
+            "m.json: measurements[0].distance: above 1e150 (squared distances would overflow)");
+}
+
+TEST(Hostile, DegenerateRings) {
+  EXPECT_EQ(error_of<InvalidWorkspace>([] { parse_poly("0 0\n1 0\n1 0\n1 1\n", "r.poly"); }),
+            "r.poly:3: repeated consecutive vertex");
+  EXPECT_EQ(error_of<InvalidWorkspace>([] { parse_poly("0 0\n1 1\n2 2\n", "z.poly"); }), "z.poly:1: outer ring has zero area");
+  EXPECT_EQ(error_of<InvalidWorkspace>([] { parse_poly("0 0\n4 0\n4 4\n0 4\n\n0 2\n1 1\n1 3\n", "t.poly"); }),
+            "t.poly:6: hole 1 crosses or touches the outer ring (edges at line 4 and line 6)");
+}
+
+TEST(Hostile, HundredThousandVertexPolygonIsValidatedQuickly) {
+  std::string text;
+  const int n = 100000;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2 * std::numbers::pi * i / n, r = 1 + 0.001 * std::sin(37.0 * a);
+    text += std::to_string(r * std::cos(a)) + " " + std::to_string(r * std::sin(a)) + "\n";
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const Workspace w = parse_poly(text, "many.poly");
+  EXPECT_EQ(w.edges().size(), static_cast<std::size_t>(n));
+  const Localizer L(w);
+  LocalizeOptions o;
+  o.resolution = 64;
+  const Result r = L.localize({reading(0, 0.9), reading(std::numbers::pi / 2, 0.9)}, o);
+  EXPECT_NE(r.status, Status::BudgetExceeded);
+  std::printf("100,000-vertex polygon: validated and localized in %.1f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+}
+
+TEST(Hostile, QueriesThatCannotOrNeedNotSucceed) {
+  const Workspace w = parse_poly("0 0\n2 0\n2 2\n0 2\n", "room.poly");
+  const Localizer L(w);
+  LocalizeOptions o;
+  o.resolution = 64;
+  // Mutually inconsistent readings: 1.9 m ahead and 1.9 m behind in a 2 m room.
+  const Result r = L.localize({reading(0, 1.9), reading(std::numbers::pi, 1.9)}, o);
+  EXPECT_EQ(r.status, Status::Inconsistent);
+  EXPECT_TRUE(r.cloud.empty());
+  // A tolerance larger than the room: every pose fits; a valid, large answer, not an error.
+  o.tolerance = 10;
+  const Result all = L.localize({reading(0, 1.0)}, o);
+  EXPECT_EQ(all.status, Status::Unique);
+  EXPECT_GT(all.cloud.size(), 64u * 64 * 60);
+  // Resolution 100,000: refused before allocating its tables.
+  o.tolerance = 0;
+  o.resolution = 100000;
+  EXPECT_NE(error_of<ResourceLimit>([&] { L.localize({reading(0, 1.0)}, o); }).find("over the memory budget"),
+            std::string::npos);
+  // One reading at n = 1024 with a small budget: the budget decides, no out-of-memory.
+  o.resolution = 1024;
+  o.memory_budget_mib = 64;
+  EXPECT_EQ(L.localize({reading(0, 1.0)}, o).status, Status::BudgetExceeded);
+}
+
+TEST(Hostile, FilesThatAreNotText) {
+  EXPECT_NE(error_of<IoError>([] { parse_poly(std::string("\xff\xfe\x00\x01", 4), "bin.poly"); }).find("bin.poly:1:"),
+            std::string::npos);
+  EXPECT_NE(error_of<IoError>([] { parse_measurements("{\"measurements\": \"\xff\"}", "u.json"); }).find("u.json:1: malformed JSON"),
+            std::string::npos);
+  EXPECT_EQ(error_of<IoError>([] { parse_poly("", "empty.poly"); }), "empty.poly: no vertices found (empty map file)");
+  EXPECT_NE(error_of<IoError>([] { read_measurements(::testing::TempDir()); }).find("is a directory"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace fdml
