@@ -37,14 +37,13 @@ Grid::Grid(const BBox2& box, int n) : box_(box), n_(n) {
 double Grid::theta_at(double k) const { return -std::numbers::pi + k * 2 * std::numbers::pi / n_; }
 
 int Grid::cell_x(double x) const {
-  return std::clamp(static_cast<int>(std::floor((x - box_.xmin) / box_.width() * n_)), 0, n_ - 1);
+  return cell_index((x - box_.xmin) / box_.width() * n_, n_);
 }
 int Grid::cell_y(double y) const {
-  return std::clamp(static_cast<int>(std::floor((y - box_.ymin) / box_.height() * n_)), 0, n_ - 1);
+  return cell_index((y - box_.ymin) / box_.height() * n_, n_);
 }
 int Grid::cell_theta(double theta) const {
-  return std::clamp(static_cast<int>(std::floor((theta + std::numbers::pi) / (2 * std::numbers::pi) * n_)),
-                    0, n_ - 1);
+  return cell_index((theta + std::numbers::pi) / (2 * std::numbers::pi) * n_, n_);
 }
 
 CellMask::CellMask(const Workspace& w, const Grid& grid) : n_(grid.n()) {

@@ -137,8 +137,8 @@ RayShooter::RayShooter(const Workspace& w) : impl_(std::make_unique<Impl>()) {
   const double mx = 1e-7 * m.cell_w, my = 1e-7 * m.cell_h;
   for (std::uint32_t e = 0; e < m.edges.size(); ++e) {
     const Edge& ed = m.edges[e];
-    auto ci = [&](double x) { return std::clamp(static_cast<int>(std::floor((x - m.box.xmin) / m.cell_w)), 0, g - 1); };
-    auto cj = [&](double y) { return std::clamp(static_cast<int>(std::floor((y - m.box.ymin) / m.cell_h)), 0, g - 1); };
+    auto ci = [&](double x) { return cell_index((x - m.box.xmin) / m.cell_w, g); };
+    auto cj = [&](double y) { return cell_index((y - m.box.ymin) / m.cell_h, g); };
     const int i0 = ci(std::min(ed.a.x, ed.b.x) - mx), i1 = ci(std::max(ed.a.x, ed.b.x) + mx);
     const int j0 = cj(std::min(ed.a.y, ed.b.y) - my), j1 = cj(std::max(ed.a.y, ed.b.y) + my);
     const double ex = ed.b.x - ed.a.x, ey = ed.b.y - ed.a.y;
@@ -189,8 +189,8 @@ RayHit RayShooter::shoot(Point2 o, Point2 u) const {
 
   // Amanatides–Woo traversal from the entry point.
   const double px = o.x + t0 * u.x, py = o.y + t0 * u.y;
-  int i = std::clamp(static_cast<int>(std::floor((px - m.box.xmin) / m.cell_w)), 0, m.g - 1);
-  int j = std::clamp(static_cast<int>(std::floor((py - m.box.ymin) / m.cell_h)), 0, m.g - 1);
+  int i = cell_index((px - m.box.xmin) / m.cell_w, m.g);
+  int j = cell_index((py - m.box.ymin) / m.cell_h, m.g);
   const int si = u.x > 0 ? 1 : (u.x < 0 ? -1 : 0), sj = u.y > 0 ? 1 : (u.y < 0 ? -1 : 0);
   const double inf = std::numeric_limits<double>::infinity();
   auto next_boundary = [&](int c, int s, double base, double w, double oc_, double uc_) {

@@ -65,7 +65,7 @@ void check_crossings(const std::vector<Edge>& edges, const std::vector<int>& rin
   const int g = std::clamp(static_cast<int>(std::sqrt(static_cast<double>(m))), 1, 2048);
   const double sx = box.width() > 0 ? g / box.width() : 0, sy = box.height() > 0 ? g / box.height() : 0;
   auto cell = [&](double v, double lo, double s) {
-    return std::clamp(static_cast<int>((v - lo) * s), 0, g - 1);
+    return cell_index((v - lo) * s, g);
   };
   std::vector<std::vector<std::uint32_t>> buckets(static_cast<std::size_t>(g) * g);
   for (std::uint32_t e = 0; e < m; ++e) {

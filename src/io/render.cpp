@@ -34,7 +34,7 @@ void projection(std::ostringstream& s, const VoxelCloud& c, const Frame& f, cons
                 const std::string& stroke = "none") {
   if (c.empty()) return;
   const int n = c.n();
-  const int ks = slice ? std::clamp(static_cast<int>(std::floor((*slice + std::numbers::pi) / (2 * std::numbers::pi) * n)), 0, n - 1) : 0;
+  const int ks = slice ? cell_index((*slice + std::numbers::pi) / (2 * std::numbers::pi) * n, n) : 0;
   std::map<int, std::vector<int>> rows;  // j → sorted i
   for (std::uint64_t key : c.keys()) {
     const VoxelIndex v = VoxelCloud::index_of(key);

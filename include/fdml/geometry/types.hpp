@@ -29,3 +29,15 @@ struct Edge {
 };
 
 }  // namespace fdml
+
+namespace fdml {
+
+/// floor(v) clamped to [0, n − 1], for cell indices; NaN gives 0. Clamping happens in double, so
+/// values far outside the grid cannot overflow the int conversion.
+inline int cell_index(double v, int n) {
+  if (!(v >= 0)) return 0;
+  if (v >= n - 1) return n - 1;
+  return static_cast<int>(v);
+}
+
+}  // namespace fdml
