@@ -1,5 +1,7 @@
 #include "fdml/geometry/workspace.hpp"
 
+#include <gmpxx.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -13,15 +15,13 @@
 namespace fdml {
 
 double signed_area(const Ring& ring) {
-  // Shoelace around the first vertex to limit cancellation on far-from-origin rings.
-  double a = 0;
-  const Point2 o = ring.front();
-  for (std::size_t i = 1; i + 1 < ring.size(); ++i) {
-    const double ux = ring[i].x - o.x, uy = ring[i].y - o.y;
-    const double vx = ring[i + 1].x - o.x, vy = ring[i + 1].y - o.y;
-    a += ux * vy - uy * vx;
+  // Exact (rational) shoelace, rounded once: the double sum cancels badly for thin or far rings.
+  mpq_class twice(0);
+  for (std::size_t i = 0, n = ring.size(); i < n; ++i) {
+    const Point2 a = ring[i], b = ring[(i + 1) % n];
+    twice += mpq_class(a.x) * mpq_class(b.y) - mpq_class(b.x) * mpq_class(a.y);
   }
-  return 0.5 * a;
+  return 0.5 * twice.get_d();
 }
 
 namespace {
