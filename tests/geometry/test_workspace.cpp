@@ -91,6 +91,15 @@ TEST(Workspace, BadInputNamesFileLineAndReason) {
   expect_error<InvalidWorkspace>("0 0\n4 0\n4 4\n4 2\n", {"self-intersecting"});
 }
 
+// Regressions from fuzzing (tests/fuzz/corpus/poly/regression-*).
+TEST(Workspace, FuzzRegressions) {
+  // A hole reaching 5.5e16 below a 40 m room: rejected, without overflowing a cell index.
+  expect_error<InvalidWorkspace>("0 0\n4 0\n40 4\n\n-6 -0555555555555555555.46\n0 0.33\n10 4\n", {"hole 1"});
+  // A valid thin triangle with a far apex has area 0.5 exactly (the double shoelace gave 0).
+  const Workspace w = parse_poly("1.0 6066666666666666666\n0 1\n0 0\n", "thin.poly");
+  EXPECT_DOUBLE_EQ(w.area(), 0.5);
+}
+
 TEST(Workspace, WktReader) {
   const Workspace w = parse_wkt("POLYGON ((0 0, 4 0, 4 4, 0 4, 0 0), (1 1, 2 1, 2 2, 1 2, 1 1))", "m.wkt");
   EXPECT_EQ(w.rings().size(), 2u);
