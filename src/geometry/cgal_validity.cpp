@@ -22,7 +22,14 @@ bool cgal_is_valid_polygon_with_holes(const std::vector<Ring>& rings) {
   CGAL::Polygon_with_holes_2<K> pwh(to_polygon(rings.front()));
   for (std::size_t i = 1; i < rings.size(); ++i) pwh.add_hole(to_polygon(rings[i]));
   Traits traits;
-  const bool ok = CGAL::is_valid_polygon_with_holes(pwh, traits);
+  bool ok = false;
+  try {
+    ok = CGAL::is_valid_polygon_with_holes(pwh, traits);
+  } catch (const CGAL::Failure_exception&) {
+    // An internal CGAL assertion (seen with coordinates near 1e100): report the map as invalid
+    // on one line rather than let a CGAL exception escape.
+    ok = false;
+  }
   CGAL::set_warning_handler(previous);
   return ok;
 }
