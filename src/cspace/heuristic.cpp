@@ -129,7 +129,10 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
       trig[r].offset.push_back({g.dx * c - g.dy * s, g.dx * s + g.dy * c});
       trig[r].dir.push_back({std::cos(th + g.dtheta), std::sin(th + g.dtheta)});
     }
-  auto sample = [&](std::size_t r, int ci, int cj, int ck) -> std::uint8_t {
+  // Flags of one corner. `device_h` is a value from the OpenCL sampler, or NaN: shoot exactly
+  // (also the device's answer for near-ties).
+  auto sample = [&](std::size_t r, int ci, int cj, int ck,
+                    double device_h = std::numeric_limits<double>::quiet_NaN()) -> std::uint8_t {
     const auto where = static_cast<Location>(inside[static_cast<std::size_t>(ci) * m + cj]);
     if (where == Location::Outside) return 0;
     const Point2 off = trig[r].offset[ck];
@@ -137,7 +140,9 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
     const bool moved = off.x != 0 || off.y != 0;
     if (moved && w.locate(p) == Location::Outside) return 0;
     // A ray from a point of ∂W has length 0 (RayShooter's convention) whatever its direction.
-    const double h = !moved && where == Location::Boundary ? 0.0 : shooter.shoot(p, trig[r].dir[ck]).distance;
+    const double h = !moved && where == Location::Boundary ? 0.0
+                     : !std::isnan(device_h)               ? device_h
+                                                           : shooter.shoot(p, trig[r].dir[ck]).distance;
     return (h >= readings[r].lo ? kGe : 0) | (h <= readings[r].hi ? kLe : 0);
   };
   auto straddles = [](std::uint8_t any, const HeuristicReading& rd) {
@@ -167,21 +172,7 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
       rays += nc;
       tbb::parallel_for(0, m, [&](int ci) {
         for (int cj = 0; cj < m; ++cj)
-          for (int ck = 0; ck < m; ++ck) {
-            const std::size_t id = cid(ci, cj, ck);
-            const auto where = static_cast<Location>(inside[static_cast<std::size_t>(ci) * m + cj]);
-            const Point2 off = trig[r].offset[ck];
-            const bool moved = off.x != 0 || off.y != 0;
-            double v = h[id];
-            if (where == Location::Outside || (moved && w.locate({grid.x_at(ci) + off.x, grid.y_at(cj) + off.y}) == Location::Outside)) {
-              corner[id] = 0;
-              continue;
-            }
-            if (!moved && where == Location::Boundary) v = 0.0;
-            else if (std::isnan(v))  // a near-tie on the device: decide it with the exact shooter
-              v = shooter.shoot({grid.x_at(ci) + off.x, grid.y_at(cj) + off.y}, trig[r].dir[ck]).distance;
-            corner[id] = (v >= rd.lo ? kGe : 0) | (v <= rd.hi ? kLe : 0);
-          }
+          for (int ck = 0; ck < m; ++ck) corner[cid(ci, cj, ck)] = sample(r, ci, cj, ck, h[cid(ci, cj, ck)]);
       });
     } else
 #endif

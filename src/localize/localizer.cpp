@@ -192,7 +192,7 @@ const Workspace& Localizer::workspace() const { return impl_->w; }
 double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {
   const Pose<double> s = compose(q, g);
   if (impl_->w.locate({s.x, s.y}) == Location::Outside) return std::numeric_limits<double>::quiet_NaN();
-  return impl_->shooter.shoot({s.x, s.y}, s.theta).distance;
+  return impl_->reading_of(q, g);
 }
 
 double Localizer::loss(const Pose<double>& q, const std::vector<Measurement>& rs) const { return impl_->loss(q, rs); }
