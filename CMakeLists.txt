@@ -19,6 +19,8 @@ find_package(CGAL REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(PNG REQUIRED)
 find_library(MPFI_LIBRARY mpfi REQUIRED)
 find_library(MPFR_LIBRARY mpfr REQUIRED)
 find_library(GMP_LIBRARY gmp REQUIRED)
@@ -35,6 +37,8 @@ add_library(fdml
   src/geometry/cgal_validity.cpp
   src/geometry/ray_shooter.cpp
   src/geometry/scene_generator.cpp
+  src/geometry/pixel_rings.cpp
+  src/geometry/map_interval.cpp
   src/interval/rounding.cpp
   src/interval/trig_table.cpp
   src/cspace/grid.cpp
@@ -49,6 +53,7 @@ add_library(fdml
   src/io/measurements_json.cpp
   src/io/result_json.cpp
   src/io/render.cpp
+  src/io/occupancy_yaml.cpp
 )
 add_library(fdml::fdml ALIAS fdml)
 set(FDML_HAVE_OPENCL OFF)
@@ -66,7 +71,7 @@ endif()
 target_include_directories(fdml PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
   PRIVATE ${PROJECT_SOURCE_DIR}/src ${MPFI_INCLUDE_DIR})
-target_link_libraries(fdml PRIVATE CGAL::CGAL nlohmann_json::nlohmann_json
+target_link_libraries(fdml PRIVATE CGAL::CGAL nlohmann_json::nlohmann_json yaml-cpp PNG::PNG
   ${MPFI_LIBRARY} ${MPFR_LIBRARY} ${GMPXX_LIBRARY} ${GMP_LIBRARY} PUBLIC TBB::tbb)
 target_compile_options(fdml PRIVATE ${FDML_STRICT_FP_FLAGS} -Wall -Wextra)
 

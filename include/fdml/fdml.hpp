@@ -5,6 +5,7 @@
 #include "fdml/cloud/voxel_cloud.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/error.hpp"
+#include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/pose.hpp"
 #include "fdml/geometry/predicates.hpp"
 #include "fdml/geometry/ray_shooter.hpp"

@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/workspace.hpp"
 #include "fdml/io/measurements.hpp"
 
@@ -11,6 +12,8 @@ namespace fdml::cli {
 /// A map path, or the name of a bundled scene (lab, lab_lidar, checkpoint, floor-plan, square-room, ...).
 std::string resolve_map(const std::string& map);
 Workspace load_workspace(const std::string& map);
+/// Any map (polygon or occupancy grid) as an interval; `tolerance` offsets walls by ±δ.
+MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed);
 
 /// Uniform random pose in W (rejection sampling in the bounding box), deterministic per seed.
 Pose<double> random_pose(const Workspace& w, std::uint64_t seed);

@@ -39,6 +39,29 @@ Workspace load_workspace(const std::string& map) {
   return w;
 }
 
+MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed) {
+  const std::string path = resolve_map(map);
+  MapOptions mo;
+  mo.tolerance = tolerance;
+  if (!seed.empty()) {
+    std::stringstream in(seed);
+    Point2 p;
+    char comma = 0;
+    if (!(in >> p.x >> comma >> p.y) || comma != ',' || !in.eof() || !std::isfinite(p.x) || !std::isfinite(p.y))
+      throw InvalidMeasurement("--map-seed: expected x,y (two finite numbers), found '" + seed + "'");
+    mo.seed = p;
+  }
+  const MapInterval m = load_map_interval(path, mo);
+  const std::string stem = std::filesystem::path(path).stem().string();
+  Workspace nominal = m.nominal();
+  nominal.set_name(stem);
+  if (m.exact()) return MapInterval(std::move(nominal));
+  Workspace inner = m.inner(), outer = m.outer();
+  inner.set_name(stem);
+  outer.set_name(stem);
+  return MapInterval(std::move(nominal), std::move(inner), std::move(outer));
+}
+
 Pose<double> random_pose(const Workspace& w, std::uint64_t seed) {
   Rng rng(seed);
   const BBox2& b = w.bbox();
@@ -124,6 +147,10 @@ std::string write_picture(const Localizer& L, const MeasurementSet& set, const L
                           const std::string& out, int preimage_n) {
   RenderInput in;
   in.workspace = &L.workspace();
+  if (!L.map().exact()) {
+    in.inner = &L.map().inner();
+    in.outer = &L.map().outer();
+  }
   in.cloud = r.cloud;
   in.estimates = r.estimates;
   in.truth = set.truth;
@@ -174,9 +201,13 @@ int main(int argc, char** argv) {
   auto* loc = app.add_subcommand("localize", "find every pose consistent with the readings");
   std::string map, meas_file, mode = "certified", cloud_file;
   int resolution = 200, max_outliers = 0;
-  bool as_json = false;
-  double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048;
-  loc->add_option("--map", map, "map file (.poly, .wkt) or bundled scene name")->required();
+  bool as_json = false, no_timings = false;
+  double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
+  std::string map_seed;
+  loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
+  loc->add_option("--map-tolerance", map_tol, "walls may be off by up to this (m): certified for every such map");
+  loc->add_option("--map-seed", map_seed, "occupancy grids: x,y of a free point (default: largest free region)");
+  loc->add_flag("--no-timings", no_timings, "leave timing_ms empty, so that equal inputs give equal bytes");
   loc->add_option("--measurements", meas_file, "measurement JSON")->required();
   loc->add_option("--resolution", resolution, "grid cells per axis");
   loc->add_option("--mode", mode, "certified | heuristic");
@@ -236,6 +267,15 @@ int main(int argc, char** argv) {
   ren->add_option("--preimage-resolution", ren_pre, "resolution of the single-reading clouds");
   ren->add_option("--out", ren_out, "PIC.svg, PIC.png, cloud.ply or cloud.obj")->required();
 
+  // convert
+  auto* conv = app.add_subcommand("convert", "convert a map (.poly, .wkt, .yaml) to .poly or .wkt");
+  std::string conv_in, conv_out, conv_seed;
+  double conv_tol = 0;
+  conv->add_option("map", conv_in, "input map file or bundled scene name")->required();
+  conv->add_option("--out", conv_out, "output FILE.poly or FILE.wkt; a map interval writes FILE.inner.EXT and FILE.outer.EXT")->required();
+  conv->add_option("--map-tolerance", conv_tol, "offset the walls by this much (m) both ways");
+  conv->add_option("--map-seed", conv_seed, "occupancy grids: x,y of a free point");
+
   // bench
   auto* bench = app.add_subcommand("bench", "speed benchmark of the certified localizer");
   bench->allow_extras();
@@ -250,7 +290,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*loc) {
-      Workspace w = load_workspace(map);
+      MapInterval w = load_map_cli(map, map_tol, map_seed);
       MeasurementSet set = read_measurements(meas_file);
       LocalizeOptions o = options_for(set);
       o.mode = parse_mode(mode);
@@ -263,16 +303,17 @@ int main(int argc, char** argv) {
       o.motion_tolerance_theta = mtol_th;
       o.time_budget_ms = time_budget;
       o.memory_budget_mib = mem_budget;
-      const BBox2 box = w.bbox();
+      const BBox2 box = w.outer().bbox();
       Localizer L(std::move(w));
-      const Result r = L.localize(set.measurements, o);
+      Result r = L.localize(set.measurements, o);
+      if (no_timings) r.timing = Timing{};
       if (!cloud_file.empty()) write_text_file(cloud_file, cloud_to_text(r.cloud, box));
-      if (as_json) std::cout << result_to_json(r, set.truth) << "\n";
+      if (as_json) std::cout << result_to_json(r, set.truth, -1, !no_timings) << "\n";
       else print_result(r, set.truth, box);
       return 0;
     }
     if (*sim) {
-      Workspace w = load_workspace(sim_map);
+      Workspace w = load_map_cli(sim_map, 0, "").nominal();
       const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed);
       if (!*pose_opt && !*seed_opt) throw InvalidMeasurement("simulate: give --pose x,y,theta or --seed S");
       const MeasurementSet s = simulate_readings(w, truth, k, step, noise, tolerance >= 0 ? tolerance : noise, seed);
@@ -301,7 +342,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*ren) {
-      Workspace w = load_workspace(ren_map);
+      MapInterval w = load_map_cli(ren_map, 0, "");
       const MeasurementSet set = read_measurements(ren_meas);
       LocalizeOptions o = options_for(set);
       o.resolution = ren_n;
@@ -320,6 +361,26 @@ int main(int argc, char** argv) {
       const std::string text = "# fdml generate-scene --seed " + std::to_string(gen_seed) + "\n" + to_poly(w);
       if (gen_out.empty()) std::cout << text;
       else write_text_file(gen_out, text);
+      return 0;
+    }
+    if (*conv) {
+      const MapInterval m = load_map_cli(conv_in, conv_tol, conv_seed);
+      const std::filesystem::path out(conv_out);
+      const std::string ext = out.extension().string();
+      if (ext != ".poly" && ext != ".wkt") throw IoError(conv_out + ": unknown map format '" + ext + "' (expected .poly or .wkt)");
+      auto text = [&](const Workspace& w) { return ext == ".poly" ? to_poly(w) : to_wkt(w) + "\n"; };
+      if (m.exact()) {
+        write_text_file(conv_out, text(m.nominal()));
+        std::printf("%s: %zu rings, %zu edges\n", conv_out.c_str(), m.nominal().rings().size(), m.nominal().edges().size());
+      } else {
+        const std::string stem = (out.parent_path() / out.stem()).string();
+        for (const auto& [part, w] : {std::pair{"inner", &m.inner()}, std::pair{"outer", &m.outer()}}) {
+          const std::string file = stem + "." + part + ext;
+          write_text_file(file, text(*w));
+          std::printf("%s: %s (%s free), %zu rings, %zu edges\n", file.c_str(), part,
+                      std::string(part) == "inner" ? "certainly" : "possibly", w->rings().size(), w->edges().size());
+        }
+      }
       return 0;
     }
     if (*bench) return run_bench(0, bench->remaining());

@@ -12,7 +12,7 @@ std::vector<std::uint64_t> classify_dense(const Problem& p) {
   tbb::enumerable_thread_specific<std::vector<std::uint64_t>> found;
   tbb::parallel_for(0, n, [&](int i) {
     RoundingGuard guard;
-    const std::vector<const std::vector<std::uint32_t>*> in(p.measurements.size(), nullptr);
+    const std::vector<const std::vector<std::uint32_t>*> in(p.lists(), nullptr);
     std::vector<std::vector<std::uint32_t>> out;
     auto& local = found.local();
     for (int j = 0; j < n; ++j)

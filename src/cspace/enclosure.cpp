@@ -136,49 +136,113 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out) {
   return true;
 }
 
-BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
-                  std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
-                  double* h_lo, double* h_hi) {
-  // Pass 1: reachable edges and their bounds; hU² = max over them, or the nearest certain hit.
-  thread_local std::vector<EdgeBound> bounds;
+namespace {
+
+// Pass 1 over one edge set: the reachable edges, their bounds, the largest upper bound and the
+// nearest certain hit.
+struct Scan {
+  double max_hi2 = 0, cert_hi2 = kInf;
+};
+Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
+          std::vector<EdgeBound>& bounds, const Fan& fan) {
+  Scan sc;
   bounds.clear();
   out.clear();
-  double max_hi2 = 0, cert_hi2 = kInf;
   for (std::size_t k = 0; k < n_in; ++k) {
     EdgeBound b;
     if (!bound_edge(edges[in[k]], fan, b)) continue;
     out.push_back(in[k]);
     bounds.push_back(b);
-    max_hi2 = std::max(max_hi2, b.hi2);
-    if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
+    sc.max_hi2 = std::max(sc.max_hi2, b.hi2);
+    if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
   }
-  double hu2 = std::min(max_hi2, cert_hi2);
-  const double r_hi2 = r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup();
-  // Pass 2 (pruning): an edge whose nearest point is beyond hU, or beyond the reading, cannot be
-  // the one hit by a consistent pose.
+  return sc;
+}
+
+// Pass 2: keeps the edges whose nearest point may lie within `limit` (squared); returns the least
+// lower bound of the kept edges and updates the largest upper bound.
+double keep_within(std::vector<std::uint32_t>& out, std::vector<EdgeBound>& bounds, double limit, bool prune,
+                   double& max_hi2) {
   double lo2 = kInf;
-  if (prune) {
-    const double limit = std::min(hu2, r_hi2);
-    std::size_t kept = 0;
-    max_hi2 = 0;
-    for (std::size_t k = 0; k < out.size(); ++k) {
-      if (bounds[k].lo2 > limit) continue;
-      out[kept] = out[k];
-      bounds[kept++] = bounds[k];
-      max_hi2 = std::max(max_hi2, bounds[k].hi2);
-      lo2 = std::min(lo2, bounds[k].lo2);
-    }
-    out.resize(kept);
-    hu2 = std::min(max_hi2, cert_hi2);
-  } else {
+  if (!prune) {
     for (const EdgeBound& b : bounds) lo2 = std::min(lo2, b.lo2);
+    return lo2;
   }
-  if (h_lo) *h_lo = out.empty() ? kInf : CGAL::sqrt(Interval(lo2)).inf();
-  if (h_hi) *h_hi = out.empty() ? -kInf : CGAL::sqrt(Interval(hu2)).sup();
-  if (out.empty()) return BoxClass::Excluded;
+  std::size_t kept = 0;
+  max_hi2 = 0;
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    if (bounds[k].lo2 > limit) continue;
+    out[kept] = out[k];
+    bounds[kept++] = bounds[k];
+    max_hi2 = std::max(max_hi2, bounds[k].hi2);
+    lo2 = std::min(lo2, bounds[k].lo2);
+  }
+  out.resize(kept);
+  bounds.resize(kept);
+  return lo2;
+}
+
+BoxClass decide(double lo2, double hu2, const Reading& r, double r_hi2, double* h_lo, double* h_hi) {
+  if (h_lo) *h_lo = CGAL::sqrt(Interval(lo2)).inf();
+  if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
   if (lo2 > r_hi2) return BoxClass::Excluded;
   if (r.lo > 0 && hu2 < (Interval(r.lo) * r.lo).inf()) return BoxClass::Excluded;
   return BoxClass::Undecided;
+}
+
+double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup(); }
+
+}  // namespace
+
+BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
+                  std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
+                  double* h_lo, double* h_hi) {
+  thread_local std::vector<EdgeBound> bounds;
+  const Scan sc = scan(edges, in, n_in, out, bounds, fan);
+  const double r_hi2 = squared_hi(r);
+  // Pruning: an edge whose nearest point is beyond hU, or beyond the reading, cannot be the one
+  // hit by a consistent pose.
+  double max_hi2 = sc.max_hi2;
+  const double lo2 = keep_within(out, bounds, std::min(std::min(sc.max_hi2, sc.cert_hi2), r_hi2), prune, max_hi2);
+  if (out.empty()) {
+    if (h_lo) *h_lo = kInf;
+    if (h_hi) *h_hi = -kInf;
+    return BoxClass::Excluded;
+  }
+  return decide(lo2, std::min(max_hi2, sc.cert_hi2), r, r_hi2, h_lo, h_hi);
+}
+
+BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
+                           const Reading& r, bool prune, double* h_lo, double* h_hi) {
+  thread_local std::vector<EdgeBound> bo, bi;
+  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan);
+  const double r_hi2 = squared_hi(r);
+  // Upper bounds come from W⁺ (the true hit is no farther than the exit from W⁺); a reading bound
+  // may not prune them, since a consistent pose can see beyond the reading on W⁺.
+  double max_hi2 = so.max_hi2;
+  keep_within(*outer.out, bo, std::min(so.max_hi2, so.cert_hi2), prune, max_hi2);
+  if (outer.out->empty()) {
+    inner.out->clear();
+    if (h_lo) *h_lo = kInf;
+    if (h_hi) *h_hi = -kInf;
+    return BoxClass::Excluded;  // no sensor position of the fan lies in W⁺
+  }
+  const double hu2 = std::min(max_hi2, so.cert_hi2);
+  // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
+  // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
+  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan);
+  double inner_hi2 = si.max_hi2;
+  double lo2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), prune, inner_hi2);
+  if (may_meet_band) {
+    lo2 = 0;
+  } else if (inner.out->empty() || lo2 > hu2) {
+    // Every position of the fan in W lies in W⁻, where the first W⁻ hit of a consistent pose is on
+    // a kept edge and no farther than its W⁺ exit: there is none.
+    if (h_lo) *h_lo = kInf;
+    if (h_hi) *h_hi = -kInf;
+    return BoxClass::Excluded;
+  }
+  return decide(lo2, hu2, r, r_hi2, h_lo, h_hi);
 }
 
 HBounds enclose(const std::vector<EdgeData>& edges, const Fan& fan) {

@@ -56,6 +56,20 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo = nullptr, double* h_hi = nullptr);
 
+/// An edge set with its inherited candidate list `in` and the list written for the children.
+struct EdgeList {
+  const std::vector<EdgeData>* edges;
+  const std::uint32_t* in;
+  std::size_t n_in;
+  std::vector<std::uint32_t>* out;
+};
+
+/// classify() for a map interval W⁻ ⊆ W ⊆ W⁺ (DESIGN §6): upper bounds from W⁺'s edges, lower
+/// bounds from W⁻'s, and 0 when the fan's positions may meet W⁺ \ W⁻ (`may_meet_band`).
+/// Proof: proofs/04-completeness.md (C5).
+BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
+                           const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr);
+
 /// Bounds [lo, hi] of h; lo > hi means that no pose of the fan can see the boundary from inside W.
 struct HBounds {
   double lo, hi;

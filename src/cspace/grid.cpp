@@ -46,8 +46,8 @@ int Grid::cell_theta(double theta) const {
   return cell_index((theta + std::numbers::pi) / (2 * std::numbers::pi) * n_, n_);
 }
 
-CellMask::CellMask(const Workspace& w, const Grid& grid) : n_(grid.n()) {
-  const int n = n_;
+std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid) {
+  const int n = grid.n();
   std::vector<std::uint8_t> m(static_cast<std::size_t>(n) * n, 0);
   const BBox2& b = grid.box();
   const double cw = b.width() / n, ch = b.height() / n;
@@ -91,6 +91,20 @@ CellMask::CellMask(const Workspace& w, const Grid& grid) : n_(grid.n()) {
       if (cell == 0 && (p % 2 == 1)) cell = 1;
     }
   }
+  return m;
+}
+
+CellMask::CellMask(const Workspace& w, const Grid& grid) : n_(grid.n()) { build_sums(states(w, grid)); }
+
+CellMask::CellMask(const Workspace& inner, const Workspace& outer, const Grid& grid) : n_(grid.n()) {
+  const std::vector<std::uint8_t> si = states(inner, grid), so = states(outer, grid);
+  std::vector<std::uint8_t> band(si.size());
+  for (std::size_t c = 0; c < band.size(); ++c) band[c] = si[c] == 2 || so[c] == 2 || (so[c] == 1 && si[c] == 0);
+  build_sums(band);
+}
+
+void CellMask::build_sums(const std::vector<std::uint8_t>& m) {
+  const int n = n_;
   sum_.assign(static_cast<std::size_t>(n + 1) * (n + 1), 0);
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < n; ++i)

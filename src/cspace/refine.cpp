@@ -6,28 +6,32 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <numeric>
 
 namespace fdml::detail {
 namespace {
 
-const std::vector<std::uint32_t>& all_edges(std::size_t m) {
+// 0, 1, …, m − 1 (at least m entries).
+const std::uint32_t* all_edges(std::size_t m) {
   static thread_local std::vector<std::uint32_t> all;
-  if (all.size() != m) {
+  if (all.size() < m) {
     all.resize(m);
     std::iota(all.begin(), all.end(), 0u);
   }
-  return all;
+  return all.data();
 }
 
-// Whether some cell under the real box [x] × [y] may meet W.
-bool may_meet_w(const Problem& p, const Interval& x, const Interval& y) {
+// Whether some cell under the real box [x] × [y] is marked in `mask`.
+bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const Interval& y) {
   const BBox2& b = p.grid->box();
   if (x.sup() < b.xmin || x.inf() > b.xmax || y.sup() < b.ymin || y.inf() > b.ymax) return false;
   const Grid& g = *p.grid;
-  // One cell of slack on each side absorbs the rounding of the cell index.
-  return p.mask->any(g.cell_x(x.inf()) - 1, g.cell_x(x.sup()) + 1, g.cell_y(y.inf()) - 1,
-                     g.cell_y(y.sup()) + 1);
+  // A millionth of a cell, plus the rounding of coordinates of this magnitude, absorbs the
+  // rounding of the cell index: the box only grows.
+  const double sx = 1e-6 * b.width() / g.n() + 1e-14 * (std::abs(b.xmin) + std::abs(b.xmax));
+  const double sy = 1e-6 * b.height() / g.n() + 1e-14 * (std::abs(b.ymin) + std::abs(b.ymax));
+  return mask.any(g.cell_x(x.inf() - sx), g.cell_x(x.sup() + sx), g.cell_y(y.inf() - sy), g.cell_y(y.sup() + sy));
 }
 
 }  // namespace
@@ -39,22 +43,34 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
   if (!p.mask->any(b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
   const std::size_t m = p.measurements.size();
-  out.resize(m);
+  out.resize(p.lists());
   // Most selective first: the shortest inherited list.
   std::uint32_t order[32];
   for (std::uint32_t i = 0; i < m; ++i) order[i] = i;
   auto size_of = [&](std::uint32_t i) { return in[i] ? in[i]->size() : p.edges->size(); };
   std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
   int n_excluded = std::popcount(excluded);
+  const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
   for (std::size_t o = 0; o < m; ++o) {
     const std::uint32_t i = order[o];
     if (excluded & (1u << i)) continue;
     const MeasurementSpec& ms = p.measurements[i];
     const Fan fan = make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol);
-    if (!may_meet_w(p, fan.px, fan.py)) return false;  // the sensor would be inside a wall
-    const std::vector<std::uint32_t>& list = in[i] ? *in[i] : all_edges(p.edges->size());
-    if (edge_tests) *edge_tests += list.size();
-    if (classify(*p.edges, list.data(), list.size(), out[i], fan, ms.reading, p.prune) == BoxClass::Excluded) {
+    if (!may_meet(p, *p.mask, fan.px, fan.py)) return false;  // the sensor would be inside a wall
+    const EdgeList outer{p.edges, in[i] ? in[i]->data() : all,
+                         in[i] ? in[i]->size() : p.edges->size(), &out[i]};
+    if (edge_tests) *edge_tests += outer.n_in;
+    BoxClass cls;
+    if (p.inner_edges) {
+      const std::vector<std::uint32_t>* li = in[m + i];
+      const EdgeList inner{p.inner_edges, li ? li->data() : all,
+                           li ? li->size() : p.inner_edges->size(), &out[m + i]};
+      if (edge_tests) *edge_tests += inner.n_in;
+      cls = classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, ms.reading, p.prune);
+    } else {
+      cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
+    }
+    if (cls == BoxClass::Excluded) {
       excluded |= 1u << i;
       if (++n_excluded > p.max_outliers) return false;
     }
@@ -81,7 +97,7 @@ struct Refiner {
       abort = true;
       return;
     }
-    std::vector<const std::vector<std::uint32_t>*> in(p.measurements.size(), nullptr);
+    std::vector<const std::vector<std::uint32_t>*> in(p.lists(), nullptr);
     if (has_parent)
       for (std::size_t i = 0; i < in.size(); ++i) in[i] = &parent_lists[i];
     std::vector<std::vector<std::uint32_t>> lists;

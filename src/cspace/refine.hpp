@@ -19,13 +19,17 @@ struct MeasurementSpec {
 
 /// Everything a classification needs; built once per query.
 struct Problem {
-  const std::vector<EdgeData>* edges = nullptr;
+  const std::vector<EdgeData>* edges = nullptr;        ///< W⁺ (or the exact map)
+  const std::vector<EdgeData>* inner_edges = nullptr;  ///< W⁻ for a map interval, else null
   const Grid* grid = nullptr;
-  const CellMask* mask = nullptr;
+  const CellMask* mask = nullptr;  ///< cells that may meet W⁺
+  const CellMask* band = nullptr;  ///< cells that may meet W⁺ \ W⁻ (map interval only)
   std::vector<MeasurementSpec> measurements;
   double pos_tol = 0;    ///< motion tolerance δxy
   int max_outliers = 0;
   bool prune = true;
+  /// Edge lists a box carries: one per measurement, two for a map interval (W⁺ first, then W⁻).
+  std::size_t lists() const { return inner_edges ? 2 * measurements.size() : measurements.size(); }
 };
 
 /// Index box: cells [i0, i1) × [j0, j1) × [k0, k1).

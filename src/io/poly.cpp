@@ -91,11 +91,29 @@ std::string to_poly(const Workspace& w) {
   return s.str();
 }
 
+std::string to_wkt(const Workspace& w) {
+  std::ostringstream s;
+  s << std::setprecision(17) << "POLYGON (";
+  for (std::size_t r = 0; r < w.rings().size(); ++r) {
+    const Ring& ring = w.rings()[r];
+    s << (r ? ", (" : "(");
+    for (std::size_t v = 0; v <= ring.size(); ++v) {
+      const Point2& p = ring[v % ring.size()];
+      s << (v ? ", " : "") << p.x << " " << p.y;
+    }
+    s << ")";
+  }
+  s << ")";
+  return s.str();
+}
+
 Workspace load_map(const std::string& path) {
   const std::string ext = std::filesystem::path(path).extension().string();
   if (ext == ".poly") return read_poly(path);
   if (ext == ".wkt") return read_wkt(path);
-  throw IoError(path + ": unsupported map format '" + ext + "' (expected .poly or .wkt)");
+  if (ext == ".yaml" || ext == ".yml")
+    throw IoError(path + ": an occupancy grid is a map interval, not one polygon (use load_map_interval)");
+  throw IoError(path + ": unsupported map format '" + ext + "' (expected .poly, .wkt or .yaml)");
 }
 
 }  // namespace fdml

@@ -89,7 +89,7 @@ double nice_length(double target) {
 std::string render_svg(const RenderInput& in, double width_px) {
   const Workspace& w = *in.workspace;
   Frame f;
-  f.box = w.bbox();
+  f.box = (in.outer ? in.outer : in.workspace)->bbox();
   f.margin = 20;
   const double legend_w = 190;
   f.scale = (width_px - 2 * f.margin - legend_w) / std::max(f.box.width(), 1e-300);
@@ -107,6 +107,14 @@ std::string render_svg(const RenderInput& in, double width_px) {
     const Ring& ring = w.rings()[r];
     for (std::size_t v = 0; v < ring.size(); ++v) s << (v ? "L" : "M") << fmt(f.px(ring[v].x)) << "," << fmt(f.py(ring[v].y));
     s << "Z\" fill=\"" << (r == 0 ? "#f7f7f7" : "#666666") << "\" stroke=\"black\" stroke-width=\"1.5\"/>\n";
+  }
+  for (const auto& [bound, colour] : {std::pair{in.inner, "#2ca02c"}, std::pair{in.outer, "#1f77b4"}}) {
+    if (!bound) continue;
+    for (const Ring& ring : bound->rings()) {
+      s << "<path class=\"map-bound\" d=\"";
+      for (std::size_t v = 0; v < ring.size(); ++v) s << (v ? "L" : "M") << fmt(f.px(ring[v].x)) << "," << fmt(f.py(ring[v].y));
+      s << "Z\" fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"1\" stroke-dasharray=\"4,3\"/>\n";
+    }
   }
   std::optional<double> slice = in.slice_theta;
   if (!slice && !in.estimates.empty()) slice = in.estimates[0].pose.theta;
@@ -172,7 +180,7 @@ Rgb hex(const char* h) {
 
 template <class Emit>
 void cubes(const RenderInput& in, Emit&& emit) {
-  const BBox2 b = in.workspace->bbox();
+  const BBox2 b = (in.outer ? in.outer : in.workspace)->bbox();
   const double zscale = std::max(b.width(), b.height()) / (2 * std::numbers::pi);
   auto one = [&](const VoxelCloud& c, Rgb colour) {
     for (std::uint64_t key : c.keys()) {

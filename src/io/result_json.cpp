@@ -8,7 +8,7 @@
 
 namespace fdml {
 
-std::string result_to_json(const Result& r, const std::optional<Pose<double>>& truth, int indent) {
+std::string result_to_json(const Result& r, const std::optional<Pose<double>>& truth, int indent, bool timings) {
   using nlohmann::json;
   json j;
   j["status"] = to_string(r.status);
@@ -20,9 +20,11 @@ std::string result_to_json(const Result& r, const std::optional<Pose<double>>& t
   for (const Estimate& e : r.estimates)
     j["estimates"].push_back({{"x", e.pose.x}, {"y", e.pose.y}, {"theta", e.pose.theta}, {"loss", e.loss},
                               {"voxels", e.voxels}, {"box", e.box}});
-  j["timing_ms"] = {{"setup", r.timing.setup_ms}, {"classify", r.timing.classify_ms},
-                    {"components", r.timing.components_ms}, {"estimates", r.timing.estimates_ms},
-                    {"total", r.timing.total_ms}};
+  j["timing_ms"] = json::object();
+  if (timings)
+    j["timing_ms"] = {{"setup", r.timing.setup_ms}, {"classify", r.timing.classify_ms},
+                      {"components", r.timing.components_ms}, {"estimates", r.timing.estimates_ms},
+                      {"total", r.timing.total_ms}};
   j["boxes_classified"] = r.boxes_classified;
   if (!r.message.empty()) j["message"] = r.message;
   if (truth) {

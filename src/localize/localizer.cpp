@@ -52,7 +52,8 @@ constexpr double kBytesPerVoxel = 48;
 
 struct GridData {
   Grid grid;
-  CellMask mask;
+  CellMask mask;  // may meet W⁺
+  CellMask band;  // may meet W⁺ \ W⁻ (map intervals only)
 };
 
 }  // namespace
@@ -66,9 +67,11 @@ bool opencl_available() {
 }
 
 struct Localizer::Impl {
-  Workspace w;
+  MapInterval map;
+  const Workspace& w;  // the nominal map: predictions, losses and the heuristic mode
   RayShooter shooter;
-  std::vector<detail::EdgeData> edges;
+  std::vector<detail::EdgeData> edges;        // W⁺
+  std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
 #ifdef FDML_HAVE_OPENCL
@@ -80,9 +83,10 @@ struct Localizer::Impl {
   }
 #endif
 
-  explicit Impl(Workspace ws) : w(std::move(ws)), shooter(w) {
+  explicit Impl(MapInterval m) : map(std::move(m)), w(map.nominal()), shooter(w) {
     RoundingGuard guard;
-    edges = detail::make_edge_data(w);
+    edges = detail::make_edge_data(map.outer());
+    if (!map.exact()) inner_edges = detail::make_edge_data(map.inner());
   }
 
   std::shared_ptr<const GridData> grid_for(int n) const {
@@ -90,8 +94,9 @@ struct Localizer::Impl {
     auto it = grids.find(n);
     if (it != grids.end()) return it->second;
     if (grids.size() >= 4) grids.erase(grids.begin());
-    Grid g(w.bbox(), n);
-    auto data = std::make_shared<const GridData>(GridData{g, CellMask(w, g)});
+    Grid g(map.outer().bbox(), n);
+    auto data = std::make_shared<const GridData>(
+        GridData{g, CellMask(map.outer(), g), map.exact() ? CellMask() : CellMask(map.inner(), map.outer(), g)});
     grids[n] = data;
     return data;
   }
@@ -116,6 +121,10 @@ struct Localizer::Impl {
     p.edges = &edges;
     p.grid = &gd.grid;
     p.mask = &gd.mask;
+    if (!map.exact()) {
+      p.inner_edges = &inner_edges;
+      p.band = &gd.band;
+    }
     p.pos_tol = o.motion_tolerance_xy;
     p.max_outliers = o.max_outliers;
     p.prune = o.prune_edges;
@@ -178,7 +187,9 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
 
 }  // namespace
 
-Localizer::Localizer(Workspace w) : impl_(std::make_unique<Impl>(std::move(w))) {
+Localizer::Localizer(Workspace w) : Localizer(MapInterval(std::move(w))) {}
+
+Localizer::Localizer(MapInterval map) : impl_(std::make_unique<Impl>(std::move(map))) {
   // The self-test runs inside TBB tasks too: worker threads must honour the guard as well.
   rounding_self_test();
   tbb::parallel_for(0, 8, [](int) { rounding_self_test(); });
@@ -188,6 +199,7 @@ Localizer::Localizer(Localizer&&) noexcept = default;
 Localizer& Localizer::operator=(Localizer&&) noexcept = default;
 
 const Workspace& Localizer::workspace() const { return impl_->w; }
+const MapInterval& Localizer::map() const { return impl_->map; }
 
 double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {
   const Pose<double> s = compose(q, g);
@@ -211,7 +223,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const double budget = o.memory_budget_mib * 1024 * 1024;
   const double fixed = o.mode == Mode::Heuristic
                            ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
-                           : CellMask::bytes_needed(n) + 64.0 * n * rs.size() * (std::log2(n) + 4);
+                           : (impl_->map.exact() ? 1 : 2) * CellMask::bytes_needed(n) + 64.0 * n * rs.size() * (std::log2(n) + 4);
   if (fixed > budget)
     throw ResourceLimit("resolution " + std::to_string(n) + " needs " + std::to_string(static_cast<long>(fixed / 1048576)) +
                         " MiB for its tables, over the memory budget of " +

@@ -51,6 +51,9 @@ class CellMask {
   CellMask() = default;
   /// O(n² + n·E). \pre grid.n() ≥ 1
   CellMask(const Workspace& w, const Grid& grid);
+  /// The cells that may meet outer \ interior(inner), for a map interval inner ⊆ outer: those
+  /// either boundary may touch, and those inside outer but outside inner. O(n² + n·E).
+  CellMask(const Workspace& inner, const Workspace& outer, const Grid& grid);
   /// Whether some cell in [i0, i1] × [j0, j1] (inclusive, clamped) may meet W.
   bool any(int i0, int i1, int j0, int j1) const;
   /// Whether cell (i, j) may meet W. O(1).
@@ -61,6 +64,10 @@ class CellMask {
   static double bytes_needed(int n) { return (n + 1.0) * (n + 1.0) * sizeof(std::uint32_t) + 2.0 * n * n; }
 
  private:
+  // Per cell: 0 outside, 1 inside, 2 possibly touched by the boundary.
+  static std::vector<std::uint8_t> states(const Workspace& w, const Grid& grid);
+  void build_sums(const std::vector<std::uint8_t>& marked);
+
   int n_ = 0;
   std::vector<std::uint32_t> sum_;  // (n+1)² prefix sums
 };

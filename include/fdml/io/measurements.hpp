@@ -24,8 +24,10 @@ MeasurementSet read_measurements(const std::string& path);
 /// Writes a measurement file (17 significant digits; what read_measurements reads back).
 std::string to_json(const MeasurementSet& set);
 
-/// The `fdml localize --json` object (DESIGN §8).
-std::string result_to_json(const Result& r, const std::optional<Pose<double>>& truth, int indent = -1);
+/// The `fdml localize --json` object (DESIGN §8). Without `timings`, "timing_ms" is an empty
+/// object, so that equal inputs give byte-identical output.
+std::string result_to_json(const Result& r, const std::optional<Pose<double>>& truth, int indent = -1,
+                           bool timings = true);
 
 /// The cloud file (DESIGN §7): `#` header lines, then `xmin xmax ymin ymax thetamin thetamax`
 /// per voxel with 17 significant digits.

@@ -13,6 +13,9 @@ namespace fdml {
 
 struct RenderInput {
   const Workspace* workspace = nullptr;
+  /// For a map interval: W⁻ and W⁺, drawn as dashed outlines; the grid spans bbox(W⁺).
+  const Workspace* inner = nullptr;
+  const Workspace* outer = nullptr;
   std::vector<VoxelCloud> preimages;  ///< one cloud per reading (may be empty or coarser)
   VoxelCloud cloud;                   ///< the intersection cloud
   std::vector<Estimate> estimates;    ///< ranked, best first

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "fdml/cloud/voxel_cloud.hpp"
+#include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/pose.hpp"
 #include "fdml/geometry/workspace.hpp"
 
@@ -96,12 +97,18 @@ class Localizer {
  public:
   /// \throws InternalError if the rounding self-test fails on this machine.
   explicit Localizer(Workspace w);
+  /// For a map known up to its error: certified for every true map between W⁻ and W⁺ (lower
+  /// bounds from W⁻, upper bounds from W⁺, DESIGN §6); predictions use the nominal map.
+  /// \throws as above.
+  explicit Localizer(MapInterval map);
   ~Localizer();
   Localizer(Localizer&&) noexcept;
   Localizer& operator=(Localizer&&) noexcept;
 
-  /// The workspace it was built for.
+  /// The nominal workspace (the map itself when it is exact).
   const Workspace& workspace() const;
+  /// The map interval it was built for.
+  const MapInterval& map() const;
 
   /// Every pose consistent with the readings, as a cloud, components and ranked estimates.
   /// \throws InvalidMeasurement (empty set, NaN motion, distance ≤ 0, bad tolerance, more than

@@ -1,0 +1,200 @@
+// Map intervals: conservative offsets of polygons and occupancy grids traced on pixel edges.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "fdml/error.hpp"
+#include "fdml/geometry/map_interval.hpp"
+#include "geometry/pixel_rings.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+double boundary_distance(const Workspace& w, Point2 p) {
+  double best = INFINITY;
+  for (const Edge& e : w.edges()) {
+    const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y;
+    const double t = std::clamp(((p.x - e.a.x) * ex + (p.y - e.a.y) * ey) / (ex * ex + ey * ey), 0.0, 1.0);
+    best = std::min(best, std::hypot(p.x - e.a.x - t * ex, p.y - e.a.y - t * ey));
+  }
+  return best;
+}
+
+TEST(MapInterval, OffsetContainsErosionAndDilation) {
+  // Property: W⁻ ⊆ W ⊖ B(δ) and W ⊕ B(δ) ⊆ W⁺, sampled densely near the walls, where it matters.
+  Rng rng(5);
+  int checked_inner = 0, checked_outer = 0;
+  for (const Workspace& w : test::test_scenes()) {
+    const double size = std::max(w.bbox().width(), w.bbox().height());
+    for (double delta : {0.004 * size, 0.02 * size}) {
+      const MapInterval m = offset_map(w, delta);
+      ASSERT_FALSE(m.exact());
+      EXPECT_LT(m.inner().area(), w.area());
+      EXPECT_GT(m.outer().area(), w.area());
+      for (int t = 0; t < 4000; ++t) {
+        const Edge& e = w.edges()[rng.next() % w.edges().size()];
+        const double s = rng.uniform(0, 1), r = rng.uniform(0, 3 * delta), a = rng.uniform(0, 2 * M_PI);
+        const Point2 p{e.a.x + s * (e.b.x - e.a.x) + r * std::cos(a), e.a.y + s * (e.b.y - e.a.y) + r * std::sin(a)};
+        const double d = boundary_distance(w, p);
+        const Location in_w = w.locate(p);
+        if (m.inner().locate(p) != Location::Outside) {
+          ++checked_inner;
+          EXPECT_NE(in_w, Location::Outside) << w.name() << " W⁻ point outside W";
+          EXPECT_GE(d, delta) << w.name() << " W⁻ point closer than δ to a wall";
+        }
+        if (in_w != Location::Outside || d <= delta) {
+          ++checked_outer;
+          EXPECT_NE(m.outer().locate(p), Location::Outside) << w.name() << " point of W ⊕ δ outside W⁺";
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked_inner, 5000);
+  EXPECT_GT(checked_outer, 20000);
+}
+
+TEST(MapInterval, OffsetIsTightToAFewPixels) {
+  // Pixels of δ/4 plus one pixel of simplification: W⁻ reaches within δ + 3 pixels of each wall.
+  const Workspace w = read_poly(test::map_path("square_room_2m.poly"));
+  const double delta = 0.05, pixel = delta / 4;
+  const MapInterval m = offset_map(w, delta);
+  const BBox2 bi = m.inner().bbox(), bo = m.outer().bbox();
+  EXPECT_LE(bi.xmin - w.bbox().xmin, delta + 3 * pixel);
+  EXPECT_GE(bi.xmin - w.bbox().xmin, delta);
+  EXPECT_LE(w.bbox().xmin - bo.xmin, delta + 3 * pixel);
+  EXPECT_GE(w.bbox().xmin - bo.xmin, delta);
+  // A square stays a square: simplification leaves 4 corners inside (convex corners are exact
+  // for erosion) and a rounded outline outside.
+  EXPECT_EQ(m.inner().rings().front().size(), 4u);
+}
+
+TEST(MapInterval, BadTolerances) {
+  const Workspace w = read_poly(test::map_path("square_room_2m.poly"));
+  EXPECT_THROW(offset_map(w, -1), InvalidWorkspace);
+  EXPECT_THROW(offset_map(w, NAN), InvalidWorkspace);
+  EXPECT_TRUE(offset_map(w, 0).exact());
+  try {
+    offset_map(w, 5);  // the room is 2 m wide
+    FAIL();
+  } catch (const InvalidWorkspace& e) {
+    EXPECT_NE(std::string(e.what()).find("no certainly-free space"), std::string::npos) << e.what();
+  }
+}
+
+// A rectangle of 40 × 30 pixels with a one-pixel occupied frame, two 3 × 3 occupied pillars and,
+// optionally, a band of unknown pixels along the inside of the frame.
+OccupancyGrid pillar_room(bool band) {
+  OccupancyGrid g;
+  g.width = 40;
+  g.height = 30;
+  g.resolution = 0.25;
+  g.origin_x = -3.0;
+  g.origin_y = 2.0;
+  g.cells.assign(40 * 30, Occupancy::Free);
+  for (int r = 0; r < 30; ++r)
+    for (int c = 0; c < 40; ++c) {
+      Occupancy& v = g.cells[r * 40 + c];
+      if (r == 0 || c == 0 || r == 29 || c == 39) v = Occupancy::Occupied;
+      else if (band && (r == 1 || c == 1 || r == 28 || c == 38)) v = Occupancy::Unknown;
+      if ((r >= 10 && r < 13 && c >= 10 && c < 13) || (r >= 20 && r < 23 && c >= 25 && c < 28)) v = Occupancy::Occupied;
+    }
+  return g;
+}
+
+std::vector<Point2> sorted(Ring r) {
+  std::sort(r.begin(), r.end(), [](Point2 a, Point2 b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+  return r;
+}
+
+// Axis-aligned rectangle of columns [c0, c1) and rows [r0, r1) of the image, in metres.
+std::vector<Point2> rect(const OccupancyGrid& g, int c0, int c1, int r0, int r1) {
+  auto x = [&](int c) { return g.origin_x + c * g.resolution; };
+  auto y = [&](int r) { return g.origin_y + (g.height - r) * g.resolution; };  // row r's top edge
+  return sorted({{x(c0), y(r1)}, {x(c1), y(r1)}, {x(c1), y(r0)}, {x(c0), y(r0)}});
+}
+
+TEST(MapInterval, OccupancyPolygonMatchesPixelEdgesExactly) {
+  const OccupancyGrid g = pillar_room(false);
+  const MapInterval m = occupancy_to_map(g);
+  // Without unknown pixels the interval is one polygon on the pixel edges, top row = largest y.
+  for (const Workspace* w : {&m.inner(), &m.outer()}) {
+    ASSERT_EQ(w->rings().size(), 3u);
+    EXPECT_EQ(sorted(w->rings()[0]), rect(g, 1, 39, 1, 29));
+    std::vector<std::vector<Point2>> holes{sorted(w->rings()[1]), sorted(w->rings()[2])};
+    std::sort(holes.begin(), holes.end(), [](const auto& a, const auto& b) { return a[0].x < b[0].x; });
+    EXPECT_EQ(holes[0], rect(g, 10, 13, 10, 13));
+    EXPECT_EQ(holes[1], rect(g, 25, 28, 20, 23));
+    EXPECT_DOUBLE_EQ(w->area(), (38 * 28 - 18) * 0.0625);
+  }
+}
+
+TEST(MapInterval, UnknownPixelsLieBetweenInnerAndOuter) {
+  const OccupancyGrid g = pillar_room(true);
+  const MapInterval m = occupancy_to_map(g);
+  EXPECT_EQ(sorted(m.inner().rings()[0]), rect(g, 2, 38, 2, 28));
+  EXPECT_EQ(sorted(m.outer().rings()[0]), rect(g, 1, 39, 1, 29));
+  EXPECT_DOUBLE_EQ(m.outer().area() - m.inner().area(), (38 * 28 - 36 * 26) * 0.0625);
+  EXPECT_EQ(&m.nominal(), &m.nominal());
+  EXPECT_DOUBLE_EQ(m.nominal().area(), m.outer().area());
+}
+
+TEST(MapInterval, OccupancySeedAndErrors) {
+  OccupancyGrid g = pillar_room(false);
+  // Wall off a small free closet in the corner: the largest component is the default, a seed
+  // picks the closet.
+  for (int r = 1; r < 5; ++r) g.cells[r * 40 + 5] = Occupancy::Occupied;
+  for (int c = 1; c < 6; ++c) g.cells[5 * 40 + c] = Occupancy::Occupied;
+  EXPECT_GT(occupancy_to_map(g).inner().area(), 200 * 0.0625);
+  OccupancyOptions o;
+  o.seed = Point2{g.origin_x + 2.5 * g.resolution, g.origin_y + (g.height - 2.5) * g.resolution};
+  EXPECT_DOUBLE_EQ(occupancy_to_map(g, o).inner().area(), 16 * 0.0625);
+  o.seed = Point2{g.origin_x + 0.5 * g.resolution, g.origin_y + 0.5 * g.resolution};  // the frame
+  EXPECT_THROW(occupancy_to_map(g, o), InvalidWorkspace);
+  std::fill(g.cells.begin(), g.cells.end(), Occupancy::Occupied);
+  EXPECT_THROW(occupancy_to_map(g), InvalidWorkspace);
+}
+
+TEST(PixelRings, SimplificationIsOneSidedAndBounded) {
+  // Random blobs: the simplified Shrink polygon lies inside the pixel set, the Grow one contains
+  // it, and both stay within one pixel of the pixel boundary.
+  Rng rng(9);
+  for (int trial = 0; trial < 40; ++trial) {
+    detail::PixelMask m(48, 48);
+    const double cx = rng.uniform(18, 30), cy = rng.uniform(18, 30), r0 = rng.uniform(8, 16);
+    const double a1 = rng.uniform(0, 0.4), f = static_cast<double>(2 + rng.next() % 5);
+    for (int j = 0; j < 48; ++j)
+      for (int i = 0; i < 48; ++i) {
+        const double ang = std::atan2(j + 0.5 - cy, i + 0.5 - cx);
+        m.set(i, j, std::hypot(i + 0.5 - cx, j + 0.5 - cy) < r0 * (1 + a1 * std::sin(f * ang)) && rng.uniform(0, 1) > 0.03);
+      }
+    for (const detail::Bias bias : {detail::Bias::Shrink, detail::Bias::Grow}) {
+      detail::PixelMask s = m;
+      detail::make_well_composed(s, bias);
+      std::vector<std::size_t> sizes;
+      const auto labels = detail::label_components(s, sizes);
+      detail::keep_component(s, labels, static_cast<int>(std::max_element(sizes.begin(), sizes.end()) - sizes.begin()));
+      auto rings = detail::trace_rings(s);
+      const std::size_t before = rings[0].size();
+      detail::simplify_rings(rings, bias, 1);
+      EXPECT_LE(rings[0].size(), before);
+      std::vector<Ring> real;
+      for (const auto& r : rings) {
+        Ring q;
+        for (const auto& p : r) q.push_back({static_cast<double>(p.x), static_cast<double>(p.y)});
+        real.push_back(q);
+      }
+      const Workspace w = Workspace::from_rings(real);  // still a valid polygon with holes
+      for (int j = 0; j < 48; ++j)
+        for (int i = 0; i < 48; ++i) {
+          const Location l = w.locate({i + 0.5, j + 0.5});
+          if (bias == detail::Bias::Shrink && l != Location::Outside) EXPECT_TRUE(s.at(i, j)) << i << "," << j;
+          if (bias == detail::Bias::Grow && s.at(i, j)) EXPECT_NE(l, Location::Outside) << i << "," << j;
+        }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace fdml
