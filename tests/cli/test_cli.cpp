@@ -120,4 +120,73 @@ TEST(Cli, Demo) {
   EXPECT_NE(r.out.find("truth's voxel in the certified cloud: yes"), std::string::npos) << r.out;
 }
 
+std::string slurp_file(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+TEST(Cli, SameInputsGiveIdenticalBytesAcrossRunsAndThreadCounts) {
+  // Noisy readings (several components, refined estimates), on an exact and an interval map.
+  const CliRun sim = run_cli("simulate --map lab_lidar --seed 11 --k 4 --noise 0.01");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const std::string mf = write_temp("m.json", sim.out);
+  for (const std::string map : {"lab_lidar", "lab_lidar --map-tolerance 0.02"}) {
+    std::string first_json, first_cloud;
+    for (const int threads : {1, 2, 8, 8, 1}) {
+      const std::string cf = write_temp("cloud.txt", "");
+      const CliRun r = run_cli("--threads " + std::to_string(threads) + " localize --map " + map + " --measurements " + mf +
+                               " --resolution 96 --json --no-timings --cloud " + cf);
+      ASSERT_EQ(r.code, 0) << r.err;
+      EXPECT_NE(r.out.find("\"timing_ms\":{}"), std::string::npos) << r.out;
+      const std::string cloud = slurp_file(cf);
+      EXPECT_GT(cloud.size(), 100u);
+      if (first_json.empty()) {
+        first_json = r.out;
+        first_cloud = cloud;
+        EXPECT_GT(nlohmann::json::parse(r.out)["components"].get<int>(), 1) << map;
+      } else {
+        EXPECT_EQ(r.out, first_json) << map << ", " << threads << " threads";
+        EXPECT_EQ(cloud, first_cloud) << map << ", " << threads << " threads";
+      }
+    }
+  }
+}
+
+TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
+  // Readings from the exact lab polygon, which lies inside the shipped grid's unknown band.
+  const CliRun sim = run_cli("simulate --map lab_lidar --seed 4");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const std::string mf = write_temp("m.json", sim.out);
+  const std::string yaml = std::string(FDML_DATA_DIR) + "/maps/lab_occupancy.yaml";
+  const CliRun loc = run_cli("localize --map " + yaml + " --measurements " + mf + " --resolution 128 --json");
+  ASSERT_EQ(loc.code, 0) << loc.err;
+  const auto j = nlohmann::json::parse(loc.out);
+  EXPECT_EQ(j["truth_in_component_box"], true) << loc.out;
+
+  const std::string out = ::testing::TempDir() + "/fdml_lab_grid.poly";
+  const CliRun conv = run_cli("convert " + yaml + " --out " + out);
+  ASSERT_EQ(conv.code, 0) << conv.err;
+  const std::string inner = ::testing::TempDir() + "/fdml_lab_grid.inner.poly";
+  const std::string outer = ::testing::TempDir() + "/fdml_lab_grid.outer.poly";
+  EXPECT_NE(conv.out.find("fdml_lab_grid.inner.poly"), std::string::npos) << conv.out;
+  // Both rings of the interval read back as valid maps.
+  for (const std::string& f : {inner, outer}) {
+    const CliRun r = run_cli("localize --map " + f + " --measurements " + mf + " --resolution 64 --json");
+    EXPECT_EQ(r.code, 0) << f << ": " << r.err;
+  }
+  // An exact map converts to one file, and WKT round-trips to the same answer.
+  const std::string wkt = ::testing::TempDir() + "/fdml_lab.wkt";
+  ASSERT_EQ(run_cli("convert lab_lidar --out " + wkt).code, 0);
+  const CliRun a = run_cli("localize --map lab_lidar --measurements " + mf + " --resolution 64 --json --no-timings");
+  const CliRun b = run_cli("localize --map " + wkt + " --measurements " + mf + " --resolution 64 --json --no-timings");
+  EXPECT_EQ(a.out, b.out);
+  expect_one_line_error(run_cli("convert lab_lidar --out x.svg"), "unknown map format '.svg'");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --map-tolerance -1"), "map tolerance");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --map-seed 1,2"), "seed");
+  const std::string bad_yaml = write_temp("bad.yaml", "image: none.pgm\n");
+  expect_one_line_error(run_cli("localize --map " + bad_yaml + " --measurements " + mf), "missing key 'resolution'");
+}
+
 }  // namespace
