@@ -10,6 +10,8 @@
 #include <numbers>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "cli/common.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
@@ -267,6 +269,19 @@ int main(int argc, char** argv) {
   ren->add_option("--preimage-resolution", ren_pre, "resolution of the single-reading clouds");
   ren->add_option("--out", ren_out, "PIC.svg, PIC.png, cloud.ply or cloud.obj")->required();
 
+  // suggest
+  auto* sug = app.add_subcommand("suggest", "rank next motions by how well they tell the remaining poses apart (JSON)");
+  std::string sug_map, sug_meas, sug_cands, sug_seed;
+  int sug_n = 128, sug_top = 10;
+  double sug_tol = 0;
+  sug->add_option("--map", sug_map, "map file or bundled scene name")->required();
+  sug->add_option("--measurements", sug_meas, "measurement JSON (the readings so far)")->required();
+  sug->add_option("--resolution", sug_n, "grid cells per axis");
+  sug->add_option("--candidates", sug_cands, "motions 'dx,dy,dtheta;dx,dy,dtheta;...' (default: turns by k*pi/12, moves of +-0.1, +-0.25 m)");
+  sug->add_option("--top", sug_top, "how many ranked motions to print");
+  sug->add_option("--map-tolerance", sug_tol, "walls may be off by up to this (m)");
+  sug->add_option("--map-seed", sug_seed, "occupancy grids: x,y of a free point");
+
   // convert
   auto* conv = app.add_subcommand("convert", "convert a map (.poly, .wkt, .yaml) to .poly or .wkt");
   std::string conv_in, conv_out, conv_seed;
@@ -361,6 +376,50 @@ int main(int argc, char** argv) {
       const std::string text = "# fdml generate-scene --seed " + std::to_string(gen_seed) + "\n" + to_poly(w);
       if (gen_out.empty()) std::cout << text;
       else write_text_file(gen_out, text);
+      return 0;
+    }
+    if (*sug) {
+      const MeasurementSet set = read_measurements(sug_meas);
+      Localizer L(load_map_cli(sug_map, sug_tol, sug_seed));
+      LocalizeOptions o = options_for(set);
+      o.resolution = sug_n;
+      const Result r = L.localize(set.measurements, o);
+      if (r.status == Status::Inconsistent || r.status == Status::BudgetExceeded) {
+        std::cout << nlohmann::json{{"status", to_string(r.status)}, {"suggestions", nlohmann::json::array()}}.dump() << "\n";
+        return 0;
+      }
+      std::vector<Motion<double>> cands = default_candidates();
+      if (!sug_cands.empty()) {
+        cands.clear();
+        std::stringstream all(sug_cands);
+        std::string one;
+        while (std::getline(all, one, ';')) {
+          const Pose<double> g = parse_pose(one);
+          cands.push_back({g.x, g.y, g.theta});
+        }
+      }
+      SuggestOptions so;
+      so.tolerance = set.tolerance;
+      const SuggestResult sr = L.suggest_next(r, cands, so);
+      nlohmann::json j;
+      j["status"] = to_string(r.status);
+      j["components"] = r.components;
+      j["considered"] = sr.components;
+      j["separable"] = sr.separable;
+      j["inseparable"] = sr.inseparable;
+      j["time_ms"] = sr.time_ms;
+      j["suggestions"] = nlohmann::json::array();
+      for (std::size_t i = 0; i < sr.ranked.size() && static_cast<int>(i) < sug_top; ++i) {
+        const Suggestion& g = sr.ranked[i];
+        nlohmann::json pred = nlohmann::json::array();
+        for (std::size_t c = 0; c < g.predicted.size(); ++c)
+          pred.push_back({{"estimate", sr.components[c]}, {"reading", g.predicted[c][0]}, {"min", g.predicted[c][1]},
+                          {"max", g.predicted[c][2]}});
+        j["suggestions"].push_back({{"motion", {g.motion.dx, g.motion.dy, g.motion.dtheta}},
+                                    {"expected_components", g.expected_components},
+                                    {"entropy_bits", g.entropy_bits}, {"groups", g.groups}, {"predicted", pred}});
+      }
+      std::cout << j.dump() << "\n";
       return 0;
     }
     if (*conv) {

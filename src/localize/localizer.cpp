@@ -317,6 +317,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     Acc& a = acc[c];
     Estimate& e = res.estimates[c];
     e.voxels = a.count;
+    e.component = c;
     // θ extent: the complement of the largest circular gap of empty θ cells.
     int best_gap = 0, gap_end = 0, run = 0;
     for (int k = 0; k < 2 * n; ++k) {
@@ -400,6 +401,155 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   res.status = res.components == 0 ? Status::Inconsistent : res.components == 1 ? Status::Unique : Status::Ambiguous;
   res.timing.total_ms = ms_since(t0);
   return res;
+}
+
+}  // namespace fdml
+
+namespace fdml {
+
+std::vector<Motion<double>> default_candidates() {
+  std::vector<Motion<double>> c;
+  for (int k = 1; k < 24; ++k) c.push_back({0, 0, wrap_angle(k * std::numbers::pi / 12)});
+  for (const double dx : {-0.25, -0.1, 0.1, 0.25})
+    for (int k = 0; k < 24; ++k) c.push_back({dx, 0, wrap_angle(k * std::numbers::pi / 12)});
+  return c;
+}
+
+SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<double>>& candidates,
+                                      const SuggestOptions& o) const {
+  const auto t0 = Clock::now();
+  if (r.estimates.empty()) throw InvalidMeasurement("suggest: the result has no component to tell apart");
+  if (candidates.empty()) throw InvalidMeasurement("suggest: no candidate motions");
+  if (!(o.tolerance >= 0) || !std::isfinite(o.tolerance)) throw InvalidMeasurement("suggest: tolerance must be finite and >= 0");
+  SuggestResult out;
+  // The heaviest components, each with its estimate and a spread of voxel centres.
+  std::vector<int> order(r.estimates.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return r.estimates[a].voxels > r.estimates[b].voxels; });
+  order.resize(std::min<std::size_t>(order.size(), static_cast<std::size_t>(std::max(1, o.max_components))));
+  out.components = order;
+  const int m = static_cast<int>(order.size());
+  int count = 0;
+  const std::vector<int> label = r.cloud.components(count);
+  std::vector<int> slot(count, -1);
+  for (int c = 0; c < m; ++c)
+    if (r.estimates[order[c]].component >= 0 && r.estimates[order[c]].component < count) slot[r.estimates[order[c]].component] = c;
+  std::vector<std::vector<Pose<double>>> samples(m);
+  for (int c = 0; c < m; ++c) samples[c].push_back(r.estimates[order[c]].pose);
+  {
+    std::vector<std::vector<std::size_t>> members(m);
+    for (std::size_t v = 0; v < r.cloud.size(); ++v)
+      if (slot[label[v]] >= 0) members[slot[label[v]]].push_back(v);
+    const BBox2& b = impl_->map.outer().bbox();
+    const Grid g(b, r.resolution);
+    for (int c = 0; c < m; ++c) {
+      const std::size_t per = std::max(1, o.samples_per_component);
+      const std::size_t stride = std::max<std::size_t>(1, members[c].size() / per);
+      for (std::size_t t = 0; t < members[c].size() && samples[c].size() <= per; t += stride) {
+        const VoxelIndex idx = VoxelCloud::index_of(r.cloud.keys()[members[c][t]]);
+        const Pose<double> q{g.x_at(idx.i + 0.5), g.y_at(idx.j + 0.5), g.theta_at(idx.k + 0.5)};
+        if (impl_->w.locate({q.x, q.y}) == Location::Inside) samples[c].push_back(q);
+      }
+    }
+  }
+  std::vector<double> weight(m);
+  double total = 0;
+  for (int c = 0; c < m; ++c) total += weight[c] = static_cast<double>(std::max<std::size_t>(1, r.estimates[order[c]].voxels));
+  for (double& w : weight) w /= total;
+
+  // Each sample stands for a share of its component's voxels. If the truth is sample p, the
+  // components left are those with a sample whose reading is within 2ε (+ a voxel's worth of
+  // prediction error) of p's. Two components stay together under a candidate if their estimates'
+  // readings are that close.
+  const BBox2& bb = impl_->map.outer().bbox();
+  const double slack = 2 * o.tolerance + std::hypot(bb.width(), bb.height()) / r.resolution;
+  std::vector<std::optional<Suggestion>> scored(candidates.size());
+  tbb::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
+    const Motion<double>& g = candidates[ci];
+    const double step = std::hypot(g.dx, g.dy);
+    Suggestion s;
+    s.motion = g;
+    s.predicted.resize(m);
+    std::vector<std::vector<double>> reading(m), sorted(m);
+    for (int c = 0; c < m; ++c) {
+      for (const Pose<double>& q : samples[c]) {
+        // A move must keep the sensor inside the map, with clearance, for every hypothesis.
+        if (step > 0 && impl_->shooter.shoot({q.x, q.y}, wrap_angle(std::atan2(g.dy, g.dx) + q.theta)).distance <
+                            step + o.clearance)
+          return;
+        reading[c].push_back(impl_->reading_of(q, g));
+      }
+      sorted[c] = reading[c];
+      std::sort(sorted[c].begin(), sorted[c].end());
+      s.predicted[c] = {reading[c][0], sorted[c].front(), sorted[c].back()};
+    }
+    for (int a = 0; a < m; ++a)
+      for (const double v : reading[a]) {
+        int left = 0;
+        for (int b = 0; b < m; ++b) {
+          const auto it = std::lower_bound(sorted[b].begin(), sorted[b].end(), v - slack);
+          left += it != sorted[b].end() && *it <= v + slack;
+        }
+        s.expected_components += weight[a] / static_cast<double>(reading[a].size()) * left;
+      }
+    std::vector<int> group(m, -1);
+    for (int a = 0; a < m; ++a) {
+      if (group[a] >= 0) continue;
+      std::vector<int> stack{a};
+      group[a] = s.groups;
+      double p = 0;
+      while (!stack.empty()) {
+        const int x = stack.back();
+        stack.pop_back();
+        p += weight[x];
+        for (int y = 0; y < m; ++y)
+          if (group[y] < 0 && std::abs(s.predicted[x][0] - s.predicted[y][0]) <= slack) {
+            group[y] = s.groups;
+            stack.push_back(y);
+          }
+      }
+      s.entropy_bits -= p * std::log2(p);
+      ++s.groups;
+    }
+    scored[ci] = std::move(s);
+  });
+  std::vector<char> separated(static_cast<std::size_t>(m) * m, 0);
+  for (auto& opt : scored) {
+    if (!opt) continue;
+    for (int a = 0; a < m; ++a)
+      for (int b = 0; b < m; ++b)
+        if (std::abs(opt->predicted[a][0] - opt->predicted[b][0]) > slack) separated[static_cast<std::size_t>(a) * m + b] = 1;
+    out.ranked.push_back(std::move(*opt));
+  }
+  auto cost = [](const Motion<double>& g) { return std::abs(wrap_angle(g.dtheta)) + 4 * std::hypot(g.dx, g.dy); };
+  std::stable_sort(out.ranked.begin(), out.ranked.end(), [&](const Suggestion& a, const Suggestion& b) {
+    if (a.expected_components != b.expected_components) return a.expected_components < b.expected_components;
+    if (a.entropy_bits != b.entropy_bits) return a.entropy_bits > b.entropy_bits;
+    return cost(a.motion) < cost(b.motion);
+  });
+  // Components that no candidate separates stay together: report them rather than chase them.
+  std::vector<int> seen(m, 0);
+  for (int a = 0; a < m; ++a) {
+    if (seen[a]) continue;
+    std::vector<int> set{a}, stack{a};
+    seen[a] = 1;
+    while (!stack.empty()) {
+      const int x = stack.back();
+      stack.pop_back();
+      for (int y = 0; y < m; ++y)
+        if (!seen[y] && !separated[static_cast<std::size_t>(x) * m + y] && !separated[static_cast<std::size_t>(y) * m + x]) {
+          seen[y] = 1;
+          set.push_back(y);
+          stack.push_back(y);
+        }
+    }
+    if (set.size() > 1) out.inseparable.push_back(std::move(set));
+  }
+  // Something can still be split unless every considered component is in one inseparable set.
+  out.separable = m > 1 && !out.ranked.empty() &&
+                  !(out.inseparable.size() == 1 && static_cast<int>(out.inseparable[0].size()) == m);
+  out.time_ms = ms_since(t0);
+  return out;
 }
 
 }  // namespace fdml

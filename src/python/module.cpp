@@ -178,6 +178,14 @@ PYBIND11_MODULE(fdml, m) {
 
   py::class_<fdml::Localizer>(m, "Localizer", "Preprocesses a workspace once, then answers many queries")
       .def(py::init<fdml::Workspace>(), py::arg("workspace"))
+      .def(py::init([](const std::string& path, double map_tolerance) {
+             fdml::MapOptions mo;
+             mo.tolerance = map_tolerance;
+             return fdml::Localizer(fdml::load_map_interval(path, mo));
+           }),
+           py::arg("path"), py::arg("map_tolerance") = 0.0,
+           "From a map file (.poly, .wkt, occupancy-grid .yaml); map_tolerance: walls may be off by this much")
+      .def_property_readonly("exact_map", [](const fdml::Localizer& L) { return L.map().exact(); })
       .def("localize",
            [](const fdml::Localizer& L, const py::object& measurements, int resolution, const std::string& mode,
               double tolerance, double relative_tolerance, int max_outliers, double motion_tolerance_xy,

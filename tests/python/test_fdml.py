@@ -69,3 +69,21 @@ def test_heuristic_mode_and_inconsistent_status():
     assert r.status == "inconsistent" and r.estimates.shape == (0, 3)
     h = fdml.localize(ws, readings(ws, (0.6, 0.7, 0.3), 3), resolution=32, mode="heuristic")
     assert h.mode == "heuristic" and h.cloud.shape[0] > 0
+
+
+def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
+    ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
+    truth = (0.8825, 0.3716, -1.5744)
+    rs = readings(ws, truth)
+    for loc in (fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml")),
+                fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), map_tolerance=0.02)):
+        assert not loc.exact_map
+        r = loc.localize(rs, resolution=128)
+        assert r.status in ("unique", "ambiguous")
+        cloud = r.cloud
+        inside = ((cloud[:, 0] <= truth[0]) & (truth[0] <= cloud[:, 1]) & (cloud[:, 2] <= truth[1]) &
+                  (truth[1] <= cloud[:, 3]) & (cloud[:, 4] <= truth[2]) & (truth[2] <= cloud[:, 5]))
+        assert inside.any()
+    assert fdml.Localizer(ws).exact_map
+    with pytest.raises(fdml.InvalidWorkspace):
+        fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), map_tolerance=50.0)

@@ -65,6 +65,8 @@ struct Estimate {
   Pose<double> pose;   ///< refined estimate (inside the component's box)
   double loss = 0;     ///< Σ (d_i − h(q ⊕ g_i))² at `pose`
   std::size_t voxels = 0;
+  /// Label of the component in `Result::cloud.components()` order.
+  int component = -1;
   /// Certified box of the component: x, y ranges and a θ range [theta_min, theta_max] with
   /// theta_max possibly > π when the component wraps.
   std::array<double, 6> box{};
@@ -87,6 +89,39 @@ struct Result {
   std::uint64_t boxes_classified = 0;  ///< certified: boxes classified; heuristic: corners sampled
   std::string message;              ///< why, for BudgetExceeded
 };
+
+/// How suggest_next predicts and groups the next reading.
+struct SuggestOptions {
+  double tolerance = 0;            ///< ε of the next reading: predictions closer than 2ε are confusable
+  int samples_per_component = 8;   ///< voxel centres per component, besides the estimate
+  int max_components = 64;         ///< the heaviest components considered
+  double clearance = 0.02;         ///< a move keeps the sensor this far from the walls (metres)
+};
+
+/// One candidate motion (relative to the initial pose, DESIGN §1) and how well it separates.
+struct Suggestion {
+  Motion<double> motion;
+  double expected_components = 0;  ///< E[components left] if the truth is a component drawn by voxel count
+  double entropy_bits = 0;         ///< entropy of the groups of confusable components
+  int groups = 0;                  ///< groups of mutually confusable components
+  /// Per considered component: predicted reading at its estimate, and its range over the samples.
+  std::vector<std::array<double, 3>> predicted;
+};
+
+struct SuggestResult {
+  std::vector<Suggestion> ranked;  ///< best first: fewest expected components, then most entropy
+  std::vector<int> components;     ///< indices into Result::estimates of the components considered
+  /// Sets of considered components (indices into `components`) that no candidate separates: an
+  /// exact symmetry of the map (or of what the candidates can see). Singletons are left out.
+  std::vector<std::vector<int>> inseparable;
+  /// Whether some candidate splits the components considered (false: only twins remain).
+  bool separable = false;
+  double time_ms = 0;
+};
+
+/// Rotations in place by k·π/12 (k = 1 … 23) and straight moves of ±0.1 and ±0.25 m along the
+/// initial heading, each followed by a reading at every heading k·π/12.
+std::vector<Motion<double>> default_candidates();
 
 /// Real bounds of voxel (i, j, k) of a resolution-n grid over `box` (nearest doubles).
 std::array<double, 6> voxel_bounds(const BBox2& box, int n, int i, int j, int k);
@@ -123,6 +158,14 @@ class Localizer {
   /// L(q) = Σ (d_i − h(q ⊕ g_i))² (no-return readings add max(0, max_range − h)²). One ray per
   /// reading; sensor positions outside W are not checked.
   double loss(const Pose<double>& q, const std::vector<Measurement>& readings) const;
+
+  /// Ranks candidate motions by how well the reading each would produce tells the components of
+  /// `result` apart (DESIGN §1 motions: relative to the initial pose). A candidate is kept only if
+  /// it keeps the sensor at least `clearance` inside the map for every considered component's
+  /// estimate and samples. O(candidates · components · samples) rays.
+  /// \throws InvalidMeasurement if `result` has no component or `candidates` is empty.
+  SuggestResult suggest_next(const Result& result, const std::vector<Motion<double>>& candidates,
+                             const SuggestOptions& options = {}) const;
 
   /// The dense reference: every voxel classified on its own with the full edge list.
   /// \throws as localize(). O(n³ · E · k): for tests and benchmarks at small n only.
