@@ -283,6 +283,106 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   return 0;
 }
 
+// A hall 8 m × 4 m with four pillars placed symmetrically (both mirror axes and the half turn);
+// a 10 cm niche in one short wall is the only asymmetry.
+Workspace near_symmetric_hall() {
+  std::vector<Ring> rings{{{0, 0}, {8, 0}, {8, 1.8}, {8.1, 1.8}, {8.1, 2.2}, {8, 2.2}, {8, 4}, {0, 4}}};
+  for (const double x : {2.0, 5.6})
+    for (const double y : {1.0, 2.6}) rings.push_back({{x, y}, {x + 0.4, y}, {x + 0.4, y + 0.4}, {x, y + 0.4}});
+  Workspace w = Workspace::from_rings(rings);
+  w.set_name("hall");
+  return w;
+}
+
+// Readings until the answer is unique, or until only components no candidate separates remain.
+struct ActiveRun {
+  int readings = 0;
+  bool unique = false, twins = false, truth_always = true;
+  std::vector<double> suggest_ms;
+};
+
+ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, bool active, int n, int max_readings) {
+  ActiveRun run;
+  std::vector<Measurement> rs;
+  LocalizeOptions o;
+  o.resolution = n;
+  const Grid g(L.map().outer().bbox(), n);
+  auto add = [&](const Motion<double>& m) {
+    Measurement x;
+    x.motion = m;
+    x.distance = L.predicted_reading(truth, m);
+    if (!(x.distance > 0)) return false;
+    rs.push_back(x);
+    return true;
+  };
+  add({0, 0, 0});
+  add({0, 0, kPi / 4});
+  for (;;) {
+    const Result r = L.localize(rs, o);
+    run.readings = static_cast<int>(rs.size());
+    run.truth_always = run.truth_always && r.cloud.contains(g.cell_x(truth.x), g.cell_y(truth.y), g.cell_theta(truth.theta));
+    if (r.status == Status::Unique) {
+      run.unique = true;
+      return run;
+    }
+    if (r.status != Status::Ambiguous) return run;
+    SuggestOptions so;
+    for (const Measurement& x : rs) so.taken.push_back(x.motion);
+    const SuggestResult s = L.suggest_next(r, default_candidates(), so);
+    run.suggest_ms.push_back(s.time_ms);
+    if (!s.separable) {
+      run.twins = true;
+      return run;
+    }
+    if (run.readings >= max_readings) return run;
+    // The paper's fixed schedule turns by π/4 each time; the active one takes the top suggestion.
+    const Motion<double> next = active ? s.ranked.front().motion : Motion<double>{0, 0, wrap_angle(run.readings * kPi / 4)};
+    if (std::getenv("FDML_DEBUG_ACTIVE"))
+      std::fprintf(stderr, "  %d readings: %d comps, next (%.2f, %.2f, %.3f) exp %.2f mass %.3f; top cands %zu\n", run.readings,
+                   r.components, next.dx, next.dy, next.dtheta, s.ranked.front().expected_components, s.ranked.front().expected_mass, s.ranked.size());
+    if (!add(next)) return run;
+  }
+}
+
+int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed, int max_readings, const std::string& csv) {
+  std::printf("active localization, n = %d, %d trials per scene, at most %d readings\n", n, trials, max_readings);
+  std::printf("%-11s %-7s %7s %7s %7s %6s %6s %8s %11s %11s   readings: 2 3 4 5 6 7 8 >8\n", "scene", "policy",
+              "median", "mean", "success", "unique", "twins", "truth", "suggest_ms", "suggest_max");
+  std::ofstream out;
+  if (!csv.empty()) {
+    out.open(csv);
+    out << "scene,policy,trial,readings,unique,twins,truth_always,mean_suggest_ms\n";
+  }
+  for (const std::string& scene : split(scenes)) {
+    const Localizer L(scene == "hall" ? near_symmetric_hall() : load_workspace(scene));
+    for (const bool active : {false, true}) {
+      std::vector<double> counts, ms;
+      int unique = 0, twins = 0, truth = 0;
+      int hist[8] = {0};
+      for (int t = 0; t < trials; ++t) {
+        const std::uint64_t s = seed * 7919 + static_cast<std::uint64_t>(t);
+        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), active, n, max_readings);
+        const bool done = run.unique || run.twins;
+        counts.push_back(done ? run.readings : max_readings + 1);
+        unique += run.unique;
+        twins += run.twins;
+        truth += run.truth_always;
+        ++hist[std::clamp(done ? run.readings - 2 : 7, 0, 7)];
+        ms.insert(ms.end(), run.suggest_ms.begin(), run.suggest_ms.end());
+        if (out) out << scene << "," << (active ? "active" : "fixed") << "," << t << "," << run.readings << "," << run.unique
+                     << "," << run.twins << "," << run.truth_always << "," << mean(run.suggest_ms) << "\n";
+      }
+      std::printf("%-11s %-7s %7.1f %7.2f %6.0f%% %6d %6d %7.0f%% %11.1f %11.1f   ", scene.c_str(),
+                  active ? "active" : "fixed", percentile(counts, 0.5), mean(counts), 100.0 * (unique + twins) / trials,
+                  unique, twins, 100.0 * truth / trials, percentile(ms, 0.5), percentile(ms, 1.0));
+      for (int h : hist) std::printf("%d ", h);
+      std::printf("\n");
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int run_bench(int, const std::vector<std::string>& args) {
@@ -306,6 +406,10 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_option("--map", map, "--speed: the scene");
   app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)");
   app.add_option("--dense", dense_n, "--speed: also time the dense classification at this n");
+  bool active = false;
+  int max_readings = 8;
+  app.add_flag("--active", active, "closed-loop active localization vs the fixed pi/4 schedule");
+  app.add_option("--max-readings", max_readings, "--active: give up after this many readings");
   std::string replot;
   app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
   std::vector<std::string> rev(args.rbegin(), args.rend());
@@ -317,6 +421,12 @@ int run_bench(int, const std::vector<std::string>& args) {
   if (!replot.empty()) {
     write_plots(plots.empty() ? "." : plots, read_points(replot));
     return 0;
+  }
+  if (active) {
+    const bool default_scenes = scenes == "square-room,lab,floor-plan,random";
+    const bool default_res = resolutions == "50,75,100,125,150,175,200";
+    return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, default_res ? 128 : std::stoi(resolutions),
+                      trials == 100 ? 30 : trials, seed, max_readings, csv);
   }
   if (speed) {
     const bool default_res = resolutions == "50,75,100,125,150,175,200";

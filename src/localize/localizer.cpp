@@ -457,12 +457,15 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   for (int c = 0; c < m; ++c) total += weight[c] = static_cast<double>(std::max<std::size_t>(1, r.estimates[order[c]].voxels));
   for (double& w : weight) w /= total;
 
-  // Each sample stands for a share of its component's voxels. If the truth is sample p, the
-  // components left are those with a sample whose reading is within 2ε (+ a voxel's worth of
-  // prediction error) of p's. Two components stay together under a candidate if their estimates'
-  // readings are that close.
+  // A reading excludes a component only if it falls outside the component's readings over its
+  // whole voxels, so each sample's reading r stands for [r − e, r + e], e = 2ε + half a voxel's
+  // diagonal + r·(half a heading cell), doubled for the discontinuities samples miss. If the truth is a sample of component a reading v, the
+  // components left are those whose union of intervals holds v. Components whose estimates read
+  // alike (within the same e) stay together under that candidate.
   const BBox2& bb = impl_->map.outer().bbox();
-  const double slack = 2 * o.tolerance + std::hypot(bb.width(), bb.height()) / r.resolution;
+  const double half_voxel = 0.5 * std::hypot(bb.width(), bb.height()) / r.resolution;
+  const double half_cell = std::numbers::pi / r.resolution;
+  auto spread = [&](double v) { return 2 * o.tolerance + 2 * half_voxel + 2 * v * half_cell; };
   std::vector<std::optional<Suggestion>> scored(candidates.size());
   tbb::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
@@ -470,7 +473,12 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     Suggestion s;
     s.motion = g;
     s.predicted.resize(m);
-    std::vector<std::vector<double>> reading(m), sorted(m);
+    s.novelty = INFINITY;
+    for (const Motion<double>& t : o.taken)
+      s.novelty = std::min(s.novelty, std::abs(wrap_angle(g.dtheta - t.dtheta)) + std::hypot(g.dx - t.dx, g.dy - t.dy));
+    if (s.novelty < 1e-9) return;  // measured already: the same reading again says nothing new
+    std::vector<std::vector<double>> reading(m);
+    std::vector<std::vector<std::pair<double, double>>> cover(m);  // merged intervals, sorted
     for (int c = 0; c < m; ++c) {
       for (const Pose<double>& q : samples[c]) {
         // A move must keep the sensor inside the map, with clearance, for every hypothesis.
@@ -479,18 +487,27 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
           return;
         reading[c].push_back(impl_->reading_of(q, g));
       }
-      sorted[c] = reading[c];
-      std::sort(sorted[c].begin(), sorted[c].end());
-      s.predicted[c] = {reading[c][0], sorted[c].front(), sorted[c].back()};
+      std::vector<std::pair<double, double>> iv;
+      for (const double v : reading[c]) iv.push_back({v - spread(v), v + spread(v)});
+      std::sort(iv.begin(), iv.end());
+      for (const auto& x : iv) {
+        if (!cover[c].empty() && x.first <= cover[c].back().second) cover[c].back().second = std::max(cover[c].back().second, x.second);
+        else cover[c].push_back(x);
+      }
+      s.predicted[c] = {reading[c][0], cover[c].front().first, cover[c].back().second};
     }
+    auto holds = [&](int c, double v) {
+      const auto it = std::upper_bound(cover[c].begin(), cover[c].end(), std::pair<double, double>{v, INFINITY});
+      return it != cover[c].begin() && std::prev(it)->second >= v;
+    };
     for (int a = 0; a < m; ++a)
       for (const double v : reading[a]) {
-        int left = 0;
-        for (int b = 0; b < m; ++b) {
-          const auto it = std::lower_bound(sorted[b].begin(), sorted[b].end(), v - slack);
-          left += it != sorted[b].end() && *it <= v + slack;
-        }
-        s.expected_components += weight[a] / static_cast<double>(reading[a].size()) * left;
+        const double w = weight[a] / static_cast<double>(reading[a].size());
+        for (int b = 0; b < m; ++b)
+          if (holds(b, v)) {
+            s.expected_components += w;
+            s.expected_mass += w * weight[b];
+          }
       }
     std::vector<int> group(m, -1);
     for (int a = 0; a < m; ++a) {
@@ -503,7 +520,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
         stack.pop_back();
         p += weight[x];
         for (int y = 0; y < m; ++y)
-          if (group[y] < 0 && std::abs(s.predicted[x][0] - s.predicted[y][0]) <= slack) {
+          if (group[y] < 0 && std::abs(s.predicted[x][0] - s.predicted[y][0]) <= spread(std::max(s.predicted[x][0], s.predicted[y][0]))) {
             group[y] = s.groups;
             stack.push_back(y);
           }
@@ -518,12 +535,16 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     if (!opt) continue;
     for (int a = 0; a < m; ++a)
       for (int b = 0; b < m; ++b)
-        if (std::abs(opt->predicted[a][0] - opt->predicted[b][0]) > slack) separated[static_cast<std::size_t>(a) * m + b] = 1;
+        if (std::abs(opt->predicted[a][0] - opt->predicted[b][0]) > spread(std::max(opt->predicted[a][0], opt->predicted[b][0]))) separated[static_cast<std::size_t>(a) * m + b] = 1;
     out.ranked.push_back(std::move(*opt));
   }
   auto cost = [](const Motion<double>& g) { return std::abs(wrap_angle(g.dtheta)) + 4 * std::hypot(g.dx, g.dy); };
   std::stable_sort(out.ranked.begin(), out.ranked.end(), [&](const Suggestion& a, const Suggestion& b) {
-    if (a.expected_components != b.expected_components) return a.expected_components < b.expected_components;
+    // Differences below a hundredth of a component are noise of the sampling.
+    const double ca = std::round(100 * a.expected_components), cb = std::round(100 * b.expected_components);
+    if (ca != cb) return ca < cb;
+    if (a.novelty != b.novelty) return a.novelty > b.novelty;
+    if (a.expected_mass != b.expected_mass) return a.expected_mass < b.expected_mass;
     if (a.entropy_bits != b.entropy_bits) return a.entropy_bits > b.entropy_bits;
     return cost(a.motion) < cost(b.motion);
   });

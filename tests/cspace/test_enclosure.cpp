@@ -89,7 +89,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
                                      : Motion<double>{rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-3, 3)};
       for (int n : {8, 32, 128, 512}) {
         const HeadingTable t = make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0);
-        for (int b = 0; b < 700; ++b) {
+        for (int b = 0; b < test::scaled(700); ++b) {
           // Sizes from single voxels to a quarter of the grid, biased to small boxes.
           auto range = [&](int& lo, int& hi) {
             const int len = std::max(1, static_cast<int>(std::pow(n / 4.0, rng.uniform())));
@@ -114,7 +114,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
     std::printf("%s: median leaf enclosure width %.3f (bbox %.2f x %.2f)\n", w.name().c_str(), median, w.bbox().width(), w.bbox().height());
     EXPECT_LT(median, 0.1 * std::max(w.bbox().width(), w.bbox().height())) << w.name();
   }
-  EXPECT_GE(total_boxes, 100000);
+  EXPECT_GE(total_boxes, test::scaled(100000));
   std::printf("%ld boxes, %ld sample poses checked\n", total_boxes, total_samples);
 }
 
@@ -133,7 +133,7 @@ TEST(Enclosure, ContainsHAcrossDiscontinuities) {
         if (orientation(p, q, r) < 0) reflex.push_back(q);  // right turn with free space on the left
       }
     if (reflex.empty()) continue;
-    for (int trial = 0; trial < 3000; ++trial) {
+    for (int trial = 0; trial < test::scaled(3000); ++trial) {
       const Point2 v = reflex[rng.next() % reflex.size()];
       const Point2 p = test::random_point_in(w, rng);
       const double phi = std::atan2(v.y - p.y, v.x - p.x);
@@ -156,7 +156,7 @@ TEST(Enclosure, ContainsHAcrossDiscontinuities) {
       if (HasFatalFailure()) return;
     }
     // Rays along edges: the sensor behind a vertex, looking along the edge.
-    for (int trial = 0; trial < 1000; ++trial) {
+    for (int trial = 0; trial < test::scaled(1000); ++trial) {
       const Edge& e = w.edges()[rng.next() % w.edges().size()];
       const double s_back = rng.uniform(0.01, 0.5);
       const Pose<double> q{e.a.x - s_back * (e.b.x - e.a.x), e.a.y - s_back * (e.b.y - e.a.y),

@@ -74,20 +74,20 @@ TEST_P(RayShooterVsExact, AtLeast100kRaysPerScene) {
   Counts c;
   const auto& edges = w.edges();
   // 1. Random interior origins, random directions.
-  for (int i = 0; i < 50000; ++i) {
+  for (int i = 0; i < test::scaled(50000); ++i) {
     const double a = rng.uniform(-std::numbers::pi, std::numbers::pi);
     check_ray(w, s, test::random_point_in(w, rng), {std::cos(a), std::sin(a)}, c);
   }
   // 2. Aimed exactly at vertices (the direction is the rounded difference) and at vertices of
   //    axis-aligned rooms from origins whose difference is exact.
-  for (int i = 0; i < 25000; ++i) {
+  for (int i = 0; i < test::scaled(25000); ++i) {
     const Point2 o = test::random_point_in(w, rng);
     const Point2 v = edges[rng.next() % edges.size()].a;
     if (v == o) continue;
     check_ray(w, s, o, {v.x - o.x, v.y - o.y}, c);
   }
   // 3. Along edges: from behind a vertex, in the direction of its edge (grazing or collinear).
-  for (int i = 0; i < 10000; ++i) {
+  for (int i = 0; i < test::scaled(10000); ++i) {
     const Edge& e = edges[rng.next() % edges.size()];
     const Point2 d{e.b.x - e.a.x, e.b.y - e.a.y};
     const double t = rng.uniform(0.01, 1.0);
@@ -95,7 +95,7 @@ TEST_P(RayShooterVsExact, AtLeast100kRaysPerScene) {
     check_ray(w, s, e.a, d, c);  // origin on the boundary, along its own edge
   }
   // 4. Origins on the boundary (vertices, points on edges) and outside W.
-  for (int i = 0; i < 10000; ++i) {
+  for (int i = 0; i < test::scaled(10000); ++i) {
     const Edge& e = edges[rng.next() % edges.size()];
     const double a = rng.uniform(-std::numbers::pi, std::numbers::pi);
     check_ray(w, s, e.a, {std::cos(a), std::sin(a)}, c);
@@ -104,11 +104,11 @@ TEST_P(RayShooterVsExact, AtLeast100kRaysPerScene) {
     check_ray(w, s, out, {std::cos(a), std::sin(a)}, c);
   }
   // 5. Axis-parallel rays: exactly parallel to axis-aligned walls.
-  for (int i = 0; i < 5000; ++i) {
+  for (int i = 0; i < test::scaled(5000); ++i) {
     const Point2 o = test::random_point_in(w, rng);
     for (Point2 u : {Point2{1, 0}, Point2{-1, 0}, Point2{0, 1}, Point2{0, -1}}) check_ray(w, s, o, u, c);
   }
-  EXPECT_GE(c.rays, 100000);
+  EXPECT_GE(c.rays, test::scaled(100000));
   EXPECT_GT(c.hits, c.rays / 2);
   EXPECT_GT(s.exact_fallbacks(), 0) << "the adversarial rays never reached the exact path";
   std::printf("%s: %ld rays checked (%ld hits), %ld exact fallbacks\n", GetParam().c_str(), c.rays, c.hits,

@@ -6,6 +6,7 @@
 
 #include <numbers>
 
+#include "test_support.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 #include "interval/interval.hpp"
 #include "fdml/interval/trig_table.hpp"
@@ -45,7 +46,7 @@ TEST(Interval, ArithmeticEnclosesExactRationals) {
     const double mag = std::ldexp(1.0, static_cast<int>(rng.uniform(-40, 40)));
     return rng.uniform(-1, 1) * mag;
   };
-  for (int i = 0; i < 100000; ++i) {
+  for (int i = 0; i < test::scaled(100000); ++i) {
     const double a0 = rnd(), b0 = rnd(), c0 = rnd(), d0 = rnd();
     const Interval a(std::min(a0, b0), std::max(a0, b0)), b(std::min(c0, d0), std::max(c0, d0));
     // Exact values at the corners: the interval result must contain each of them.
@@ -89,7 +90,7 @@ TEST(HeadingTable, EnclosesEveryHeadingAndOffsetOfRandomBoxes) {
   int boxes = 0;
   Mp pi, theta, phi, c, s, tmp, cross, ox, oy;
   mpfr_const_pi(pi.v, MPFR_RNDN);
-  while (boxes < 100000) {
+  while (boxes < test::scaled(100000)) {
     const int n = std::array{4, 5, 8, 24, 50, 200, 1024}[rng.next() % 7];
     const double dx = rng.uniform() < 0.3 ? 0.0 : rng.uniform(-0.5, 0.5);
     const double dy = rng.uniform() < 0.3 ? 0.0 : rng.uniform(-0.5, 0.5);

@@ -77,7 +77,7 @@ TEST(MapError, PerturbedPolygonMapsKeepTheTruth) {
   int trials = 0, in_cloud = 0;
   for (const Case& c : cases) {
     const Localizer L(offset_map(c.w, c.delta));
-    for (int t = 0; t < 24; ++t) {
+    for (int t = 0; t < test::scaled(24); ++t) {
       const Workspace truth_map = perturbed(c.w, c.delta, rng);
       const Pose<double> q = t % 2 ? grazing_pose(truth_map, rng, 0.5 * c.delta)
                                    : Pose<double>{0, 0, rng.uniform(-std::numbers::pi, std::numbers::pi)};
@@ -129,7 +129,7 @@ TEST(MapError, UnknownPixelsResolvedAtRandomKeepTheTruth) {
   const Localizer L(occupancy_to_map(g));
   Rng rng(5);
   int trials = 0, in_cloud = 0, nested = 0;
-  for (int t = 0; t < 40; ++t) {
+  for (int t = 0; t < test::scaled(40); ++t) {
     OccupancyGrid truth_grid = g;
     const double p_occupied = rng.uniform(0.1, 0.9);
     for (Occupancy& c : truth_grid.cells)

@@ -119,15 +119,15 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
     for (int k : {1, 2, 3, 6})
       for (int variant = 0; variant < 8; ++variant) {
         const bool noise = variant & 1, translate = variant & 2, adversarial = variant & 4;
-        const int reps = k == 1 ? 4 : 9;
+        const int reps = test::scaled(k == 1 ? 4 : 9);
         for (int rep = 0; rep < reps; ++rep) {
           run_trial(s, rng, k, noise, translate, adversarial, st);
           if (HasFatalFailure()) return;
         }
       }
   }
-  EXPECT_GE(st.trials, 2000);
-  EXPECT_GE(st.adversarial, 500);
+  EXPECT_GE(st.trials, test::scaled(2000));
+  EXPECT_GE(st.adversarial, test::scaled(500));
   for (auto& [k, f] : st.fraction) {
     std::sort(f.begin(), f.end());
     auto& c = st.components[k];

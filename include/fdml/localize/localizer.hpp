@@ -94,22 +94,29 @@ struct Result {
 struct SuggestOptions {
   double tolerance = 0;            ///< ε of the next reading: predictions closer than 2ε are confusable
   int samples_per_component = 8;   ///< voxel centres per component, besides the estimate
-  int max_components = 64;         ///< the heaviest components considered
+  int max_components = 160;        ///< the heaviest components considered
   double clearance = 0.02;         ///< a move keeps the sensor this far from the walls (metres)
+  /// Motions already measured: they are not suggested again, and among equally good candidates
+  /// the one farthest from them (in heading, and position in metres) ranks first.
+  std::vector<Motion<double>> taken;
 };
 
 /// One candidate motion (relative to the initial pose, DESIGN §1) and how well it separates.
 struct Suggestion {
   Motion<double> motion;
-  double expected_components = 0;  ///< E[components left] if the truth is a component drawn by voxel count
+  /// E[components left] when the truth is drawn from the components by voxel count: the ranking
+  /// key (lower is better).
+  double expected_components = 0;
+  double expected_mass = 0;  ///< E[share of the voxels left], likewise
+  double novelty = 0;        ///< distance to the nearest motion in SuggestOptions::taken
   double entropy_bits = 0;         ///< entropy of the groups of confusable components
   int groups = 0;                  ///< groups of mutually confusable components
-  /// Per considered component: predicted reading at its estimate, and its range over the samples.
+  /// Per considered component: predicted reading at its estimate, and the range it may read.
   std::vector<std::array<double, 3>> predicted;
 };
 
 struct SuggestResult {
-  std::vector<Suggestion> ranked;  ///< best first: fewest expected components, then most entropy
+  std::vector<Suggestion> ranked;  ///< best first: fewest expected components, then novelty, mass, entropy, motion size
   std::vector<int> components;     ///< indices into Result::estimates of the components considered
   /// Sets of considered components (indices into `components`) that no candidate separates: an
   /// exact symmetry of the map (or of what the candidates can see). Singletons are left out.
