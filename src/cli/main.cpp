@@ -100,13 +100,13 @@ MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, 
 
 namespace {
 
-Pose<double> parse_pose(const std::string& s) {
+Pose<double> parse_pose(const std::string& s, const std::string& what = "--pose") {
   std::stringstream in(s);
   Pose<double> q;
   char c1 = 0, c2 = 0;
   if (!(in >> q.x >> c1 >> q.y >> c2 >> q.theta) || c1 != ',' || c2 != ',' || !in.eof() ||
       !std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.theta))
-    throw InvalidMeasurement("--pose: expected x,y,theta (three finite numbers), found '" + s + "'");
+    throw InvalidMeasurement(what + ": expected x,y,theta (three finite numbers), found '" + s + "'");
   q.theta = wrap_angle(q.theta);
   return q;
 }
@@ -394,7 +394,7 @@ int main(int argc, char** argv) {
         std::stringstream all(sug_cands);
         std::string one;
         while (std::getline(all, one, ';')) {
-          const Pose<double> g = parse_pose(one);
+          const Pose<double> g = parse_pose(one, "--candidates");
           cands.push_back({g.x, g.y, g.theta});
         }
       }

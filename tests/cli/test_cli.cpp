@@ -189,4 +189,27 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   expect_one_line_error(run_cli("localize --map " + bad_yaml + " --measurements " + mf), "missing key 'resolution'");
 }
 
+TEST(Cli, SuggestRanksMotionsAsJson) {
+  const CliRun sim = run_cli("simulate --map lab_lidar --seed 8 --k 2");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const std::string mf = write_temp("m.json", sim.out);
+  const CliRun r = run_cli("suggest --map lab_lidar --measurements " + mf + " --resolution 96 --top 5");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["status"], "ambiguous");
+  ASSERT_EQ(j["suggestions"].size(), 5u);
+  double last = 0;
+  for (const auto& s : j["suggestions"]) {
+    ASSERT_EQ(s["motion"].size(), 3u);
+    EXPECT_GE(s["expected_components"].get<double>(), last - 0.01);
+    last = s["expected_components"];
+    EXPECT_EQ(s["predicted"].size(), j["considered"].size());
+  }
+  EXPECT_TRUE(j["separable"].get<bool>());
+  const CliRun two = run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0,0.5;0.1,0,1.0'");
+  ASSERT_EQ(two.code, 0) << two.err;
+  EXPECT_LE(nlohmann::json::parse(two.out)["suggestions"].size(), 2u);
+  expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0'"), "expected x,y,theta");
+}
+
 }  // namespace
