@@ -12,10 +12,10 @@ namespace fdml::test {
 
 /// n scaled by FDML_TEST_SCALE (default 1): the sanitizer builds run the property tests with
 /// fewer cases (scripts/sanitize sets 0.05), never with different assertions.
-inline int scaled(int n) {
+inline int scaled(int n, int at_least = 1) {
   const char* s = std::getenv("FDML_TEST_SCALE");
   const double f = s ? std::atof(s) : 1.0;
-  return std::max(1, static_cast<int>(n * (f > 0 ? f : 1.0)));
+  return std::min(n, std::max(at_least, static_cast<int>(n * (f > 0 ? f : 1.0))));
 }
 
 inline std::string map_path(const std::string& file) { return std::string(FDML_DATA_DIR) + "/maps/" + file; }

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 
+#include "common/parallel.hpp"
 #include "cspace/refine.hpp"
 
 namespace fdml::detail {
@@ -10,7 +11,7 @@ namespace fdml::detail {
 std::vector<std::uint64_t> classify_dense(const Problem& p) {
   const int n = p.grid->n();
   tbb::enumerable_thread_specific<std::vector<std::uint64_t>> found;
-  tbb::parallel_for(0, n, [&](int i) {
+  detail::parallel_for(0, n, [&](int i) {
     RoundingGuard guard;
     const std::vector<const std::vector<std::uint32_t>*> in(p.lists(), nullptr);
     std::vector<std::vector<std::uint32_t>> out;

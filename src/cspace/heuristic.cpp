@@ -1,5 +1,7 @@
 #include "cspace/heuristic.hpp"
 
+#include "common/parallel.hpp"
+
 #include <tbb/parallel_for.h>
 
 #include <cmath>
@@ -25,7 +27,7 @@ void dilate(int n, const std::vector<std::uint8_t>& src, std::vector<std::uint8_
   const std::size_t row = n, plane = static_cast<std::size_t>(n) * n;
   dst.resize(src.size());
   tmp.resize(src.size());
-  tbb::parallel_for(0, n, [&](int i) {
+  detail::parallel_for(0, n, [&](int i) {
     for (int j = 0; j < n; ++j) {
       const std::uint8_t* a = &src[i * plane + j * row];
       std::uint8_t* d = &tmp[i * plane + j * row];
@@ -34,7 +36,7 @@ void dilate(int n, const std::vector<std::uint8_t>& src, std::vector<std::uint8_
       d[n - 1] = a[n - 2] | a[n - 1] | a[0];
     }
   });
-  tbb::parallel_for(0, n, [&](int i) {
+  detail::parallel_for(0, n, [&](int i) {
     for (int j = 0; j < n; ++j) {
       std::uint8_t* d = &dst[i * plane + j * row];
       const std::uint8_t* c = &tmp[i * plane + j * row];
@@ -43,7 +45,7 @@ void dilate(int n, const std::vector<std::uint8_t>& src, std::vector<std::uint8_
       for (int k = 0; k < n; ++k) d[k] = lo[k] | c[k] | hi[k];
     }
   });
-  tbb::parallel_for(0, n, [&](int i) {
+  detail::parallel_for(0, n, [&](int i) {
     const std::uint8_t* c = &dst[i * plane];
     const std::uint8_t* lo = i > 0 ? c - plane : c;
     const std::uint8_t* hi = i + 1 < n ? c + plane : c;
@@ -71,7 +73,7 @@ void block_or(int n, bool to_voxels, const std::vector<std::uint8_t>& in, std::v
       d[x] = lo | hi;
     }
   };
-  tbb::parallel_for(0, ni, [&](int i) {
+  detail::parallel_for(0, ni, [&](int i) {
     thread_local std::vector<std::uint8_t> krow;
     krow.resize(static_cast<std::size_t>(ni) * no);
     for (int j = 0; j < ni; ++j) pair(&in[i * pi + j * ri], 1, ni, no, &krow[static_cast<std::size_t>(j) * no]);
@@ -87,7 +89,7 @@ void block_or(int n, bool to_voxels, const std::vector<std::uint8_t>& in, std::v
       for (int j = 0; j < no; ++j) tmp[i * po + j * ro + k] = c[j];
     }
   });
-  tbb::parallel_for(0, no, [&](int i) {
+  detail::parallel_for(0, no, [&](int i) {
     for (std::size_t v = 0; v < po; ++v) {
       const std::uint8_t lo = to_voxels ? tmp[i * po + v] : (i > 0 ? tmp[(i - 1) * po + v] : 0);
       const std::uint8_t hi = to_voxels ? tmp[(i + 1) * po + v] : (i < ni ? tmp[i * po + v] : 0);
@@ -110,7 +112,7 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
 
   // Where each xy-corner lies (exact point location), once.
   std::vector<std::uint8_t> inside(static_cast<std::size_t>(m) * m);
-  tbb::parallel_for(0, m, [&](int i) {
+  detail::parallel_for(0, m, [&](int i) {
     for (int j = 0; j < m; ++j)
       inside[static_cast<std::size_t>(i) * m + j] = static_cast<std::uint8_t>(w.locate({grid.x_at(i), grid.y_at(j)}));
   });
@@ -170,13 +172,13 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
       for (std::size_t c = 0; c < valid.size(); ++c) valid[c] = static_cast<Location>(inside[c]) != Location::Outside;
       const std::vector<double> h = device->sample(w.edges(), xs, ys, trig[r].offset, trig[r].dir, valid);
       rays += nc;
-      tbb::parallel_for(0, m, [&](int ci) {
+      detail::parallel_for(0, m, [&](int ci) {
         for (int cj = 0; cj < m; ++cj)
           for (int ck = 0; ck < m; ++ck) corner[cid(ci, cj, ck)] = sample(r, ci, cj, ck, h[cid(ci, cj, ck)]);
       });
     } else
 #endif
-    tbb::parallel_for(0, m, [&](int ci) {
+    detail::parallel_for(0, m, [&](int ci) {
       if (std::chrono::steady_clock::now() > deadline) abort = true;
       if (abort.load(std::memory_order_relaxed)) return;
       std::uint64_t local = 0;
@@ -197,11 +199,11 @@ std::vector<std::uint64_t> classify_heuristic(const Workspace& w, const RayShoot
       rays += local;
     });
     block_or(n, true, corner, any_corner, corner_tmp);
-    tbb::parallel_for(std::size_t{0}, nv, [&](std::size_t v) {
+    detail::parallel_for(std::size_t{0}, nv, [&](std::size_t v) {
       straddle[v] = needed[v] && straddles(any_corner[v], rd);
     });
     dilate(n, straddle, grown, scratch);
-    tbb::parallel_for(std::size_t{0}, nv, [&](std::size_t v) { candidate[v] &= grown[v]; });
+    detail::parallel_for(std::size_t{0}, nv, [&](std::size_t v) { candidate[v] &= grown[v]; });
   }
   stats.corners = rays.load();
   stats.budget_exceeded = abort.load();

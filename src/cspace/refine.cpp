@@ -1,4 +1,5 @@
 #include "cspace/refine.hpp"
+#include "common/parallel.hpp"
 #include "fdml/error.hpp"
 
 #include <tbb/enumerable_thread_specific.h>
@@ -121,7 +122,7 @@ struct Refiner {
         }
     const long volume = static_cast<long>(b.i1 - b.i0) * (b.j1 - b.j0) * (b.k1 - b.k0);
     if (volume > 512) {
-      tbb::parallel_for(0, nk, [&](int c) {
+      detail::parallel_for(0, nk, [&](int c) {
         RoundingGuard guard;
         run(kids[c], lists, true, excluded);
       });

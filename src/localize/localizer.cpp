@@ -1,5 +1,7 @@
 #include "fdml/localize/localizer.hpp"
 
+#include "common/parallel.hpp"
+
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -129,7 +131,7 @@ struct Localizer::Impl {
     p.max_outliers = o.max_outliers;
     p.prune = o.prune_edges;
     p.measurements.resize(rs.size());
-    tbb::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
+    detail::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
       const Measurement& m = rs[i];
       const double eps = (std::isnan(m.tolerance) ? o.tolerance : m.tolerance) +
                          (m.no_return() ? 0.0 : o.relative_tolerance * m.distance);
@@ -192,7 +194,7 @@ Localizer::Localizer(Workspace w) : Localizer(MapInterval(std::move(w))) {}
 Localizer::Localizer(MapInterval map) : impl_(std::make_unique<Impl>(std::move(map))) {
   // The self-test runs inside TBB tasks too: worker threads must honour the guard as well.
   rounding_self_test();
-  tbb::parallel_for(0, 8, [](int) { rounding_self_test(); });
+  detail::parallel_for(0, 8, [](int) { rounding_self_test(); });
 }
 Localizer::~Localizer() = default;
 Localizer::Localizer(Localizer&&) noexcept = default;
@@ -346,7 +348,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   for (std::size_t v = 0; v < res.cloud.size(); ++v) members[label[v]].push_back(static_cast<std::uint32_t>(v));
   const std::size_t per_component =
       std::max<std::size_t>(8, 20000 / std::max<std::size_t>(1, static_cast<std::size_t>(res.components)));
-  tbb::parallel_for(0, res.components, [&](int c) {
+  detail::parallel_for(0, res.components, [&](int c) {
     Estimate& e = res.estimates[c];
     e.loss = impl_->loss(e.pose, rs);
     const auto& mem = members[c];
@@ -366,7 +368,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   for (int c = 0; c < res.components; ++c) order[c] = c;
   std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
   const int nref = std::min<int>(o.refine_estimates, res.components);
-  tbb::parallel_for(0, nref, [&](int r) {
+  detail::parallel_for(0, nref, [&](int r) {
     Estimate& e = res.estimates[order[r]];
     double step[3] = {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct};  // half a voxel
     Pose<double> q = e.pose;
@@ -467,7 +469,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   const double half_cell = std::numbers::pi / r.resolution;
   auto spread = [&](double v) { return 2 * o.tolerance + 2 * half_voxel + 2 * v * half_cell; };
   std::vector<std::optional<Suggestion>> scored(candidates.size());
-  tbb::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
+  detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
     const double step = std::hypot(g.dx, g.dy);
     Suggestion s;

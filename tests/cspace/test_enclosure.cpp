@@ -89,7 +89,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
                                      : Motion<double>{rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-3, 3)};
       for (int n : {8, 32, 128, 512}) {
         const HeadingTable t = make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0);
-        for (int b = 0; b < test::scaled(700); ++b) {
+        for (int b = 0; b < test::scaled(700, 200); ++b) {
           // Sizes from single voxels to a quarter of the grid, biased to small boxes.
           auto range = [&](int& lo, int& hi) {
             const int len = std::max(1, static_cast<int>(std::pow(n / 4.0, rng.uniform())));
@@ -171,7 +171,7 @@ TEST(Enclosure, ContainsHAcrossDiscontinuities) {
     }
     boxes += c.boxes;
   }
-  EXPECT_GT(boxes, 10000);
+  EXPECT_GT(boxes, test::scaled(10000));
 }
 
 }  // namespace

@@ -49,7 +49,8 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
     const RayShooter shooter(w);
     Rng rng(99);
     for (const Case& c : cases()) {
-      for (int n : {24, 32}) {
+      // Smaller grids when the sanitizer builds scale the property tests down.
+      for (int n : test::scaled(2) == 2 ? std::vector<int>{24, 32} : std::vector<int>{16}) {
         const Point2 p = test::random_point_in(w, rng);
         const Pose<double> truth{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
         std::vector<Measurement> ms;
@@ -81,7 +82,7 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
         // drawn inside the dense cloud's voxels.
         const Grid grid(w.bbox(), n);
         std::vector<Pose<double>> probes{truth};
-        for (int s = 0; s < 1000 && !dense.empty(); ++s) {
+        for (int s = 0; s < test::scaled(1000, 50) && !dense.empty(); ++s) {
           const VoxelIndex v = VoxelCloud::index_of(dense.keys()[rng.next() % dense.size()]);
           probes.push_back({grid.x_at(v.i + rng.uniform()), grid.y_at(v.j + rng.uniform()),
                             grid.theta_at(v.k + rng.uniform())});
@@ -105,8 +106,8 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
       }
     }
   }
-  EXPECT_GE(comparisons, 40);
-  EXPECT_GT(consistent_checked, 200);
+  EXPECT_GE(comparisons, test::scaled(2) == 2 ? 40 : 20);
+  EXPECT_GT(consistent_checked, test::scaled(200, 10));
   std::printf("%ld comparisons, %ld consistent poses checked\n", comparisons, consistent_checked);
 }
 
