@@ -45,7 +45,8 @@ struct PgmCursor {
   }
 };
 
-constexpr long kMaxPixels = 400'000'000;
+// Tracing needs about 14 bytes per pixel: 64 M pixels (8,000 × 8,000, 400 m square at 5 cm) is ~1 GiB.
+constexpr long kMaxPixels = 64'000'000;
 
 }  // namespace
 
@@ -56,7 +57,7 @@ Image decode_pgm(const std::string& bytes, const std::string& name) {
   PgmCursor c{bytes, name, 2};
   const long w = c.number("width"), h = c.number("height"), maxval = c.number("maxval");
   if (w <= 0 || h <= 0) throw IoError(name + ": PGM image has no pixels");
-  if (w * h > kMaxPixels) throw IoError(name + ": PGM image of " + std::to_string(w) + " x " + std::to_string(h) + " pixels is too large");
+  if (w * h > kMaxPixels) throw IoError(name + ": PGM image of " + std::to_string(w) + " x " + std::to_string(h) + " pixels is too large (limit 64,000,000 pixels)");
   if (maxval < 1 || maxval > 255)
     throw IoError(name + ": unsupported PGM maxval " + std::to_string(maxval) + " (8-bit gray images only, maxval 1..255)");
   Image img;
@@ -125,7 +126,7 @@ Image decode_png(const std::string& bytes, const std::string& name) {
   png_set_user_limits(png, 100000, 100000);
   png_read_info(png, info);
   const png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
-  if (static_cast<long>(w) * static_cast<long>(h) > kMaxPixels) throw IoError(name + ": PNG image is too large");
+  if (static_cast<long>(w) * static_cast<long>(h) > kMaxPixels) throw IoError(name + ": PNG image is too large (limit 64,000,000 pixels)");
   const int color = png_get_color_type(png, info);
   if (png_get_bit_depth(png, info) == 16) png_set_strip_16(png);
   if (color == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);

@@ -134,6 +134,8 @@ TEST(OccupancyYaml, BadFilesGetOneLineErrors) {
   expect_io_error(yaml("x.bmp"), "unsupported image format '.bmp'");
   write("deep.pgm", "P5\n2 2\n65535\n");
   expect_io_error(yaml("deep.pgm"), "unsupported PGM maxval 65535");
+  write("huge.pgm", "P5\n9000 9000\n255\n");
+  expect_io_error(yaml("huge.pgm"), "too large (limit 64,000,000 pixels)");
   write("short.pgm", "P5\n4 4\n255\nab");
   expect_io_error(yaml("short.pgm"), "truncated");
   write("fake.png", "\x89PNG\r\n\x1a\n garbage");
