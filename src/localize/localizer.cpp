@@ -468,6 +468,11 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   const double half_voxel = 0.5 * std::hypot(bb.width(), bb.height()) / r.resolution;
   const double half_cell = std::numbers::pi / r.resolution;
   auto spread = [&](double v) { return 2 * o.tolerance + 2 * half_voxel + 2 * v * half_cell; };
+  // Whether the candidate leaves components a and b together: their estimates read alike.
+  auto together = [&](const Suggestion& s, int a, int b) {
+    const double ra = s.predicted[a][0], rb = s.predicted[b][0];
+    return std::abs(ra - rb) <= spread(std::max(ra, rb));
+  };
   std::vector<std::optional<Suggestion>> scored(candidates.size());
   detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
@@ -522,7 +527,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
         stack.pop_back();
         p += weight[x];
         for (int y = 0; y < m; ++y)
-          if (group[y] < 0 && std::abs(s.predicted[x][0] - s.predicted[y][0]) <= spread(std::max(s.predicted[x][0], s.predicted[y][0]))) {
+          if (group[y] < 0 && together(s, x, y)) {
             group[y] = s.groups;
             stack.push_back(y);
           }
@@ -537,7 +542,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     if (!opt) continue;
     for (int a = 0; a < m; ++a)
       for (int b = 0; b < m; ++b)
-        if (std::abs(opt->predicted[a][0] - opt->predicted[b][0]) > spread(std::max(opt->predicted[a][0], opt->predicted[b][0]))) separated[static_cast<std::size_t>(a) * m + b] = 1;
+        if (!together(*opt, a, b)) separated[static_cast<std::size_t>(a) * m + b] = 1;
     out.ranked.push_back(std::move(*opt));
   }
   auto cost = [](const Motion<double>& g) { return std::abs(wrap_angle(g.dtheta)) + 4 * std::hypot(g.dx, g.dy); };
