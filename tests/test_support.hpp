@@ -2,11 +2,15 @@
 // Helpers shared by the tests: bundled scenes and seeded sampling.
 #include <algorithm>
 #include <cstdlib>
+#include <numbers>
 #include <string>
 #include <vector>
 
+#include "fdml/geometry/pose.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 #include "fdml/io/map.hpp"
+#include "fdml/localize/localizer.hpp"
 
 namespace fdml::test {
 
@@ -36,6 +40,26 @@ inline std::vector<Workspace> test_scenes() {
   s.push_back(generate_scene(11, holes));
   s.push_back(generate_scene(12));
   return s;
+}
+
+/// Exact readings of the shooter's map from q after each motion (relative to q, DESIGN §1).
+inline std::vector<Measurement> readings(const RayShooter& s, const Pose<double>& q, const std::vector<Motion<double>>& gs) {
+  std::vector<Measurement> ms;
+  for (const Motion<double>& g : gs) {
+    Measurement m;
+    m.motion = g;
+    const Pose<double> p = compose(q, g);
+    m.distance = s.h(p.x, p.y, p.theta);
+    ms.push_back(m);
+  }
+  return ms;
+}
+
+/// k turns in place by i·π/4, i = 0 … k − 1 (the paper's schedule).
+inline std::vector<Motion<double>> rotations(int k) {
+  std::vector<Motion<double>> g;
+  for (int i = 0; i < k; ++i) g.push_back({0, 0, i * std::numbers::pi / 4});
+  return g;
 }
 
 inline Point2 random_point_in(const Workspace& w, Rng& rng) {

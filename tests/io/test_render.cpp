@@ -58,14 +58,7 @@ class RenderTest : public ::testing::Test {
     Rng rng(3);
     const Point2 p = test::random_point_in(w, rng);
     truth = {p.x, p.y, 0.4};
-    std::vector<Measurement> ms;
-    for (int i = 0; i < 4; ++i) {
-      Measurement m;
-      m.motion = {0, 0, i * std::numbers::pi / 4};
-      const Pose<double> sp = compose(truth, m.motion);
-      m.distance = s.h(sp.x, sp.y, sp.theta);
-      ms.push_back(m);
-    }
+    const std::vector<Measurement> ms = test::readings(s, truth, test::rotations(4));
     LocalizeOptions o64;
     o64.resolution = 64;
     r = L.localize(ms, o64);

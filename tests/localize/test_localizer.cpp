@@ -17,23 +17,8 @@ namespace {
 
 constexpr double kStep = std::numbers::pi / 4;
 
-std::vector<Measurement> readings(const RayShooter& s, const Pose<double>& q, const std::vector<Motion<double>>& gs) {
-  std::vector<Measurement> ms;
-  for (const Motion<double>& g : gs) {
-    Measurement m;
-    m.motion = g;
-    const Pose<double> p = compose(q, g);
-    m.distance = s.h(p.x, p.y, p.theta);
-    ms.push_back(m);
-  }
-  return ms;
-}
-
-std::vector<Motion<double>> rotations(int k) {
-  std::vector<Motion<double>> g;
-  for (int i = 0; i < k; ++i) g.push_back({0, 0, i * kStep});
-  return g;
-}
+using test::readings;
+using test::rotations;
 
 bool truth_in(const Result& r, const Workspace& w, const Pose<double>& q) {
   const Grid g(w.bbox(), r.resolution);

@@ -27,14 +27,7 @@ TEST(OpenCl, HeuristicCloudsMatchTheCpuOnShippedScenes) {
     for (int trial = 0; trial < 2; ++trial) {
       const Point2 p = test::random_point_in(w, rng);
       const Pose<double> q{p.x, p.y, rng.uniform(-3, 3)};
-      std::vector<Measurement> ms;
-      for (int i = 0; i < 3; ++i) {
-        Measurement m;
-        m.motion = {0, 0, i * std::numbers::pi / 4};
-        const Pose<double> sp = compose(q, m.motion);
-        m.distance = s.h(sp.x, sp.y, sp.theta);
-        ms.push_back(m);
-      }
+      const std::vector<Measurement> ms = test::readings(s, q, test::rotations(3));
       const int n = trial == 0 ? 24 : 32;
       LocalizeOptions o;
       o.mode = Mode::Heuristic;

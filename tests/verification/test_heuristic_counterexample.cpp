@@ -5,6 +5,7 @@
 
 #include <numbers>
 
+#include "test_support.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/localize/localizer.hpp"
@@ -22,13 +23,7 @@ TEST(HeuristicCounterexample, MarchingVoxelsLoseThePoseCertifiedKeepsIt) {
   const Workspace w = parse_poly(kScene, "thin_pillar.poly");
   const Pose<double> truth{1.0, 2.105, 0.0};
   const RayShooter s(w);
-  std::vector<Measurement> ms(2);
-  ms[0].motion = {0, 0, 0};
-  ms[1].motion = {0, 0, std::numbers::pi / 2};
-  for (Measurement& m : ms) {
-    const Pose<double> sp = compose(truth, m.motion);
-    m.distance = s.h(sp.x, sp.y, sp.theta);
-  }
+  const std::vector<Measurement> ms = test::readings(s, truth, {{0, 0, 0}, {0, 0, std::numbers::pi / 2}});
   ASSERT_DOUBLE_EQ(ms[0].distance, 2.0);  // the pillar
   ASSERT_NEAR(ms[1].distance, 1.895, 1e-12);  // the north wall
   const Localizer L(w);

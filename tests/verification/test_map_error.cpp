@@ -18,15 +18,7 @@ namespace {
 
 // Readings of the true map at headings θ + i·π/4 (pure rotations).
 std::vector<Measurement> readings_in(const Workspace& truth_map, const Pose<double>& q, int k) {
-  const RayShooter shooter(truth_map);
-  std::vector<Measurement> rs;
-  for (int i = 0; i < k; ++i) {
-    Measurement m;
-    m.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
-    m.distance = shooter.shoot({q.x, q.y}, wrap_angle(q.theta + m.motion.dtheta)).distance;
-    rs.push_back(m);
-  }
-  return rs;
+  return test::readings(RayShooter(truth_map), q, test::rotations(k));
 }
 
 bool truth_in_cloud(const Localizer& L, const Result& r, const Pose<double>& q) {
