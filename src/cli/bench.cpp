@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -301,7 +302,12 @@ struct ActiveRun {
   std::vector<double> suggest_ms;
 };
 
-ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, bool active, int n, int max_readings) {
+// fixed: the paper's π/4 turns; active: the top of suggest_next; oracle: a bound on any greedy
+// rule, which knows the truth and takes the candidate whose reading leaves the fewest components.
+enum class Policy { Fixed, Active, Oracle };
+const char* to_string(Policy p) { return p == Policy::Fixed ? "fixed" : p == Policy::Active ? "active" : "oracle"; }
+
+ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy policy, int n, int max_readings) {
   ActiveRun run;
   std::vector<Measurement> rs;
   LocalizeOptions o;
@@ -336,7 +342,20 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, bool active,
     }
     if (run.readings >= max_readings) return run;
     // The paper's fixed schedule turns by π/4 each time; the active one takes the top suggestion.
-    const Motion<double> next = active ? s.ranked.front().motion : Motion<double>{0, 0, wrap_angle(run.readings * kPi / 4)};
+    Motion<double> next = policy == Policy::Fixed ? Motion<double>{0, 0, wrap_angle(run.readings * kPi / 4)} : s.ranked.front().motion;
+    if (policy == Policy::Oracle) {
+      std::pair<int, std::size_t> best{INT_MAX, SIZE_MAX};
+      for (const Suggestion& c : s.ranked) {
+        std::vector<Measurement> with = rs;
+        with.push_back({});
+        with.back().motion = c.motion;
+        with.back().distance = L.predicted_reading(truth, c.motion);
+        if (!(with.back().distance > 0)) continue;
+        const Result after = L.localize(with, o);
+        const std::pair<int, std::size_t> left{after.components, after.cloud.size()};
+        if (left < best) best = left, next = c.motion;
+      }
+    }
     if (std::getenv("FDML_DEBUG_ACTIVE"))
       std::fprintf(stderr, "  %d readings: %d comps, next (%.2f, %.2f, %.3f) exp %.2f mass %.3f; top cands %zu\n", run.readings,
                    r.components, next.dx, next.dy, next.dtheta, s.ranked.front().expected_components, s.ranked.front().expected_mass, s.ranked.size());
@@ -344,7 +363,8 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, bool active,
   }
 }
 
-int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed, int max_readings, const std::string& csv) {
+int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed, int max_readings, bool oracle,
+               const std::string& csv) {
   std::printf("active localization, n = %d, %d trials per scene, at most %d readings\n", n, trials, max_readings);
   std::printf("%-11s %-7s %7s %7s %7s %6s %6s %8s %11s %11s   readings: 2 3 4 5 6 7 8 >8\n", "scene", "policy",
               "median", "mean", "success", "unique", "twins", "truth", "suggest_ms", "suggest_max");
@@ -355,13 +375,15 @@ int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed,
   }
   for (const std::string& scene : split(scenes)) {
     const Localizer L(scene == "hall" ? near_symmetric_hall() : load_workspace(scene));
-    for (const bool active : {false, true}) {
+    std::vector<Policy> policies{Policy::Fixed, Policy::Active};
+    if (oracle) policies.push_back(Policy::Oracle);
+    for (const Policy policy : policies) {
       std::vector<double> counts, ms;
       int unique = 0, twins = 0, truth = 0;
       int hist[8] = {0};
       for (int t = 0; t < trials; ++t) {
         const std::uint64_t s = seed * 7919 + static_cast<std::uint64_t>(t);
-        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), active, n, max_readings);
+        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, n, max_readings);
         const bool done = run.unique || run.twins;
         counts.push_back(done ? run.readings : max_readings + 1);
         unique += run.unique;
@@ -369,11 +391,11 @@ int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed,
         truth += run.truth_always;
         ++hist[std::clamp(done ? run.readings - 2 : 7, 0, 7)];
         ms.insert(ms.end(), run.suggest_ms.begin(), run.suggest_ms.end());
-        if (out) out << scene << "," << (active ? "active" : "fixed") << "," << t << "," << run.readings << "," << run.unique
+        if (out) out << scene << "," << to_string(policy) << "," << t << "," << run.readings << "," << run.unique
                      << "," << run.twins << "," << run.truth_always << "," << mean(run.suggest_ms) << "\n";
       }
       std::printf("%-11s %-7s %7.1f %7.2f %6.0f%% %6d %6d %7.0f%% %11.1f %11.1f   ", scene.c_str(),
-                  active ? "active" : "fixed", percentile(counts, 0.5), mean(counts), 100.0 * (unique + twins) / trials,
+                  to_string(policy), percentile(counts, 0.5), mean(counts), 100.0 * (unique + twins) / trials,
                   unique, twins, 100.0 * truth / trials, percentile(ms, 0.5), percentile(ms, 1.0));
       for (int h : hist) std::printf("%d ", h);
       std::printf("\n");
@@ -410,6 +432,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   int max_readings = 8;
   app.add_flag("--active", active, "closed-loop active localization vs the fixed pi/4 schedule");
   app.add_option("--max-readings", max_readings, "--active: give up after this many readings");
+  bool oracle = false;
+  app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
   std::string replot;
   app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
   std::vector<std::string> rev(args.rbegin(), args.rend());
@@ -426,7 +450,7 @@ int run_bench(int, const std::vector<std::string>& args) {
     const bool default_scenes = scenes == "square-room,lab,floor-plan,random";
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
     return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, default_res ? 128 : std::stoi(resolutions),
-                      trials == 100 ? 30 : trials, seed, max_readings, csv);
+                      trials == 100 ? 30 : trials, seed, max_readings, oracle, csv);
   }
   if (speed) {
     const bool default_res = resolutions == "50,75,100,125,150,175,200";

@@ -51,10 +51,13 @@ std::vector<int> VoxelCloud::components(int& count) const {
     while (parent[a] != a) a = parent[a] = parent[parent[a]];
     return a;
   };
+  // Each pair once: only neighbours with a larger key, searched after a.
   for (std::size_t a = 0; a < m; ++a)
     for_each_neighbour(n_, index_of(keys_[a]), [&](int i, int j, int k) {
-      const auto it = std::lower_bound(keys_.begin(), keys_.end(), key_of(i, j, k));
-      if (it == keys_.end() || *it != key_of(i, j, k)) return;
+      const std::uint64_t key = key_of(i, j, k);
+      if (key <= keys_[a]) return;
+      const auto it = std::lower_bound(keys_.begin() + static_cast<std::ptrdiff_t>(a) + 1, keys_.end(), key);
+      if (it == keys_.end() || *it != key) return;
       std::size_t ra = find(a), rb = find(static_cast<std::size_t>(it - keys_.begin()));
       if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);  // root = smallest index
     });

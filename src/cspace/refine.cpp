@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace fdml::detail {
@@ -77,6 +78,27 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
     }
   }
   return true;
+}
+
+HBounds enclose_voxel(const Problem& p, std::size_t m, int i, int j, int k) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  HBounds h{inf, -inf};
+  const Grid& g = *p.grid;
+  if (!p.mask->any(i, i, j, j)) return h;
+  const Fan fan = make_fan(p.measurements[m].table, Interval(g.x_lo(i), g.x_hi(i + 1)), Interval(g.y_lo(j), g.y_hi(j + 1)),
+                           k, k, p.pos_tol);
+  if (!may_meet(p, *p.mask, fan.px, fan.py)) return h;
+  const Reading any{0, inf};
+  thread_local std::vector<std::uint32_t> out, inner_out;
+  const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
+  if (p.inner_edges) {
+    const EdgeList outer{p.edges, all, p.edges->size(), &out};
+    const EdgeList inner{p.inner_edges, all, p.inner_edges->size(), &inner_out};
+    classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, any, true, &h.lo, &h.hi);
+  } else {
+    classify(*p.edges, all, p.edges->size(), out, fan, any, true, &h.lo, &h.hi);
+  }
+  return h;
 }
 
 namespace {

@@ -60,6 +60,11 @@ std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, 
 /// the "dense" benchmark). O(n³ · E · k). Proof: proofs/05-adaptive-vs-dense.md (A).
 std::vector<std::uint64_t> classify_dense(const Problem& p);
 
+/// The enclosure of h∘g_i over voxel (i, j, k) for measurement `m` of p, from the full edge lists
+/// (its reading is not used); lo > hi when no sensor position of the voxel lies in W⁺. Must run
+/// under a RoundingGuard. Proof: proofs/03-enclosure.md (E), proofs/04-completeness.md (C5).
+HBounds enclose_voxel(const Problem& p, std::size_t m, int i, int j, int k);
+
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
 /// writes the children's lists. Exposed for tests. Proof: proofs/04-completeness.md (C, C2).
 bool classify_box(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,

@@ -233,6 +233,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   Result res;
   res.mode = o.mode;
   res.resolution = n;
+  res.readings = static_cast<int>(rs.size());
   const auto gd = impl_->grid_for(n);
   const auto deadline = t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000));
   bool over_budget = false;
@@ -285,7 +286,8 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   }
 
   const auto t2 = Clock::now();
-  std::vector<int> label = res.cloud.components(res.components);
+  res.labels = res.cloud.components(res.components);
+  const std::vector<int>& label = res.labels;
   res.timing.components_ms = ms_since(t2);
 
   const auto t3 = Clock::now();
@@ -431,71 +433,129 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   order.resize(std::min<std::size_t>(order.size(), static_cast<std::size_t>(std::max(1, o.max_components))));
   out.components = order;
   const int m = static_cast<int>(order.size());
-  int count = 0;
-  const std::vector<int> label = r.cloud.components(count);
+  int count = r.components;
+  const std::vector<int> label = r.labels.size() == r.cloud.size() ? r.labels : r.cloud.components(count);
   std::vector<int> slot(count, -1);
   for (int c = 0; c < m; ++c)
     if (r.estimates[order[c]].component >= 0 && r.estimates[order[c]].component < count) slot[r.estimates[order[c]].component] = c;
+  // Hypotheses of the truth: each component's estimate and voxel centres spread over it. The same
+  // voxels (and the estimate's) predict, through their certified enclosures, what each component
+  // may read.
+  const auto gd = impl_->grid_for(r.resolution);
+  const Grid& grid = gd->grid;
   std::vector<std::vector<Pose<double>>> samples(m);
-  for (int c = 0; c < m; ++c) samples[c].push_back(r.estimates[order[c]].pose);
+  std::vector<std::vector<VoxelIndex>> voxels(m);
+  for (int c = 0; c < m; ++c) {
+    const Pose<double>& e = r.estimates[order[c]].pose;
+    samples[c].push_back(e);
+    voxels[c].push_back({grid.cell_x(e.x), grid.cell_y(e.y), grid.cell_theta(e.theta)});
+  }
   {
     std::vector<std::vector<std::size_t>> members(m);
     for (std::size_t v = 0; v < r.cloud.size(); ++v)
       if (slot[label[v]] >= 0) members[slot[label[v]]].push_back(v);
-    const BBox2& b = impl_->map.outer().bbox();
-    const Grid g(b, r.resolution);
+    const std::size_t per = std::max(1, o.samples_per_component);
     for (int c = 0; c < m; ++c) {
-      const std::size_t per = std::max(1, o.samples_per_component);
       const std::size_t stride = std::max<std::size_t>(1, members[c].size() / per);
-      for (std::size_t t = 0; t < members[c].size() && samples[c].size() <= per; t += stride) {
+      for (std::size_t t = 0; t < members[c].size() && voxels[c].size() <= per; t += stride) {
         const VoxelIndex idx = VoxelCloud::index_of(r.cloud.keys()[members[c][t]]);
-        const Pose<double> q{g.x_at(idx.i + 0.5), g.y_at(idx.j + 0.5), g.theta_at(idx.k + 0.5)};
+        voxels[c].push_back(idx);
+        const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
         if (impl_->w.locate({q.x, q.y}) == Location::Inside) samples[c].push_back(q);
       }
     }
   }
-  std::vector<double> weight(m);
-  double total = 0;
-  for (int c = 0; c < m; ++c) total += weight[c] = static_cast<double>(std::max<std::size_t>(1, r.estimates[order[c]].voxels));
-  for (double& w : weight) w /= total;
-
-  // A reading excludes a component only if it falls outside the component's readings over its
-  // whole voxels, so each sample's reading r stands for [r − e, r + e], e = 2ε + half a voxel's
-  // diagonal + r·(half a heading cell), doubled for the discontinuities samples miss. If the truth is a sample of component a reading v, the
-  // components left are those whose union of intervals holds v. Components whose estimates read
-  // alike (within the same e) stay together under that candidate.
+  // Prior of the truth: uniform over the voxels, times the likelihood of the estimate's residuals
+  // at the scale that a voxel and the readings' tolerance allow (components that only the
+  // voxel size keeps are unlikely to hold the truth, though they still count as left).
   const BBox2& bb = impl_->map.outer().bbox();
   const double half_voxel = 0.5 * std::hypot(bb.width(), bb.height()) / r.resolution;
+  std::vector<double> weight(m), size(m);
+  {
+    const double scale = half_voxel + o.tolerance, k = std::max(1, r.readings);
+    double total = 0, voxels_total = 0;
+    for (int c = 0; c < m; ++c) {
+      const Estimate& e = r.estimates[order[c]];
+      voxels_total += size[c] = static_cast<double>(std::max<std::size_t>(1, e.voxels));
+      total += weight[c] = size[c] * std::exp(-0.5 * e.loss / (k * scale * scale));
+    }
+    if (!(total > 0)) {  // every estimate far off (or no loss): the voxel counts alone
+      weight = size;
+      total = voxels_total;
+    }
+    for (double& w : weight) w /= total;
+    for (double& v : size) v /= voxels_total;
+  }
+
+  // Groups and the inseparable sets use the estimates' readings: alike within
+  // e = 2ε + two half voxel diagonals + r·(a heading cell).
   const double half_cell = std::numbers::pi / r.resolution;
   auto spread = [&](double v) { return 2 * o.tolerance + 2 * half_voxel + 2 * v * half_cell; };
-  // Whether the candidate leaves components a and b together: their estimates read alike.
   auto together = [&](const Suggestion& s, int a, int b) {
     const double ra = s.predicted[a][0], rb = s.predicted[b][0];
     return std::abs(ra - rb) <= spread(std::max(ra, rb));
   };
-  std::vector<std::optional<Suggestion>> scored(candidates.size());
+  // First the candidates that are new and keep the sensor inside the map, with clearance, for
+  // every hypothesis; then the enclosure budget is shared among them.
+  std::vector<char> allowed(candidates.size(), 0);
+  std::vector<double> novelty(candidates.size(), INFINITY);
   detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
+    for (const Motion<double>& t : o.taken)
+      novelty[ci] = std::min(novelty[ci], std::abs(wrap_angle(g.dtheta - t.dtheta)) + std::hypot(g.dx - t.dx, g.dy - t.dy));
+    if (novelty[ci] < 1e-9) return;  // measured already: the same reading again says nothing new
     const double step = std::hypot(g.dx, g.dy);
+    if (step > 0)
+      for (int c = 0; c < m; ++c)
+        for (const Pose<double>& q : samples[c])
+          if (impl_->shooter.shoot({q.x, q.y}, wrap_angle(std::atan2(g.dy, g.dx) + q.theta)).distance < step + o.clearance)
+            return;
+    allowed[ci] = 1;
+  });
+  // Each kept candidate's heading table, as one measurement slot; the reading is not used.
+  std::vector<Measurement> probes;
+  std::vector<std::size_t> probe_of(candidates.size(), 0);
+  for (std::size_t ci = 0; ci < candidates.size(); ++ci)
+    if (allowed[ci]) {
+      probe_of[ci] = probes.size();
+      probes.push_back({});
+      probes.back().motion = candidates[ci];
+      probes.back().distance = 1;
+    }
+  LocalizeOptions po;
+  po.resolution = r.resolution;
+  const detail::Problem probe = impl_->problem(probes, po, *gd);
+  const std::size_t kept_candidates = probes.size();
+  const std::size_t per_component =
+      std::max<std::size_t>(1, static_cast<std::size_t>(std::max(0, o.enclosure_budget)) / std::max<std::size_t>(1, m * kept_candidates));
+  std::vector<std::optional<Suggestion>> scored(candidates.size());
+  detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
+    if (!allowed[ci]) return;
+    const Motion<double>& g = candidates[ci];
     Suggestion s;
     s.motion = g;
     s.predicted.resize(m);
-    s.novelty = INFINITY;
-    for (const Motion<double>& t : o.taken)
-      s.novelty = std::min(s.novelty, std::abs(wrap_angle(g.dtheta - t.dtheta)) + std::hypot(g.dx - t.dx, g.dy - t.dy));
-    if (s.novelty < 1e-9) return;  // measured already: the same reading again says nothing new
+    s.novelty = novelty[ci];
+    // The localizer keeps a voxel when the next reading (within ε of the truth's, which is within ε
+    // of the prediction) meets the voxel's enclosure: so component b is left by a truth reading v
+    // when v lies in the union of its voxels' enclosures widened by 2ε.
     std::vector<std::vector<double>> reading(m);
-    std::vector<std::vector<std::pair<double, double>>> cover(m);  // merged intervals, sorted
+    std::vector<std::vector<std::pair<double, double>>> enclosures(m);  // per sampled voxel, widened
+    std::vector<std::vector<std::pair<double, double>>> cover(m);  // merged, sorted
     for (int c = 0; c < m; ++c) {
-      for (const Pose<double>& q : samples[c]) {
-        // A move must keep the sensor inside the map, with clearance, for every hypothesis.
-        if (step > 0 && impl_->shooter.shoot({q.x, q.y}, wrap_angle(std::atan2(g.dy, g.dx) + q.theta)).distance <
-                            step + o.clearance)
-          return;
-        reading[c].push_back(impl_->reading_of(q, g));
+      for (const Pose<double>& q : samples[c]) reading[c].push_back(impl_->reading_of(q, g));
+      {
+        RoundingGuard guard;
+        const std::size_t use = std::min(voxels[c].size(), per_component);
+        for (std::size_t t = 0; t < use; ++t) {
+          // Spread over the component: the estimate's voxel, then every (size / use)-th.
+          const VoxelIndex& x = voxels[c][t == 0 ? 0 : 1 + (t - 1) * (voxels[c].size() - 1) / std::max<std::size_t>(1, use - 1)];
+          const detail::HBounds h = detail::enclose_voxel(probe, probe_of[ci], x.i, x.j, x.k);
+          if (h.lo <= h.hi) enclosures[c].push_back({h.lo - 2 * o.tolerance, h.hi + 2 * o.tolerance});
+        }
       }
-      std::vector<std::pair<double, double>> iv;
-      for (const double v : reading[c]) iv.push_back({v - spread(v), v + spread(v)});
+      std::vector<std::pair<double, double>> iv = enclosures[c];
+      for (const double v : reading[c]) iv.push_back({v - 2 * o.tolerance, v + 2 * o.tolerance});
       std::sort(iv.begin(), iv.end());
       for (const auto& x : iv) {
         if (!cover[c].empty() && x.first <= cover[c].back().second) cover[c].back().second = std::max(cover[c].back().second, x.second);
@@ -503,19 +563,25 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
       }
       s.predicted[c] = {reading[c][0], cover[c].front().first, cover[c].back().second};
     }
-    auto holds = [&](int c, double v) {
-      const auto it = std::upper_bound(cover[c].begin(), cover[c].end(), std::pair<double, double>{v, INFINITY});
-      return it != cover[c].begin() && std::prev(it)->second >= v;
-    };
+    // Hypothesis readings, sorted, with their prior weights summed: W(x, y) is the weight of the
+    // hypotheses reading in [x, y].
+    std::vector<std::pair<double, double>> hyp;
     for (int a = 0; a < m; ++a)
-      for (const double v : reading[a]) {
-        const double w = weight[a] / static_cast<double>(reading[a].size());
-        for (int b = 0; b < m; ++b)
-          if (holds(b, v)) {
-            s.expected_components += w;
-            s.expected_mass += w * weight[b];
-          }
-      }
+      for (const double v : reading[a]) hyp.push_back({v, weight[a] / static_cast<double>(reading[a].size())});
+    std::sort(hyp.begin(), hyp.end());
+    std::vector<double> prefix(hyp.size() + 1, 0);
+    for (std::size_t t = 0; t < hyp.size(); ++t) prefix[t + 1] = prefix[t] + hyp[t].second;
+    auto W = [&](double x, double y) {
+      const auto from = std::lower_bound(hyp.begin(), hyp.end(), std::pair<double, double>{x, -INFINITY}) - hyp.begin();
+      const auto to = std::upper_bound(hyp.begin(), hyp.end(), std::pair<double, double>{y, INFINITY}) - hyp.begin();
+      return to > from ? prefix[to] - prefix[from] : 0.0;
+    };
+    for (int b = 0; b < m; ++b) {
+      for (const auto& [x, y] : cover[b]) s.expected_components += W(x, y);  // disjoint pieces
+      double kept = 0;  // Σ over b's sampled voxels of the weight of the readings it keeps
+      for (std::size_t t = 0; t < enclosures[b].size(); ++t) kept += W(enclosures[b][t].first, enclosures[b][t].second);
+      if (!enclosures[b].empty()) s.expected_mass += size[b] * kept / static_cast<double>(enclosures[b].size());
+    }
     std::vector<int> group(m, -1);
     for (int a = 0; a < m; ++a) {
       if (group[a] >= 0) continue;
@@ -532,7 +598,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
             stack.push_back(y);
           }
       }
-      s.entropy_bits -= p * std::log2(p);
+      if (p > 0) s.entropy_bits -= p * std::log2(p);
       ++s.groups;
     }
     scored[ci] = std::move(s);

@@ -9,6 +9,7 @@
 #include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/localize/localizer.hpp"
+#include "test_support.hpp"
 
 namespace fdml {
 namespace {
@@ -122,6 +123,46 @@ TEST(Suggest, ClosedLoopReachesUniqueWithTheTruthInTheCloud) {
   }
   EXPECT_EQ(r.status, Status::Unique) << rs.size() << " readings";
   EXPECT_LE(rs.size(), 6u);
+}
+
+// The predicted range of a component is a union of certified enclosures: every pose of its
+// estimate's voxel reads inside it, for every candidate kept.
+TEST(Suggest, PredictedRangesHoldEveryReadingOfTheEstimatesVoxel) {
+  Rng rng(7);
+  auto u = [&](Rng&) { return rng.uniform(0, 1); };
+  const int n = 48;
+  int checked = 0;
+  for (const Workspace& w : test::test_scenes()) {
+    const Localizer L(w);
+    const RayShooter shooter(w);
+    const Grid g(L.map().outer().bbox(), n);
+    for (int trial = 0; trial < test::scaled(4, 1); ++trial) {
+      const Point2 p = test::random_point_in(w, rng);
+      const Pose<double> truth{p.x, p.y, rng.uniform(-kPi, kPi)};
+      LocalizeOptions o;
+      o.resolution = n;
+      const Result r = L.localize(test::readings(shooter, truth, test::rotations(2)), o);
+      if (r.status != Status::Ambiguous) continue;
+      SuggestOptions so;
+      so.max_components = 12;
+      const SuggestResult s = L.suggest_next(r, default_candidates(), so);
+      for (const Suggestion& sg : s.ranked)
+        for (std::size_t c = 0; c < s.components.size(); ++c) {
+          const Pose<double>& e = r.estimates[s.components[c]].pose;
+          const int i = g.cell_x(e.x), j = g.cell_y(e.y), k = g.cell_theta(e.theta);
+          for (int t = 0; t < 8; ++t) {
+            const Pose<double> q{g.x_at(i + u(rng)), g.y_at(j + u(rng)), g.theta_at(k + u(rng))};
+            if (w.locate({q.x, q.y}) != Location::Inside) continue;
+            const double h = L.predicted_reading(q, sg.motion);
+            if (!std::isfinite(h)) continue;
+            ASSERT_GE(h, sg.predicted[c][1]) << w.name() << " motion " << sg.motion.dx << ", " << sg.motion.dtheta;
+            ASSERT_LE(h, sg.predicted[c][2]) << w.name() << " motion " << sg.motion.dx << ", " << sg.motion.dtheta;
+            ++checked;
+          }
+        }
+    }
+  }
+  EXPECT_GT(checked, 1000);
 }
 
 TEST(Suggest, BadInput) {

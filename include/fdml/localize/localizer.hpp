@@ -82,8 +82,10 @@ struct Result {
   Status status = Status::Inconsistent;
   Mode mode = Mode::Certified;
   int resolution = 0;
+  int readings = 0;  ///< how many readings the query had (the terms of each estimate's loss)
   VoxelCloud cloud;
   int components = 0;
+  std::vector<int> labels;          ///< each cloud voxel's component (VoxelCloud::components)
   std::vector<Estimate> estimates;  ///< sorted by loss
   Timing timing;
   std::uint64_t boxes_classified = 0;  ///< certified: boxes classified; heuristic: corners sampled
@@ -95,6 +97,9 @@ struct SuggestOptions {
   double tolerance = 0;            ///< ε of the next reading: predictions closer than 2ε are confusable
   int samples_per_component = 8;   ///< voxel centres per component, besides the estimate
   int max_components = 160;        ///< the heaviest components considered
+  /// Voxel enclosures per suggestion, shared evenly by the kept candidates and the components
+  /// (each component gets its estimate's voxel at least, and at most 1 + samples_per_component).
+  int enclosure_budget = 8000;
   double clearance = 0.02;         ///< a move keeps the sensor this far from the walls (metres)
   /// Motions already measured: they are not suggested again, and among equally good candidates
   /// the one farthest from them (in heading, and position in metres) ranks first.
@@ -104,14 +109,17 @@ struct SuggestOptions {
 /// One candidate motion (relative to the initial pose, DESIGN §1) and how well it separates.
 struct Suggestion {
   Motion<double> motion;
-  /// E[components left] when the truth is drawn from the components by voxel count: the ranking
-  /// key (lower is better).
+  /// E[components left] when the truth is drawn from the components by voxel count times the
+  /// likelihood of the estimate's residuals: the ranking key (lower is better). A component is
+  /// left when the reading falls in its predicted range.
   double expected_components = 0;
-  double expected_mass = 0;  ///< E[share of the voxels left], likewise
+  /// E[share of the voxels left]: each component's sampled voxels that the reading keeps
+  double expected_mass = 0;
   double novelty = 0;        ///< distance to the nearest motion in SuggestOptions::taken
   double entropy_bits = 0;         ///< entropy of the groups of confusable components
   int groups = 0;                  ///< groups of mutually confusable components
-  /// Per considered component: predicted reading at its estimate, and the range it may read.
+  /// Per considered component: the reading at its estimate, and the range it may read (the union
+  /// of the certified enclosures of h∘g over its sampled voxels, widened by 2ε).
   std::vector<std::array<double, 3>> predicted;
 };
 
@@ -169,7 +177,8 @@ class Localizer {
   /// Ranks candidate motions by how well the reading each would produce tells the components of
   /// `result` apart (DESIGN §1 motions: relative to the initial pose). A candidate is kept only if
   /// it keeps the sensor at least `clearance` inside the map for every considered component's
-  /// estimate and samples. O(candidates · components · samples) rays.
+  /// estimate and samples. O(candidates · components · samples) rays, plus
+  /// `enclosure_budget` certified voxel enclosures of O(E) each.
   /// \throws InvalidMeasurement if `result` has no component or `candidates` is empty.
   SuggestResult suggest_next(const Result& result, const std::vector<Motion<double>>& candidates,
                              const SuggestOptions& options = {}) const;
