@@ -433,8 +433,11 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   order.resize(std::min<std::size_t>(order.size(), static_cast<std::size_t>(std::max(1, o.max_components))));
   out.components = order;
   const int m = static_cast<int>(order.size());
+  // localize() keeps the labels; a Result built otherwise gets them computed here.
   int count = r.components;
-  const std::vector<int> label = r.labels.size() == r.cloud.size() ? r.labels : r.cloud.components(count);
+  std::vector<int> computed;
+  if (r.labels.size() != r.cloud.size()) computed = r.cloud.components(count);
+  const std::vector<int>& label = computed.empty() ? r.labels : computed;
   std::vector<int> slot(count, -1);
   for (int c = 0; c < m; ++c)
     if (r.estimates[order[c]].component >= 0 && r.estimates[order[c]].component < count) slot[r.estimates[order[c]].component] = c;

@@ -129,7 +129,6 @@ TEST(Suggest, ClosedLoopReachesUniqueWithTheTruthInTheCloud) {
 // estimate's voxel reads inside it, for every candidate kept.
 TEST(Suggest, PredictedRangesHoldEveryReadingOfTheEstimatesVoxel) {
   Rng rng(7);
-  auto u = [&](Rng&) { return rng.uniform(0, 1); };
   const int n = 48;
   int checked = 0;
   for (const Workspace& w : test::test_scenes()) {
@@ -151,7 +150,7 @@ TEST(Suggest, PredictedRangesHoldEveryReadingOfTheEstimatesVoxel) {
           const Pose<double>& e = r.estimates[s.components[c]].pose;
           const int i = g.cell_x(e.x), j = g.cell_y(e.y), k = g.cell_theta(e.theta);
           for (int t = 0; t < 8; ++t) {
-            const Pose<double> q{g.x_at(i + u(rng)), g.y_at(j + u(rng)), g.theta_at(k + u(rng))};
+            const Pose<double> q{g.x_at(i + rng.uniform(0, 1)), g.y_at(j + rng.uniform(0, 1)), g.theta_at(k + rng.uniform(0, 1))};
             if (w.locate({q.x, q.y}) != Location::Inside) continue;
             const double h = L.predicted_reading(q, sg.motion);
             if (!std::isfinite(h)) continue;
