@@ -333,7 +333,7 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
     }
     if (r.status != Status::Ambiguous) return run;
     SuggestOptions so;
-    for (const Measurement& x : rs) so.taken.push_back(x.motion);
+    so.measured = rs;
     const SuggestResult s = L.suggest_next(r, default_candidates(), so);
     run.suggest_ms.push_back(s.time_ms);
     if (!s.separable) {

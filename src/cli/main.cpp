@@ -400,6 +400,7 @@ int main(int argc, char** argv) {
       }
       SuggestOptions so;
       so.tolerance = set.tolerance;
+      so.measured = set.measurements;
       const SuggestResult sr = L.suggest_next(r, cands, so);
       nlohmann::json j;
       j["status"] = to_string(r.status);

@@ -245,6 +245,54 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   return decide(lo2, hu2, r, r_hi2, h_lo, h_hi);
 }
 
+void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, const Interval& py, EdgeOrder& out) {
+  out.order.resize(edges.size());
+  out.lb2.resize(edges.size());
+  for (std::uint32_t e = 0; e < edges.size(); ++e) {
+    const EdgeData& d = edges[e];
+    const double gx = gap(px, Interval(std::min(d.ax, d.bx), std::max(d.ax, d.bx)));
+    const double gy = gap(py, Interval(std::min(d.ay, d.by), std::max(d.ay, d.by)));
+    // Shrunk: the clipped pieces bound_edge measures may poke out of the edge's box by roundings.
+    out.lb2[e] = (Interval(gx) * gx + Interval(gy) * gy).inf() * (1 - 1e-9);
+    out.order[e] = e;
+  }
+  // Only the nearest few are sorted: a scan mostly meets its certain hit among them.
+  constexpr std::size_t kSorted = 48;
+  out.sorted = std::min(kSorted, edges.size());
+  auto nearer = [&](std::uint32_t a, std::uint32_t b) { return out.lb2[a] < out.lb2[b]; };
+  std::partial_sort(out.order.begin(), out.order.begin() + static_cast<std::ptrdiff_t>(out.sorted), out.order.end(), nearer);
+}
+
+void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<std::pair<double, double>>& out,
+                const EdgeOrder* by_distance) {
+  thread_local std::vector<EdgeBound> bounds;
+  bounds.clear();
+  double cert_hi2 = kInf;
+  for (std::size_t t = 0; t < edges.size(); ++t) {
+    const std::uint32_t e = by_distance ? by_distance->order[t] : static_cast<std::uint32_t>(t);
+    if (by_distance && by_distance->lb2[e] > cert_hi2) {
+      // Beyond the nearest certain hit: never hit first, and in the sorted part nor is any after it.
+      if (t < by_distance->sorted) break;
+      continue;
+    }
+    EdgeBound b;
+    if (!bound_edge(edges[e], fan, b)) continue;
+    bounds.push_back(b);
+    if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
+  }
+  out.clear();
+  for (const EdgeBound& b : bounds)
+    if (b.lo2 <= cert_hi2)
+      out.push_back({CGAL::sqrt(Interval(b.lo2)).inf(), CGAL::sqrt(Interval(std::min(b.hi2, cert_hi2))).sup()});
+  std::sort(out.begin(), out.end());
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    if (kept > 0 && out[k].first <= out[kept - 1].second) out[kept - 1].second = std::max(out[kept - 1].second, out[k].second);
+    else out[kept++] = out[k];
+  }
+  out.resize(kept);
+}
+
 HBounds enclose(const std::vector<EdgeData>& edges, const Fan& fan) {
   std::vector<std::uint32_t> all(edges.size()), out;
   for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;

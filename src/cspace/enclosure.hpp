@@ -2,6 +2,7 @@
 // Certified enclosure of h∘g over a box (DESIGN §3). Internal: needs a RoundingGuard.
 #include <cstdint>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "fdml/geometry/workspace.hpp"
@@ -69,6 +70,26 @@ struct EdgeList {
 /// Proof: proofs/04-completeness.md (C5).
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr);
+
+/// Edges by a lower bound of their squared distance from a box of sensor positions: `lb2` by
+/// edge index; `order` holds the `sorted` nearest first, in order, then the rest (each no nearer).
+struct EdgeOrder {
+  std::vector<std::uint32_t> order;
+  std::vector<double> lb2;
+  std::size_t sorted = 0;
+};
+
+/// The EdgeOrder of the box [px] × [py]. O(E) plus sorting the nearest few.
+void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, const Interval& py, EdgeOrder& out);
+
+/// The readings that poses of the fan may produce, as sorted disjoint intervals: each reachable
+/// edge contributes [lo, min(hi, nearest certain hit)], its own bounds. classify() keeps the fan
+/// for a reading interval R exactly when R meets this set, so it predicts the classification of
+/// a reading not yet taken. Empty when no edge is reachable. With `by_distance` (of a box that
+/// holds the fan's positions) the scan skips, and in the sorted part stops at, edges beyond the
+/// nearest certain hit. Proof: proofs/03-enclosure.md (E7).
+void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<std::pair<double, double>>& out,
+                const EdgeOrder* by_distance = nullptr);
 
 /// Bounds [lo, hi] of h; lo > hi means that no pose of the fan can see the boundary from inside W.
 struct HBounds {

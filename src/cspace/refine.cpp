@@ -80,25 +80,31 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
   return true;
 }
 
-HBounds enclose_voxel(const Problem& p, std::size_t m, int i, int j, int k) {
-  constexpr double inf = std::numeric_limits<double>::infinity();
-  HBounds h{inf, -inf};
+bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan) {
   const Grid& g = *p.grid;
-  if (!p.mask->any(i, i, j, j)) return h;
-  const Fan fan = make_fan(p.measurements[m].table, Interval(g.x_lo(i), g.x_hi(i + 1)), Interval(g.y_lo(j), g.y_hi(j + 1)),
-                           k, k, p.pos_tol);
-  if (!may_meet(p, *p.mask, fan.px, fan.py)) return h;
-  const Reading any{0, inf};
-  thread_local std::vector<std::uint32_t> out, inner_out;
-  const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
-  if (p.inner_edges) {
-    const EdgeList outer{p.edges, all, p.edges->size(), &out};
-    const EdgeList inner{p.inner_edges, all, p.inner_edges->size(), &inner_out};
-    classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, any, true, &h.lo, &h.hi);
-  } else {
-    classify(*p.edges, all, p.edges->size(), out, fan, any, true, &h.lo, &h.hi);
+  if (!p.mask->any(i, i, j, j)) return false;
+  fan = make_fan(p.measurements[m].table, Interval(g.x_lo(i), g.x_hi(i + 1)), Interval(g.y_lo(j), g.y_hi(j + 1)), k, k,
+                 p.pos_tol);
+  return may_meet(p, *p.mask, fan.px, fan.py);
+}
+
+void voxel_acceptance(const Problem& p, std::size_t m, int i, int j, int k, std::vector<std::pair<double, double>>& out,
+                      const EdgeOrder* by_distance) {
+  out.clear();
+  Fan fan;
+  if (!voxel_fan(p, m, i, j, k, fan)) return;
+  if (!p.inner_edges) {
+    acceptance(*p.edges, fan, out, by_distance);
+    return;
   }
-  return h;
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  thread_local std::vector<std::uint32_t> outer_out, inner_out;
+  const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges->size()));
+  const EdgeList outer{p.edges, all, p.edges->size(), &outer_out};
+  const EdgeList inner{p.inner_edges, all, p.inner_edges->size(), &inner_out};
+  HBounds h{inf, -inf};
+  classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, Reading{0, inf}, true, &h.lo, &h.hi);
+  if (h.lo <= h.hi) out.push_back({h.lo, h.hi});
 }
 
 namespace {

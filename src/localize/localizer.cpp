@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <climits>
 #include <map>
 #include <mutex>
 #include <numbers>
@@ -47,6 +48,18 @@ std::array<double, 6> voxel_bounds(const BBox2& b, int n, int i, int j, int k) {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// Sorts intervals and merges those that overlap.
+void merge_intervals(std::vector<std::pair<double, double>>& v) {
+  std::sort(v.begin(), v.end());
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    if (kept > 0 && v[k].first <= v[kept - 1].second) v[kept - 1].second = std::max(v[kept - 1].second, v[k].second);
+    else v[kept++] = v[k];
+  }
+  v.resize(kept);
+}
+
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 // Bytes per surviving voxel across refinement, components and estimates (key, parent, label).
@@ -76,6 +89,23 @@ struct Localizer::Impl {
   std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
+  // Heading tables by (n, dx, dy, dθ, δθ): a robot (and suggest_next) asks for the same motions
+  // again and again, and a table costs O(n) rigorous evaluations.
+  mutable std::map<std::array<double, 5>, std::shared_ptr<const HeadingTable>> tables;
+  static constexpr std::size_t kMaxTables = 4096;
+
+  std::shared_ptr<const HeadingTable> table_for(int n, const Motion<double>& g, double dtheta_tol) const {
+    const std::array<double, 5> key{static_cast<double>(n), g.dx, g.dy, g.dtheta, dtheta_tol};
+    {
+      std::lock_guard lock(cache_mutex);
+      if (const auto it = tables.find(key); it != tables.end()) return it->second;
+    }
+    auto t = std::make_shared<const HeadingTable>(make_heading_table(n, g.dx, g.dy, g.dtheta, dtheta_tol));
+    std::lock_guard lock(cache_mutex);
+    if (tables.size() >= kMaxTables) tables.clear();
+    tables.emplace(key, t);
+    return t;
+  }
 #ifdef FDML_HAVE_OPENCL
   mutable std::unique_ptr<detail::OpenClCornerSampler> device;
   const detail::OpenClCornerSampler* opencl() const {
@@ -143,9 +173,7 @@ struct Localizer::Impl {
         if (!m.no_return()) r.hi = (Interval(m.distance) + eps).sup();
         r.lo = (Interval(m.no_return() ? m.max_range : m.distance) - eps).inf();
       }
-      p.measurements[i] = {make_heading_table(o.resolution, m.motion.dx, m.motion.dy, m.motion.dtheta,
-                                              o.motion_tolerance_theta),
-                           r};
+      p.measurements[i] = {*table_for(o.resolution, m.motion, o.motion_tolerance_theta), r};
     });
     return p;
   }
@@ -441,9 +469,9 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   std::vector<int> slot(count, -1);
   for (int c = 0; c < m; ++c)
     if (r.estimates[order[c]].component >= 0 && r.estimates[order[c]].component < count) slot[r.estimates[order[c]].component] = c;
-  // Hypotheses of the truth: each component's estimate and voxel centres spread over it. The same
-  // voxels (and the estimate's) predict, through their certified enclosures, what each component
-  // may read.
+  // Hypotheses of the truth: each component's estimate and voxel centres spread over it. Those
+  // voxels (with the one nearest the estimate) predict, through the readings that keep them in
+  // the localizer, what each component may read.
   const auto gd = impl_->grid_for(r.resolution);
   const Grid& grid = gd->grid;
   std::vector<std::vector<Pose<double>>> samples(m);
@@ -451,22 +479,6 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   for (int c = 0; c < m; ++c) {
     const Pose<double>& e = r.estimates[order[c]].pose;
     samples[c].push_back(e);
-    voxels[c].push_back({grid.cell_x(e.x), grid.cell_y(e.y), grid.cell_theta(e.theta)});
-  }
-  {
-    std::vector<std::vector<std::size_t>> members(m);
-    for (std::size_t v = 0; v < r.cloud.size(); ++v)
-      if (slot[label[v]] >= 0) members[slot[label[v]]].push_back(v);
-    const std::size_t per = std::max(1, o.samples_per_component);
-    for (int c = 0; c < m; ++c) {
-      const std::size_t stride = std::max<std::size_t>(1, members[c].size() / per);
-      for (std::size_t t = 0; t < members[c].size() && voxels[c].size() <= per; t += stride) {
-        const VoxelIndex idx = VoxelCloud::index_of(r.cloud.keys()[members[c][t]]);
-        voxels[c].push_back(idx);
-        const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
-        if (impl_->w.locate({q.x, q.y}) == Location::Inside) samples[c].push_back(q);
-      }
-    }
   }
   // Prior of the truth: uniform over the voxels, times the likelihood of the estimate's residuals
   // at the scale that a voxel and the readings' tolerance allow (components that only the
@@ -490,6 +502,41 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     for (double& v : size) v /= voxels_total;
   }
 
+  std::vector<std::vector<std::size_t>> members(m);
+  {
+    for (std::size_t v = 0; v < r.cloud.size(); ++v)
+      if (slot[label[v]] >= 0) members[slot[label[v]]].push_back(v);
+    // The refined estimate may leave its component's voxels: the component's voxel nearest to it
+    // stands for it.
+    const int n = r.resolution;
+    for (int c = 0; c < m; ++c) {
+      const Pose<double>& e = samples[c][0];
+      const VoxelIndex at{grid.cell_x(e.x), grid.cell_y(e.y), grid.cell_theta(e.theta)};
+      VoxelIndex best = at;
+      long best_d = LONG_MAX;
+      for (const std::size_t v : members[c]) {
+        const VoxelIndex x = VoxelCloud::index_of(r.cloud.keys()[v]);
+        const long dk = std::min((x.k - at.k + n) % n, (at.k - x.k + n) % n);
+        const long d = static_cast<long>(x.i - at.i) * (x.i - at.i) + static_cast<long>(x.j - at.j) * (x.j - at.j) + dk * dk;
+        if (d < best_d) best_d = d, best = x;
+        if (d == 0) break;
+      }
+      voxels[c].push_back(best);
+    }
+    const std::size_t per = std::max(1, o.samples_per_component);
+    for (int c = 0; c < m; ++c) {
+      // Hypotheses (one ray each per candidate) go to the likely components; every component
+      // keeps its estimate.
+      const auto hypotheses = static_cast<std::size_t>(std::min<double>(per, std::round(per * m * weight[c])));
+      const std::size_t stride = std::max<std::size_t>(1, members[c].size() / per);
+      for (std::size_t t = 0; t < members[c].size() && voxels[c].size() <= per; t += stride) {
+        const VoxelIndex idx = VoxelCloud::index_of(r.cloud.keys()[members[c][t]]);
+        voxels[c].push_back(idx);
+        const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
+        if (samples[c].size() <= hypotheses && impl_->w.locate({q.x, q.y}) == Location::Inside) samples[c].push_back(q);
+      }
+    }
+  }
   // Groups and the inseparable sets use the estimates' readings: alike within
   // e = 2ε + two half voxel diagonals + r·(a heading cell).
   const double half_cell = std::numbers::pi / r.resolution;
@@ -504,15 +551,26 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   std::vector<double> novelty(candidates.size(), INFINITY);
   detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
-    for (const Motion<double>& t : o.taken)
-      novelty[ci] = std::min(novelty[ci], std::abs(wrap_angle(g.dtheta - t.dtheta)) + std::hypot(g.dx - t.dx, g.dy - t.dy));
-    if (novelty[ci] < 1e-9) return;  // measured already: the same reading again says nothing new
     const double step = std::hypot(g.dx, g.dy);
-    if (step > 0)
-      for (int c = 0; c < m; ++c)
-        for (const Pose<double>& q : samples[c])
-          if (impl_->shooter.shoot({q.x, q.y}, wrap_angle(std::atan2(g.dy, g.dx) + q.theta)).distance < step + o.clearance)
-            return;
+    bool proven_free = false;
+    for (const Measurement& x : o.measured) {
+      const Motion<double>& t = x.motion;
+      novelty[ci] = std::min(novelty[ci], std::abs(wrap_angle(g.dtheta - t.dtheta)) + std::hypot(g.dx - t.dx, g.dy - t.dy));
+      const double eps = std::isnan(x.tolerance) ? o.tolerance : x.tolerance;
+      const double free = x.no_return() ? x.max_range : x.distance;
+      if (step > 0 && t.dx == 0 && t.dy == 0 && std::abs(wrap_angle(t.dtheta - std::atan2(g.dy, g.dx))) < 1e-9 &&
+          free - eps >= step + o.clearance)
+        proven_free = true;
+    }
+    if (novelty[ci] < 1e-9) return;  // measured already: the same reading again says nothing new
+    // Otherwise every component's estimate must keep its clearance. Voxel centres are not asked:
+    // they need not fit the readings, and hundreds of them would block every move.
+    if (step > 0 && !proven_free)
+      for (int c = 0; c < m; ++c) {
+        const Pose<double>& q = samples[c][0];
+        if (impl_->shooter.shoot({q.x, q.y}, wrap_angle(std::atan2(g.dy, g.dx) + q.theta)).distance < step + o.clearance)
+          return;
+      }
     allowed[ci] = 1;
   });
   // Each kept candidate's heading table, as one measurement slot; the reading is not used.
@@ -531,6 +589,53 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   const std::size_t kept_candidates = probes.size();
   const std::size_t per_component =
       std::max<std::size_t>(1, static_cast<std::size_t>(std::max(0, o.enclosure_budget)) / std::max<std::size_t>(1, m * kept_candidates));
+  // Acceptance sets of each component's used voxels under each kept candidate, widened by 2ε.
+  // Candidates that share a translation share a voxel's sensor positions: the edges are sorted
+  // by distance once per voxel and translation, and each heading's scan stops at its nearest
+  // certain hit.
+  std::map<std::pair<double, double>, std::vector<std::size_t>> by_move;
+  for (std::size_t ci = 0; ci < candidates.size(); ++ci)
+    if (allowed[ci]) by_move[{candidates[ci].dx, candidates[ci].dy}].push_back(probe_of[ci]);
+  struct Accepted {
+    std::vector<std::pair<double, double>> intervals;
+    std::vector<std::size_t> first;  // where each used voxel's intervals start, and the end
+  };
+  std::vector<Accepted> accepted(kept_candidates * m);
+  detail::parallel_for(0, m, [&](int c) {
+    RoundingGuard guard;
+    detail::EdgeOrder by_distance;
+    std::vector<std::pair<double, double>> acc;
+    const std::size_t use = std::min(voxels[c].size(), per_component);
+    for (std::size_t t = 0; t < use; ++t) {
+      // Spread over the component: the estimate's voxel, then every (size / use)-th.
+      const VoxelIndex& x = voxels[c][t == 0 ? 0 : 1 + (t - 1) * (voxels[c].size() - 1) / std::max<std::size_t>(1, use - 1)];
+      for (const auto& [move, group] : by_move) {
+        bool sorted = false;
+        if (!probe.inner_edges) {
+          double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+          for (const std::size_t pi : group) {
+            detail::Fan f;
+            if (!detail::voxel_fan(probe, pi, x.i, x.j, x.k, f)) continue;
+            x0 = std::min(x0, f.px.inf()), x1 = std::max(x1, f.px.sup());
+            y0 = std::min(y0, f.py.inf()), y1 = std::max(y1, f.py.sup());
+          }
+          if (x0 <= x1) {
+            detail::edges_by_distance(*probe.edges, Interval(x0, x1), Interval(y0, y1), by_distance);
+            sorted = true;
+          }
+        }
+        for (const std::size_t pi : group) {
+          Accepted& a = accepted[pi * m + c];
+          a.first.push_back(a.intervals.size());
+          detail::voxel_acceptance(probe, pi, x.i, x.j, x.k, acc, sorted ? &by_distance : nullptr);
+          for (auto& v : acc) v = {v.first - 2 * o.tolerance, v.second + 2 * o.tolerance};
+          merge_intervals(acc);
+          a.intervals.insert(a.intervals.end(), acc.begin(), acc.end());
+        }
+      }
+    }
+    for (std::size_t pi = 0; pi < kept_candidates; ++pi) accepted[pi * m + c].first.push_back(accepted[pi * m + c].intervals.size());
+  });
   std::vector<std::optional<Suggestion>> scored(candidates.size());
   detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     if (!allowed[ci]) return;
@@ -539,31 +644,22 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     s.motion = g;
     s.predicted.resize(m);
     s.novelty = novelty[ci];
-    // The localizer keeps a voxel when the next reading (within ε of the truth's, which is within ε
-    // of the prediction) meets the voxel's enclosure: so component b is left by a truth reading v
-    // when v lies in the union of its voxels' enclosures widened by 2ε.
+    // The localizer keeps a voxel when the next reading (within ε of the truth's) meets the
+    // voxel's acceptance set: so component b is left by a truth reading v when v lies in the union
+    // of its voxels' acceptance sets widened by 2ε.
     std::vector<std::vector<double>> reading(m);
-    std::vector<std::vector<std::pair<double, double>>> enclosures(m);  // per sampled voxel, widened
     std::vector<std::vector<std::pair<double, double>>> cover(m);  // merged, sorted
+    const double step = std::hypot(g.dx, g.dy), heading = std::atan2(g.dy, g.dx);
     for (int c = 0; c < m; ++c) {
-      for (const Pose<double>& q : samples[c]) reading[c].push_back(impl_->reading_of(q, g));
-      {
-        RoundingGuard guard;
-        const std::size_t use = std::min(voxels[c].size(), per_component);
-        for (std::size_t t = 0; t < use; ++t) {
-          // Spread over the component: the estimate's voxel, then every (size / use)-th.
-          const VoxelIndex& x = voxels[c][t == 0 ? 0 : 1 + (t - 1) * (voxels[c].size() - 1) / std::max<std::size_t>(1, use - 1)];
-          const detail::HBounds h = detail::enclose_voxel(probe, probe_of[ci], x.i, x.j, x.k);
-          if (h.lo <= h.hi) enclosures[c].push_back({h.lo - 2 * o.tolerance, h.hi + 2 * o.tolerance});
-        }
+      for (const Pose<double>& q : samples[c]) {
+        // A voxel centre that the move would carry through a wall is no hypothesis for it.
+        if (step > 0 && &q != &samples[c][0] && impl_->shooter.shoot({q.x, q.y}, wrap_angle(heading + q.theta)).distance < step)
+          continue;
+        reading[c].push_back(impl_->reading_of(q, g));
       }
-      std::vector<std::pair<double, double>> iv = enclosures[c];
-      for (const double v : reading[c]) iv.push_back({v - 2 * o.tolerance, v + 2 * o.tolerance});
-      std::sort(iv.begin(), iv.end());
-      for (const auto& x : iv) {
-        if (!cover[c].empty() && x.first <= cover[c].back().second) cover[c].back().second = std::max(cover[c].back().second, x.second);
-        else cover[c].push_back(x);
-      }
+      cover[c] = accepted[probe_of[ci] * m + c].intervals;
+      for (const double v : reading[c]) cover[c].push_back({v - 2 * o.tolerance, v + 2 * o.tolerance});
+      merge_intervals(cover[c]);
       s.predicted[c] = {reading[c][0], cover[c].front().first, cover[c].back().second};
     }
     // Hypothesis readings, sorted, with their prior weights summed: W(x, y) is the weight of the
@@ -582,28 +678,26 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     for (int b = 0; b < m; ++b) {
       for (const auto& [x, y] : cover[b]) s.expected_components += W(x, y);  // disjoint pieces
       double kept = 0;  // Σ over b's sampled voxels of the weight of the readings it keeps
-      for (std::size_t t = 0; t < enclosures[b].size(); ++t) kept += W(enclosures[b][t].first, enclosures[b][t].second);
-      if (!enclosures[b].empty()) s.expected_mass += size[b] * kept / static_cast<double>(enclosures[b].size());
+      const Accepted& a = accepted[probe_of[ci] * m + b];
+      for (const auto& [x, y] : a.intervals) kept += W(x, y);
+      if (a.first.size() > 1) s.expected_mass += size[b] * kept / static_cast<double>(a.first.size() - 1);
     }
-    std::vector<int> group(m, -1);
-    for (int a = 0; a < m; ++a) {
-      if (group[a] >= 0) continue;
-      std::vector<int> stack{a};
-      group[a] = s.groups;
-      double p = 0;
-      while (!stack.empty()) {
-        const int x = stack.back();
-        stack.pop_back();
-        p += weight[x];
-        for (int y = 0; y < m; ++y)
-          if (group[y] < 0 && together(s, x, y)) {
-            group[y] = s.groups;
-            stack.push_back(y);
-          }
+    // Groups: runs of the estimates' readings, in order, each within the spread of the last.
+    std::vector<int> by_reading(m);
+    for (int c = 0; c < m; ++c) by_reading[c] = c;
+    auto key = [&](int c) { return std::isnan(s.predicted[c][0]) ? INFINITY : s.predicted[c][0]; };
+    std::sort(by_reading.begin(), by_reading.end(), [&](int a, int b) { return key(a) < key(b); });
+    double p = 0;
+    for (int t = 0; t < m; ++t) {
+      if (t > 0 && !together(s, by_reading[t - 1], by_reading[t])) {
+        if (p > 0) s.entropy_bits -= p * std::log2(p);
+        p = 0;
+        ++s.groups;
       }
-      if (p > 0) s.entropy_bits -= p * std::log2(p);
-      ++s.groups;
+      p += weight[by_reading[t]];
     }
+    if (p > 0) s.entropy_bits -= p * std::log2(p);
+    ++s.groups;
     scored[ci] = std::move(s);
   });
   std::vector<char> separated(static_cast<std::size_t>(m) * m, 0);

@@ -25,7 +25,7 @@ struct Checker {
   const Workspace& w;
   const RayShooter& shooter;
   std::vector<detail::EdgeData> edges;
-  long boxes = 0, samples = 0;
+  long boxes = 0, samples = 0, split = 0, readings_compared = 0;
   std::vector<double> leaf_widths;
 
   Checker(const Workspace& ws, const RayShooter& s) : w(ws), shooter(s) {
@@ -38,11 +38,44 @@ struct Checker {
              const std::vector<Pose<double>>& forced = {}) {
     const Grid grid(w.bbox(), b.n);
     detail::HBounds h;
+    std::vector<std::pair<double, double>> accepted, accepted_sorted;
     {
       RoundingGuard guard;
       const Fan fan = detail::make_fan(t, Interval(grid.x_lo(b.i0), grid.x_hi(b.i1 + 1)),
                                        Interval(grid.y_lo(b.j0), grid.y_hi(b.j1 + 1)), b.k0, b.k1, 0.0);
       h = detail::enclose(edges, fan);
+      detail::acceptance(edges, fan, accepted);
+      detail::EdgeOrder by_distance;
+      detail::edges_by_distance(edges, fan.px, fan.py, by_distance);
+      detail::acceptance(edges, fan, accepted_sorted, &by_distance);
+    }
+    // The early stop at the nearest certain hit only skips edges that the full scan drops.
+    ASSERT_EQ(accepted, accepted_sorted);
+    // classify() keeps the box for a reading exactly when the reading meets the acceptance set.
+    if (h.lo <= h.hi) {
+      RoundingGuard guard;
+      const Fan fan = detail::make_fan(t, Interval(grid.x_lo(b.i0), grid.x_hi(b.i1 + 1)),
+                                       Interval(grid.y_lo(b.j0), grid.y_hi(b.j1 + 1)), b.k0, b.k1, 0.0);
+      std::vector<std::uint32_t> all(edges.size()), out;
+      for (std::uint32_t e = 0; e < all.size(); ++e) all[e] = e;
+      for (int r = 0; r < 6; ++r) {
+        const double mid = rng.uniform(0.9 * h.lo, 1.1 * h.hi + 0.01), half = r < 3 ? 0.0 : rng.uniform(0, 0.05);
+        const detail::Reading reading{mid - half, mid + half};
+        const bool kept = detail::classify(edges, all.data(), all.size(), out, fan, reading, true) != detail::BoxClass::Excluded;
+        const bool meets = std::any_of(accepted.begin(), accepted.end(),
+                                       [&](const auto& a) { return a.first <= reading.hi && reading.lo <= a.second; });
+        // Both compare squares against the same outward-rounded bounds; only a reading within a
+        // rounding of an end may differ.
+        const bool near_end = std::any_of(accepted.begin(), accepted.end(), [&](const auto& a) {
+          return std::abs(a.first - reading.hi) < 1e-9 * (1 + a.first) || std::abs(a.second - reading.lo) < 1e-9 * (1 + a.second);
+        });
+        if (!near_end) ASSERT_EQ(kept, meets) << "reading [" << reading.lo << ", " << reading.hi << "]";
+        ++readings_compared;
+      }
+    }
+    if (!accepted.empty()) {
+      ASSERT_GE(accepted.front().first, h.lo);
+      ASSERT_LE(accepted.back().second, h.hi);
     }
     ++boxes;
     const double x0 = grid.x_at(b.i0), x1 = grid.x_at(b.i1 + 1), y0 = grid.y_at(b.j0), y1 = grid.y_at(b.j1 + 1);
@@ -62,6 +95,10 @@ struct Checker {
       ASSERT_LE(hv, h.hi + slack) << "pose " << q.x << " " << q.y << " " << q.theta << " box n=" << b.n << " ["
                                      << b.i0 << "," << b.i1 << "]x[" << b.j0 << "," << b.j1 << "]x[" << b.k0 << ","
                                      << b.k1 << "]";
+      // And in the acceptance set: within one reachable edge's own bounds.
+      ASSERT_TRUE(std::any_of(accepted.begin(), accepted.end(),
+                              [&](const auto& a) { return a.first - slack <= hv && hv <= a.second + slack; }))
+          << "h = " << hv << " outside the acceptance set, pose " << q.x << " " << q.y << " " << q.theta;
     };
     for (const Pose<double>& q : forced) test_pose(q);
     for (int s = 0; s < 64; ++s) {
@@ -73,13 +110,14 @@ struct Checker {
       test_pose({coord(x0, x1), coord(y0, y1), coord(t0, t1)});
     }
     if (valid > 0 && b.n >= 128 && b.i0 == b.i1 && b.j0 == b.j1 && b.k0 == b.k1) leaf_widths.push_back(h.hi - h.lo);
+    split += accepted.size() > 1;
   }
 };
 
 std::vector<Workspace> scenes() { return test::test_scenes(); }
 
 TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
-  long total_boxes = 0, total_samples = 0;
+  long total_boxes = 0, total_samples = 0, total_split = 0;
   for (const Workspace& w : scenes()) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
@@ -107,6 +145,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
     }
     total_boxes += c.boxes;
     total_samples += c.samples;
+    total_split += c.split;
     // Not trivially wide: leaf voxels at these resolutions bound h to well under the scene size.
     std::sort(c.leaf_widths.begin(), c.leaf_widths.end());
     ASSERT_FALSE(c.leaf_widths.empty());
@@ -115,6 +154,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
     EXPECT_LT(median, 0.1 * std::max(w.bbox().width(), w.bbox().height())) << w.name();
   }
   EXPECT_GE(total_boxes, test::scaled(100000));
+  EXPECT_GT(total_split, total_boxes / 20) << "acceptance sets with a gap: the set is not just the hull";
   std::printf("%ld boxes, %ld sample poses checked\n", total_boxes, total_samples);
 }
 

@@ -97,6 +97,30 @@ TEST(Suggest, MovesNeverLeaveTheMap) {
   EXPECT_GT(moves, 0);  // backing away is allowed
 }
 
+TEST(Suggest, AReadingAlongAMoveProvesItFree) {
+  // One hypothesis faces a wall 5 cm ahead; the reading taken along the initial heading says 1 m.
+  const Localizer L(room(true));
+  const Pose<double> a{3.95, 1.0, 0.0}, b{1.0, 1.0, 0.0};
+  const Result r = two_hypotheses(L, a, b, 128);
+  auto forward_moves = [&](double reading) {
+    SuggestOptions so;
+    so.measured.push_back({});
+    so.measured.back().motion = {0, 0, 0};
+    so.measured.back().distance = reading;
+    std::vector<double> steps;
+    for (const Suggestion& sg : L.suggest_next(r, default_candidates(), so).ranked)
+      if (sg.motion.dx > 0) steps.push_back(sg.motion.dx);
+    return steps;
+  };
+  const std::vector<double> free = forward_moves(1.0);
+  EXPECT_EQ(std::count(free.begin(), free.end(), 0.1), 24);
+  EXPECT_EQ(std::count(free.begin(), free.end(), 0.25), 24);
+  // 0.2 m free: the 0.1 m step is proven, the 0.25 m step is not (and the hypothesis blocks it).
+  const std::vector<double> short_free = forward_moves(0.2);
+  EXPECT_EQ(std::count(short_free.begin(), short_free.end(), 0.1), 24);
+  EXPECT_EQ(std::count(short_free.begin(), short_free.end(), 0.25), 0);
+}
+
 TEST(Suggest, ClosedLoopReachesUniqueWithTheTruthInTheCloud) {
   const Localizer L(room(true));
   const Pose<double> truth{1.0, 1.0, 0.0};
@@ -125,8 +149,9 @@ TEST(Suggest, ClosedLoopReachesUniqueWithTheTruthInTheCloud) {
   EXPECT_LE(rs.size(), 6u);
 }
 
-// The predicted range of a component is a union of certified enclosures: every pose of its
-// estimate's voxel reads inside it, for every candidate kept.
+// The predicted range of a component holds the acceptance sets of its sampled voxels, which
+// include the voxel nearest its estimate: every pose of the estimate's voxel, when that voxel is
+// one of the component's, reads inside it, for every candidate kept.
 TEST(Suggest, PredictedRangesHoldEveryReadingOfTheEstimatesVoxel) {
   Rng rng(7);
   const int n = 48;
@@ -149,6 +174,10 @@ TEST(Suggest, PredictedRangesHoldEveryReadingOfTheEstimatesVoxel) {
         for (std::size_t c = 0; c < s.components.size(); ++c) {
           const Pose<double>& e = r.estimates[s.components[c]].pose;
           const int i = g.cell_x(e.x), j = g.cell_y(e.y), k = g.cell_theta(e.theta);
+          const auto at = std::lower_bound(r.cloud.keys().begin(), r.cloud.keys().end(), VoxelCloud::key_of(i, j, k));
+          if (at == r.cloud.keys().end() || *at != VoxelCloud::key_of(i, j, k) ||
+              r.labels[at - r.cloud.keys().begin()] != r.estimates[s.components[c]].component)
+            continue;
           for (int t = 0; t < 8; ++t) {
             const Pose<double> q{g.x_at(i + rng.uniform(0, 1)), g.y_at(j + rng.uniform(0, 1)), g.theta_at(k + rng.uniform(0, 1))};
             if (w.locate({q.x, q.y}) != Location::Inside) continue;

@@ -95,15 +95,20 @@ struct Result {
 /// How suggest_next predicts and groups the next reading.
 struct SuggestOptions {
   double tolerance = 0;            ///< ε of the next reading: predictions closer than 2ε are confusable
-  int samples_per_component = 8;   ///< voxel centres per component, besides the estimate
+  /// Voxels per component, besides the one nearest its estimate; their centres are hypotheses of
+  /// the truth in proportion to the component's prior weight.
+  int samples_per_component = 8;
   int max_components = 160;        ///< the heaviest components considered
-  /// Voxel enclosures per suggestion, shared evenly by the kept candidates and the components
-  /// (each component gets its estimate's voxel at least, and at most 1 + samples_per_component).
-  int enclosure_budget = 8000;
+  /// Voxel acceptance sets per suggestion, shared evenly by the kept candidates and the components
+  /// (each component gets the voxel nearest its estimate at least, and at most
+  /// 1 + samples_per_component).
+  int enclosure_budget = 3000;
   double clearance = 0.02;         ///< a move keeps the sensor this far from the walls (metres)
-  /// Motions already measured: they are not suggested again, and among equally good candidates
-  /// the one farthest from them (in heading, and position in metres) ranks first.
-  std::vector<Motion<double>> taken;
+  /// Readings already taken: their motions are not suggested again, and among equally good
+  /// candidates the one farthest from them (in heading, and position in metres) ranks first. A
+  /// reading taken from the initial position along a move's direction proves the move free for
+  /// the truth when it exceeds the step, the clearance and its tolerance.
+  std::vector<Measurement> measured;
 };
 
 /// One candidate motion (relative to the initial pose, DESIGN §1) and how well it separates.
@@ -111,15 +116,18 @@ struct Suggestion {
   Motion<double> motion;
   /// E[components left] when the truth is drawn from the components by voxel count times the
   /// likelihood of the estimate's residuals: the ranking key (lower is better). A component is
-  /// left when the reading falls in its predicted range.
+  /// left when the reading falls in the union of its sampled voxels' acceptance sets (widened by
+  /// 2ε), or within 2ε of one of its hypotheses' readings.
   double expected_components = 0;
   /// E[share of the voxels left]: each component's sampled voxels that the reading keeps
   double expected_mass = 0;
-  double novelty = 0;        ///< distance to the nearest motion in SuggestOptions::taken
+  double novelty = 0;        ///< distance to the nearest motion in SuggestOptions::measured
   double entropy_bits = 0;         ///< entropy of the groups of confusable components
-  int groups = 0;                  ///< groups of mutually confusable components
-  /// Per considered component: the reading at its estimate, and the range it may read (the union
-  /// of the certified enclosures of h∘g over its sampled voxels, widened by 2ε).
+  /// Groups of confusable components: runs of the estimates' readings, in order, each within
+  /// the confusion spread of the one before.
+  int groups = 0;
+  /// Per considered component: the reading at its estimate, and the range it may read (the hull
+  /// of the readings that keep its sampled voxels in the localizer, widened by 2ε).
   std::vector<std::array<double, 3>> predicted;
 };
 
@@ -175,10 +183,13 @@ class Localizer {
   double loss(const Pose<double>& q, const std::vector<Measurement>& readings) const;
 
   /// Ranks candidate motions by how well the reading each would produce tells the components of
-  /// `result` apart (DESIGN §1 motions: relative to the initial pose). A candidate is kept only if
-  /// it keeps the sensor at least `clearance` inside the map for every considered component's
-  /// estimate and samples. O(candidates · components · samples) rays, plus
-  /// `enclosure_budget` certified voxel enclosures of O(E) each.
+  /// `result` apart (DESIGN §1 motions: relative to the initial pose). A move is kept only if a
+  /// reading in its direction proves it free (SuggestOptions::measured), or it keeps the sensor at
+  /// least `clearance` inside the map for every considered component's estimate. A component is
+  /// predicted to be left by a reading that meets the acceptance set of one of its sampled voxels:
+  /// the readings for which the localizer keeps that voxel, from the same enclosures.
+  /// O(candidates · components · samples) rays, plus `enclosure_budget` acceptance sets of O(E)
+  /// each (fewer edges where a certain hit stops the scan).
   /// \throws InvalidMeasurement if `result` has no component or `candidates` is empty.
   SuggestResult suggest_next(const Result& result, const std::vector<Motion<double>>& candidates,
                              const SuggestOptions& options = {}) const;
