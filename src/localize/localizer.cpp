@@ -587,8 +587,18 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   po.resolution = r.resolution;
   const detail::Problem probe = impl_->problem(probes, po, *gd);
   const std::size_t kept_candidates = probes.size();
-  const std::size_t per_component =
-      std::max<std::size_t>(1, static_cast<std::size_t>(std::max(0, o.enclosure_budget)) / std::max<std::size_t>(1, m * kept_candidates));
+  const std::size_t budget = static_cast<std::size_t>(std::max(0, o.enclosure_budget));
+  const std::size_t per_component = std::max<std::size_t>(1, budget / std::max<std::size_t>(1, m * kept_candidates));
+  // When the budget does not give every component one voxel per candidate, the likeliest get it;
+  // the others are predicted from their hypotheses' readings and a voxel's spread.
+  std::vector<char> has_acceptance(m, 1);
+  if (static_cast<std::size_t>(m) * kept_candidates > budget) {
+    std::vector<int> by_weight(m);
+    for (int c = 0; c < m; ++c) by_weight[c] = c;
+    std::stable_sort(by_weight.begin(), by_weight.end(), [&](int a, int b) { return weight[a] > weight[b]; });
+    const std::size_t with = std::max<std::size_t>(1, budget / std::max<std::size_t>(1, kept_candidates));
+    for (std::size_t t = with; t < by_weight.size(); ++t) has_acceptance[by_weight[t]] = 0;
+  }
   // Acceptance sets of each component's used voxels under each kept candidate, widened by 2ε.
   // Candidates that share a translation share a voxel's sensor positions: the edges are sorted
   // by distance once per voxel and translation, and each heading's scan stops at its nearest
@@ -605,7 +615,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     RoundingGuard guard;
     detail::EdgeOrder by_distance;
     std::vector<std::pair<double, double>> acc;
-    const std::size_t use = std::min(voxels[c].size(), per_component);
+    const std::size_t use = has_acceptance[c] ? std::min(voxels[c].size(), per_component) : 0;
     for (std::size_t t = 0; t < use; ++t) {
       // Spread over the component: the estimate's voxel, then every (size / use)-th.
       const VoxelIndex& x = voxels[c][t == 0 ? 0 : 1 + (t - 1) * (voxels[c].size() - 1) / std::max<std::size_t>(1, use - 1)];
@@ -658,7 +668,11 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
         reading[c].push_back(impl_->reading_of(q, g));
       }
       cover[c] = accepted[probe_of[ci] * m + c].intervals;
-      for (const double v : reading[c]) cover[c].push_back({v - 2 * o.tolerance, v + 2 * o.tolerance});
+      const double spread_of_voxel = has_acceptance[c] ? 0.0 : 1.0;
+      for (const double v : reading[c]) {
+        const double e = 2 * o.tolerance + spread_of_voxel * (half_voxel + v * half_cell);
+        cover[c].push_back({v - e, v + e});
+      }
       merge_intervals(cover[c]);
       s.predicted[c] = {reading[c][0], cover[c].front().first, cover[c].back().second};
     }
@@ -679,8 +693,13 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
       for (const auto& [x, y] : cover[b]) s.expected_components += W(x, y);  // disjoint pieces
       double kept = 0;  // Σ over b's sampled voxels of the weight of the readings it keeps
       const Accepted& a = accepted[probe_of[ci] * m + b];
-      for (const auto& [x, y] : a.intervals) kept += W(x, y);
-      if (a.first.size() > 1) s.expected_mass += size[b] * kept / static_cast<double>(a.first.size() - 1);
+      if (a.first.size() > 1) {
+        for (const auto& [x, y] : a.intervals) kept += W(x, y);
+        s.expected_mass += size[b] * kept / static_cast<double>(a.first.size() - 1);
+      } else {
+        for (const auto& [x, y] : cover[b]) kept += W(x, y);
+        s.expected_mass += size[b] * kept;
+      }
     }
     // Groups: runs of the estimates' readings, in order, each within the spread of the last.
     std::vector<int> by_reading(m);
