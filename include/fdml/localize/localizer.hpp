@@ -100,8 +100,8 @@ struct SuggestOptions {
   int samples_per_component = 8;
   int max_components = 160;        ///< the heaviest components considered
   /// Voxel acceptance sets per suggestion, shared evenly by the kept candidates and the components
-  /// (each component gets the voxel nearest its estimate at least, and at most
-  /// 1 + samples_per_component).
+  /// (at most 1 + samples_per_component each). When there are fewer than one per component and
+  /// candidate, the likeliest components get the voxel nearest their estimate and the others none.
   int enclosure_budget = 3000;
   double clearance = 0.02;         ///< a move keeps the sensor this far from the walls (metres)
   /// Readings already taken: their motions are not suggested again, and among equally good
@@ -127,7 +127,9 @@ struct Suggestion {
   /// the confusion spread of the one before.
   int groups = 0;
   /// Per considered component: the reading at its estimate, and the range it may read (the hull
-  /// of the readings that keep its sampled voxels in the localizer, widened by 2ε).
+  /// of the readings that keep its sampled voxels in the localizer, widened by 2ε; for the
+  /// components that the enclosure budget leaves without acceptance sets, of its hypotheses'
+  /// readings widened by a voxel's spread).
   std::vector<std::array<double, 3>> predicted;
 };
 
