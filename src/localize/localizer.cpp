@@ -617,7 +617,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     std::vector<std::pair<double, double>> acc;
     const std::size_t use = has_acceptance[c] ? std::min(voxels[c].size(), per_component) : 0;
     for (std::size_t t = 0; t < use; ++t) {
-      // Spread over the component: the estimate's voxel, then every (size / use)-th.
+      // Spread over the component: the voxel nearest the estimate, then every (size / use)-th.
       const VoxelIndex& x = voxels[c][t == 0 ? 0 : 1 + (t - 1) * (voxels[c].size() - 1) / std::max<std::size_t>(1, use - 1)];
       for (const auto& [move, group] : by_move) {
         bool sorted = false;
