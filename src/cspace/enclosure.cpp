@@ -284,13 +284,17 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
   for (const EdgeBound& b : bounds)
     if (b.lo2 <= cert_hi2)
       out.push_back({CGAL::sqrt(Interval(b.lo2)).inf(), CGAL::sqrt(Interval(std::min(b.hi2, cert_hi2))).sup()});
-  std::sort(out.begin(), out.end());
+  merge_intervals(out);
+}
+
+void merge_intervals(std::vector<std::pair<double, double>>& v) {
+  std::sort(v.begin(), v.end());
   std::size_t kept = 0;
-  for (std::size_t k = 0; k < out.size(); ++k) {
-    if (kept > 0 && out[k].first <= out[kept - 1].second) out[kept - 1].second = std::max(out[kept - 1].second, out[k].second);
-    else out[kept++] = out[k];
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    if (kept > 0 && v[k].first <= v[kept - 1].second) v[kept - 1].second = std::max(v[kept - 1].second, v[k].second);
+    else v[kept++] = v[k];
   }
-  out.resize(kept);
+  v.resize(kept);
 }
 
 HBounds enclose(const std::vector<EdgeData>& edges, const Fan& fan) {

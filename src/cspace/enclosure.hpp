@@ -91,6 +91,9 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
 void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<std::pair<double, double>>& out,
                 const EdgeOrder* by_distance = nullptr);
 
+/// Sorts the intervals and merges those that overlap (or touch) into sorted disjoint ones.
+void merge_intervals(std::vector<std::pair<double, double>>& v);
+
 /// Bounds [lo, hi] of h; lo > hi means that no pose of the fan can see the boundary from inside W.
 struct HBounds {
   double lo, hi;

@@ -49,17 +49,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Sorts intervals and merges those that overlap.
-void merge_intervals(std::vector<std::pair<double, double>>& v) {
-  std::sort(v.begin(), v.end());
-  std::size_t kept = 0;
-  for (std::size_t k = 0; k < v.size(); ++k) {
-    if (kept > 0 && v[k].first <= v[kept - 1].second) v[kept - 1].second = std::max(v[kept - 1].second, v[k].second);
-    else v[kept++] = v[k];
-  }
-  v.resize(kept);
-}
-
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 // Bytes per surviving voxel across refinement, components and estimates (key, parent, label).
@@ -639,7 +628,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
           a.first.push_back(a.intervals.size());
           detail::voxel_acceptance(probe, pi, x.i, x.j, x.k, acc, sorted ? &by_distance : nullptr);
           for (auto& v : acc) v = {v.first - 2 * o.tolerance, v.second + 2 * o.tolerance};
-          merge_intervals(acc);
+          detail::merge_intervals(acc);
           a.intervals.insert(a.intervals.end(), acc.begin(), acc.end());
         }
       }
@@ -673,7 +662,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
         const double e = 2 * o.tolerance + spread_of_voxel * (half_voxel + v * half_cell);
         cover[c].push_back({v - e, v + e});
       }
-      merge_intervals(cover[c]);
+      detail::merge_intervals(cover[c]);
       s.predicted[c] = {reading[c][0], cover[c].front().first, cover[c].back().second};
     }
     // Hypothesis readings, sorted, with their prior weights summed: W(x, y) is the weight of the
