@@ -88,11 +88,9 @@ bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan) {
   return may_meet(p, *p.mask, fan.px, fan.py);
 }
 
-void voxel_acceptance(const Problem& p, std::size_t m, int i, int j, int k, std::vector<std::pair<double, double>>& out,
+void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<double, double>>& out,
                       const EdgeOrder* by_distance) {
   out.clear();
-  Fan fan;
-  if (!voxel_fan(p, m, i, j, k, fan)) return;
   if (!p.inner_edges) {
     acceptance(*p.edges, fan, out, by_distance);
     return;

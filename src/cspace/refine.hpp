@@ -60,18 +60,17 @@ std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, 
 /// the "dense" benchmark). O(n³ · E · k). Proof: proofs/05-adaptive-vs-dense.md (A).
 std::vector<std::uint64_t> classify_dense(const Problem& p);
 
-/// The readings of measurement `m` of p (its reading is not used) that keep voxel (i, j, k), as
-/// sorted disjoint intervals from the full edge lists: acceptance() for an exact map; for a map
-/// interval, the one enclosure [lo, hi]. Empty when no sensor position of the voxel lies in W⁺.
-/// `by_distance` (edges_by_distance() of a box holding the fan's positions) lets an exact map's
-/// scan stop early. Must run under a RoundingGuard.
-/// Proof: proofs/03-enclosure.md (E, E7), proofs/04-completeness.md (C5).
-void voxel_acceptance(const Problem& p, std::size_t m, int i, int j, int k, std::vector<std::pair<double, double>>& out,
-                      const EdgeOrder* by_distance = nullptr);
-
 /// The fan of voxel (i, j, k) for measurement `m` of p; false when no sensor position of the
-/// voxel lies in W⁺. Must run under a RoundingGuard.
+/// voxel lies in W⁺ (then no reading keeps it). Must run under a RoundingGuard.
 bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan);
+
+/// The readings that keep a voxel whose fan (voxel_fan()) is `fan`, as sorted disjoint intervals
+/// from the full edge lists: acceptance() for an exact map; for a map interval, the one enclosure
+/// [lo, hi]. `by_distance` (edges_by_distance() of a box holding the fan's positions) lets an exact
+/// map's scan stop early. Must run under a RoundingGuard.
+/// Proof: proofs/03-enclosure.md (E, E7), proofs/04-completeness.md (C5).
+void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<double, double>>& out,
+                      const EdgeOrder* by_distance = nullptr);
 
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
 /// writes the children's lists. Exposed for tests. Proof: proofs/04-completeness.md (C, C2).

@@ -604,29 +604,29 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     RoundingGuard guard;
     detail::EdgeOrder by_distance;
     std::vector<std::pair<double, double>> acc;
+    std::vector<detail::Fan> fans;
+    std::vector<char> in_map;
     const std::size_t use = has_acceptance[c] ? std::min(voxels[c].size(), per_component) : 0;
     for (std::size_t t = 0; t < use; ++t) {
       // Spread over the component: the voxel nearest the estimate, then every (size / use)-th.
       const VoxelIndex& x = voxels[c][t == 0 ? 0 : 1 + (t - 1) * (voxels[c].size() - 1) / std::max<std::size_t>(1, use - 1)];
       for (const auto& [move, group] : by_move) {
-        bool sorted = false;
-        if (!probe.inner_edges) {
-          double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
-          for (const std::size_t pi : group) {
-            detail::Fan f;
-            if (!detail::voxel_fan(probe, pi, x.i, x.j, x.k, f)) continue;
-            x0 = std::min(x0, f.px.inf()), x1 = std::max(x1, f.px.sup());
-            y0 = std::min(y0, f.py.inf()), y1 = std::max(y1, f.py.sup());
-          }
-          if (x0 <= x1) {
-            detail::edges_by_distance(*probe.edges, Interval(x0, x1), Interval(y0, y1), by_distance);
-            sorted = true;
-          }
+        fans.resize(group.size());
+        in_map.resize(group.size());
+        double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+        for (std::size_t t = 0; t < group.size(); ++t) {
+          in_map[t] = detail::voxel_fan(probe, group[t], x.i, x.j, x.k, fans[t]);
+          if (!in_map[t]) continue;
+          x0 = std::min(x0, fans[t].px.inf()), x1 = std::max(x1, fans[t].px.sup());
+          y0 = std::min(y0, fans[t].py.inf()), y1 = std::max(y1, fans[t].py.sup());
         }
-        for (const std::size_t pi : group) {
-          Accepted& a = accepted[pi * m + c];
+        const bool sorted = !probe.inner_edges && x0 <= x1;
+        if (sorted) detail::edges_by_distance(*probe.edges, Interval(x0, x1), Interval(y0, y1), by_distance);
+        for (std::size_t t = 0; t < group.size(); ++t) {
+          Accepted& a = accepted[group[t] * m + c];
           a.first.push_back(a.intervals.size());
-          detail::voxel_acceptance(probe, pi, x.i, x.j, x.k, acc, sorted ? &by_distance : nullptr);
+          acc.clear();
+          if (in_map[t]) detail::voxel_acceptance(probe, fans[t], acc, sorted ? &by_distance : nullptr);
           for (auto& v : acc) v = {v.first - 2 * o.tolerance, v.second + 2 * o.tolerance};
           detail::merge_intervals(acc);
           a.intervals.insert(a.intervals.end(), acc.begin(), acc.end());
