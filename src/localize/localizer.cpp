@@ -538,16 +538,20 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   // every hypothesis; then the enclosure budget is shared among them.
   std::vector<char> allowed(candidates.size(), 0);
   std::vector<double> novelty(candidates.size(), INFINITY);
+  // How far the sensor at q can go straight in direction `heading` (relative to q's) before a wall.
+  auto room_ahead = [&](const Pose<double>& q, double heading) {
+    return impl_->shooter.shoot({q.x, q.y}, wrap_angle(heading + q.theta)).distance;
+  };
   detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
-    const double step = std::hypot(g.dx, g.dy);
+    const double step = std::hypot(g.dx, g.dy), heading = std::atan2(g.dy, g.dx);
     bool proven_free = false;
     for (const Measurement& x : o.measured) {
       const Motion<double>& t = x.motion;
       novelty[ci] = std::min(novelty[ci], std::abs(wrap_angle(g.dtheta - t.dtheta)) + std::hypot(g.dx - t.dx, g.dy - t.dy));
       const double eps = std::isnan(x.tolerance) ? o.tolerance : x.tolerance;
       const double free = x.no_return() ? x.max_range : x.distance;
-      if (step > 0 && t.dx == 0 && t.dy == 0 && std::abs(wrap_angle(t.dtheta - std::atan2(g.dy, g.dx))) < 1e-9 &&
+      if (step > 0 && t.dx == 0 && t.dy == 0 && std::abs(wrap_angle(t.dtheta - heading)) < 1e-9 &&
           free - eps >= step + o.clearance)
         proven_free = true;
     }
@@ -555,11 +559,8 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     // Otherwise every component's estimate must keep its clearance. Voxel centres are not asked:
     // they need not fit the readings, and hundreds of them would block every move.
     if (step > 0 && !proven_free)
-      for (int c = 0; c < m; ++c) {
-        const Pose<double>& q = samples[c][0];
-        if (impl_->shooter.shoot({q.x, q.y}, wrap_angle(std::atan2(g.dy, g.dx) + q.theta)).distance < step + o.clearance)
-          return;
-      }
+      for (int c = 0; c < m; ++c)
+        if (room_ahead(samples[c][0], heading) < step + o.clearance) return;
     allowed[ci] = 1;
   });
   // Each kept candidate's heading table, as one measurement slot; the reading is not used.
@@ -652,8 +653,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     for (int c = 0; c < m; ++c) {
       for (const Pose<double>& q : samples[c]) {
         // A voxel centre that the move would carry through a wall is no hypothesis for it.
-        if (step > 0 && &q != &samples[c][0] && impl_->shooter.shoot({q.x, q.y}, wrap_angle(heading + q.theta)).distance < step)
-          continue;
+        if (step > 0 && &q != &samples[c][0] && room_ahead(q, heading) < step) continue;
         reading[c].push_back(impl_->reading_of(q, g));
       }
       cover[c] = accepted[probe_of[ci] * m + c].intervals;
