@@ -538,10 +538,24 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   // every hypothesis; then the enclosure budget is shared among them.
   std::vector<char> allowed(candidates.size(), 0);
   std::vector<double> novelty(candidates.size(), INFINITY);
-  // How far the sensor at q can go straight in direction `heading` (relative to q's) before a wall.
-  auto room_ahead = [&](const Pose<double>& q, double heading) {
-    return impl_->shooter.shoot({q.x, q.y}, wrap_angle(heading + q.theta)).distance;
-  };
+  // How far each hypothesis can go straight before a wall, once per direction of the moves
+  // (the default moves share two): room[d][c][t] for direction d and samples[c][t].
+  std::vector<double> directions;
+  std::vector<std::size_t> direction_of(candidates.size(), 0);
+  for (std::size_t ci = 0; ci < candidates.size(); ++ci) {
+    const Motion<double>& g = candidates[ci];
+    if (g.dx == 0 && g.dy == 0) continue;
+    const double heading = std::atan2(g.dy, g.dx);
+    const auto at = std::find(directions.begin(), directions.end(), heading);
+    direction_of[ci] = static_cast<std::size_t>(at - directions.begin());
+    if (at == directions.end()) directions.push_back(heading);
+  }
+  std::vector<std::vector<std::vector<double>>> room(directions.size(), std::vector<std::vector<double>>(m));
+  detail::parallel_for(0, m, [&](int c) {
+    for (std::size_t d = 0; d < directions.size(); ++d)
+      for (const Pose<double>& q : samples[c])
+        room[d][c].push_back(impl_->shooter.shoot({q.x, q.y}, wrap_angle(directions[d] + q.theta)).distance);
+  });
   detail::parallel_for(std::size_t{0}, candidates.size(), [&](std::size_t ci) {
     const Motion<double>& g = candidates[ci];
     const double step = std::hypot(g.dx, g.dy), heading = std::atan2(g.dy, g.dx);
@@ -560,7 +574,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     // they need not fit the readings, and hundreds of them would block every move.
     if (step > 0 && !proven_free)
       for (int c = 0; c < m; ++c)
-        if (room_ahead(samples[c][0], heading) < step + o.clearance) return;
+        if (room[direction_of[ci]][c][0] < step + o.clearance) return;
     allowed[ci] = 1;
   });
   // Each kept candidate's heading table, as one measurement slot; the reading is not used.
@@ -649,12 +663,12 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     // of its voxels' acceptance sets widened by 2ε.
     std::vector<std::vector<double>> reading(m);
     std::vector<std::vector<std::pair<double, double>>> cover(m);  // merged, sorted
-    const double step = std::hypot(g.dx, g.dy), heading = std::atan2(g.dy, g.dx);
+    const double step = std::hypot(g.dx, g.dy);
     for (int c = 0; c < m; ++c) {
-      for (const Pose<double>& q : samples[c]) {
+      for (std::size_t t = 0; t < samples[c].size(); ++t) {
         // A voxel centre that the move would carry through a wall is no hypothesis for it.
-        if (step > 0 && &q != &samples[c][0] && room_ahead(q, heading) < step) continue;
-        reading[c].push_back(impl_->reading_of(q, g));
+        if (step > 0 && t > 0 && room[direction_of[ci]][c][t] < step) continue;
+        reading[c].push_back(impl_->reading_of(samples[c][t], g));
       }
       cover[c] = accepted[probe_of[ci] * m + c].intervals;
       const double spread_of_voxel = has_acceptance[c] ? 0.0 : 1.0;
