@@ -336,6 +336,7 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
     so.measured = rs;
     const SuggestResult s = L.suggest_next(r, default_candidates(), so);
     run.suggest_ms.push_back(s.time_ms);
+    if (s.ranked.empty()) return run;  // no usable candidate: neither unique nor twins
     if (!s.separable) {
       run.twins = true;
       return run;

@@ -741,8 +741,9 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     return cost(a.motion) < cost(b.motion);
   });
   // Components that no candidate separates stay together: report them rather than chase them.
+  // Without a usable candidate nothing is known about them, so nothing is claimed.
   std::vector<int> seen(m, 0);
-  for (int a = 0; a < m; ++a) {
+  for (int a = 0; a < m && !out.ranked.empty(); ++a) {
     if (seen[a]) continue;
     std::vector<int> set{a}, stack{a};
     seen[a] = 1;
@@ -756,6 +757,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
           stack.push_back(y);
         }
     }
+    std::sort(set.begin(), set.end());
     if (set.size() > 1) out.inseparable.push_back(std::move(set));
   }
   // Something can still be split unless every considered component is in one inseparable set.

@@ -210,6 +210,15 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
   ASSERT_EQ(two.code, 0) << two.err;
   EXPECT_LE(nlohmann::json::parse(two.out)["suggestions"].size(), 2u);
   expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0'"), "expected x,y,theta");
+  // The first reading's own motion is the only candidate: nothing new to suggest, and no claim
+  // that the components are twins.
+  const CliRun none = run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0,0'");
+  ASSERT_EQ(none.code, 0) << none.err;
+  const auto jn = nlohmann::json::parse(none.out);
+  EXPECT_TRUE(jn["suggestions"].empty());
+  EXPECT_TRUE(jn["inseparable"].empty());
+  EXPECT_FALSE(jn["separable"].get<bool>());
+  EXPECT_NE(jn.value("message", "").find("no candidate"), std::string::npos);
 }
 
 }  // namespace

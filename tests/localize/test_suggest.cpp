@@ -121,6 +121,26 @@ TEST(Suggest, AReadingAlongAMoveProvesItFree) {
   EXPECT_EQ(std::count(short_free.begin(), short_free.end(), 0.25), 0);
 }
 
+TEST(Suggest, WithoutAUsableCandidateNothingIsClaimed) {
+  // The only candidates: a motion measured already and a move far through the walls.
+  const Localizer L(room(true));
+  const Result r = two_hypotheses(L, {1.0, 1.0, 0.0}, {3.0, 1.0, -kPi}, 128);
+  SuggestOptions so;
+  so.measured.push_back({});
+  so.measured.back().motion = {0, 0, kPi / 2};
+  so.measured.back().distance = 1.0;
+  const SuggestResult s = L.suggest_next(r, {{0, 0, kPi / 2}, {10, 0, 0}}, so);
+  EXPECT_TRUE(s.ranked.empty());
+  EXPECT_TRUE(s.inseparable.empty()) << "no candidate was tried, so no symmetry is known";
+  EXPECT_FALSE(s.separable);
+  // One usable candidate that cannot tell them apart (the half turn maps it onto itself) makes
+  // them inseparable, in ascending order.
+  const SuggestResult t = L.suggest_next(r, {{0, 0, kPi / 2}, {0, 0, -kPi / 2}}, so);
+  ASSERT_EQ(t.ranked.size(), 1u);
+  ASSERT_EQ(t.inseparable.size(), 1u);
+  EXPECT_EQ(t.inseparable[0], (std::vector<int>{0, 1}));
+}
+
 TEST(Suggest, ClosedLoopReachesUniqueWithTheTruthInTheCloud) {
   const Localizer L(room(true));
   const Pose<double> truth{1.0, 1.0, 0.0};

@@ -136,8 +136,10 @@ struct Suggestion {
 struct SuggestResult {
   std::vector<Suggestion> ranked;  ///< best first: fewest expected components, then novelty, mass, entropy, motion size
   std::vector<int> components;     ///< indices into Result::estimates of the components considered
-  /// Sets of considered components (indices into `components`) that no candidate separates: an
-  /// exact symmetry of the map (or of what the candidates can see). Singletons are left out.
+  /// Sets of considered components (indices into `components`, ascending) that no candidate
+  /// separates: an exact symmetry of the map (or of what the candidates can see). Singletons are
+  /// left out; empty when no candidate is usable (`ranked` empty: every candidate measured
+  /// already or blocked by a wall).
   std::vector<std::vector<int>> inseparable;
   /// Whether some candidate splits the components considered (false: only twins remain).
   bool separable = false;
