@@ -722,12 +722,18 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     ++s.groups;
     scored[ci] = std::move(s);
   });
-  std::vector<char> separated(static_cast<std::size_t>(m) * m, 0);
+  // Pairs of considered components that every candidate so far leaves together: all pairs for
+  // the first candidate, then only the survivors (few, once the candidates disagree).
+  std::vector<std::pair<int, int>> unseparated;
   for (auto& opt : scored) {
     if (!opt) continue;
-    for (int a = 0; a < m; ++a)
-      for (int b = 0; b < m; ++b)
-        if (!together(*opt, a, b)) separated[static_cast<std::size_t>(a) * m + b] = 1;
+    if (out.ranked.empty()) {
+      for (int a = 0; a < m; ++a)
+        for (int b = a + 1; b < m; ++b)
+          if (together(*opt, a, b)) unseparated.push_back({a, b});
+    } else {
+      std::erase_if(unseparated, [&](const std::pair<int, int>& p) { return !together(*opt, p.first, p.second); });
+    }
     out.ranked.push_back(std::move(*opt));
   }
   auto cost = [](const Motion<double>& g) { return std::abs(wrap_angle(g.dtheta)) + 4 * std::hypot(g.dx, g.dy); };
@@ -741,24 +747,26 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     return cost(a.motion) < cost(b.motion);
   });
   // Components that no candidate separates stay together: report them rather than chase them.
-  // Without a usable candidate nothing is known about them, so nothing is claimed.
-  std::vector<int> seen(m, 0);
-  for (int a = 0; a < m && !out.ranked.empty(); ++a) {
-    if (seen[a]) continue;
+  // Without a usable candidate there are no pairs, so nothing is claimed.
+  std::vector<std::vector<int>> alike(m);
+  for (const auto& [a, b] : unseparated) alike[a].push_back(b), alike[b].push_back(a);
+  std::vector<char> seen(m, 0);
+  for (int a = 0; a < m; ++a) {
+    if (seen[a] || alike[a].empty()) continue;
     std::vector<int> set{a}, stack{a};
     seen[a] = 1;
     while (!stack.empty()) {
       const int x = stack.back();
       stack.pop_back();
-      for (int y = 0; y < m; ++y)
-        if (!seen[y] && !separated[static_cast<std::size_t>(x) * m + y] && !separated[static_cast<std::size_t>(y) * m + x]) {
+      for (const int y : alike[x])
+        if (!seen[y]) {
           seen[y] = 1;
           set.push_back(y);
           stack.push_back(y);
         }
     }
     std::sort(set.begin(), set.end());
-    if (set.size() > 1) out.inseparable.push_back(std::move(set));
+    out.inseparable.push_back(std::move(set));
   }
   // Something can still be split unless every considered component is in one inseparable set.
   out.separable = m > 1 && !out.ranked.empty() &&
