@@ -442,6 +442,15 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   if (r.estimates.empty()) throw InvalidMeasurement("suggest: the result has no component to tell apart");
   if (candidates.empty()) throw InvalidMeasurement("suggest: no candidate motions");
   if (!(o.tolerance >= 0) || !std::isfinite(o.tolerance)) throw InvalidMeasurement("suggest: tolerance must be finite and >= 0");
+  if (!(o.clearance >= 0) || !std::isfinite(o.clearance)) throw InvalidMeasurement("suggest: clearance must be finite and >= 0");
+  if (r.resolution < 4 || r.resolution > (1 << 21) || r.cloud.n() != r.resolution)
+    throw InvalidMeasurement("suggest: the result's resolution (" + std::to_string(r.resolution) +
+                             ") does not match its cloud's (" + std::to_string(r.cloud.n()) + ")");
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    const Motion<double>& g = candidates[i];
+    if (!std::isfinite(g.dx) || !std::isfinite(g.dy) || !std::isfinite(g.dtheta))
+      throw InvalidMeasurement("suggest: candidates[" + std::to_string(i) + "] has a non-finite value");
+  }
   SuggestResult out;
   // The heaviest components, each with its estimate and a spread of voxel centres.
   std::vector<int> order(r.estimates.size());

@@ -218,6 +218,14 @@ TEST(Suggest, BadInput) {
   EXPECT_THROW(L.suggest_next(Result{}, default_candidates()), InvalidMeasurement);
   const Result r = two_hypotheses(L, {1, 1, 0}, {3, 1, -kPi}, 64);
   EXPECT_THROW(L.suggest_next(r, {}), InvalidMeasurement);
+  EXPECT_THROW(L.suggest_next(r, {{0, 0, 0.5}, {NAN, 0, 0}}), InvalidMeasurement);
+  EXPECT_THROW(L.suggest_next(r, {{INFINITY, 0, 0}}), InvalidMeasurement);
+  Result other = r;
+  other.resolution = 128;  // the cloud is of n = 64: its voxel indices mean other boxes
+  EXPECT_THROW(L.suggest_next(other, default_candidates()), InvalidMeasurement);
+  SuggestOptions so;
+  so.clearance = NAN;
+  EXPECT_THROW(L.suggest_next(r, default_candidates(), so), InvalidMeasurement);
 }
 
 }  // namespace
