@@ -1,4 +1,5 @@
-// Python bindings (adapters only): Workspace, readings as arrays, localize() with the GIL released.
+// Python bindings (adapters only): Workspace, readings as arrays, localize() and suggest() with the
+// GIL released.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -69,6 +70,53 @@ PyResult run_localize(const fdml::Localizer& L, const py::object& measurements, 
     out.r = L.localize(rs, o);
   }
   out.box = L.workspace().bbox();
+  return out;
+}
+
+py::dict run_suggest(const fdml::Localizer& L, const PyResult& p, const py::object& measurements, const py::object& candidates,
+                     double tolerance, int top) {
+  const fdml::BBox2 box = L.workspace().bbox();
+  if (p.box.xmin != box.xmin || p.box.xmax != box.xmax || p.box.ymin != box.ymin || p.box.ymax != box.ymax)
+    throw fdml::InvalidMeasurement("suggest: the result comes from another map");
+  fdml::SuggestOptions so;
+  so.tolerance = tolerance;
+  so.measured = readings_from(measurements);
+  std::vector<fdml::Motion<double>> cands;
+  if (candidates.is_none()) {
+    cands = fdml::default_candidates();
+  } else {
+    const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(candidates);
+    if (!a || a.ndim() != 2 || a.shape(1) != 3)
+      throw fdml::InvalidMeasurement("suggest: candidates must be a (c, 3) array of [dx, dy, dtheta]");
+    auto v = a.unchecked<2>();
+    for (py::ssize_t i = 0; i < v.shape(0); ++i) cands.push_back({v(i, 0), v(i, 1), v(i, 2)});
+  }
+  fdml::SuggestResult sr;
+  {
+    py::gil_scoped_release release;
+    sr = L.suggest_next(p.r, cands, so);
+  }
+  py::list ranked;
+  for (std::size_t i = 0; i < sr.ranked.size() && static_cast<int>(i) < top; ++i) {
+    const fdml::Suggestion& g = sr.ranked[i];
+    py::array_t<double> pred({static_cast<py::ssize_t>(g.predicted.size()), py::ssize_t{3}});
+    auto v = pred.mutable_unchecked<2>();
+    for (std::size_t c = 0; c < g.predicted.size(); ++c)
+      for (int k = 0; k < 3; ++k) v(c, k) = g.predicted[c][k];
+    py::dict d;
+    d["motion"] = py::make_tuple(g.motion.dx, g.motion.dy, g.motion.dtheta);
+    d["expected_components"] = g.expected_components;
+    d["entropy_bits"] = g.entropy_bits;
+    d["groups"] = g.groups;
+    d["predicted"] = pred;
+    ranked.append(d);
+  }
+  py::dict out;
+  out["suggestions"] = ranked;
+  out["considered"] = sr.components;
+  out["separable"] = sr.separable;
+  out["inseparable"] = sr.inseparable;
+  out["time_ms"] = sr.time_ms;
   return out;
 }
 
@@ -207,6 +255,13 @@ PYBIND11_MODULE(fdml, m) {
            py::arg("motion_tolerance_xy") = 0.0, py::arg("motion_tolerance_theta") = 0.0,
            py::arg("time_budget_ms") = 60000.0, py::arg("memory_budget_mib") = 2048.0,
            "Every pose consistent with the readings; the GIL is released while it runs")
+      .def("suggest", &run_suggest, py::arg("result"), py::arg("measurements"), py::arg("candidates") = py::none(),
+           py::arg("tolerance") = 0.0, py::arg("top") = 10,
+           "Ranks next motions (default: turns by k*pi/12, moves of +-0.1, +-0.25 m; or a (c, 3) array) by the "
+           "expected number of components their reading leaves, as `fdml suggest` does. `measurements`: the "
+           "readings that gave `result`. Returns a dict: suggestions (motion, expected_components, entropy_bits, "
+           "groups, predicted: (m, 3) reading / min / max per considered estimate), considered, separable, "
+           "inseparable, time_ms")
       .def("predict", [](const fdml::Localizer& L, double x, double y, double theta, double dx, double dy, double dtheta) {
         return L.predicted_reading({x, y, theta}, {dx, dy, dtheta});
       }, py::arg("x"), py::arg("y"), py::arg("theta"), py::arg("dx") = 0.0, py::arg("dy") = 0.0, py::arg("dtheta") = 0.0,

@@ -87,3 +87,33 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
     assert fdml.Localizer(ws).exact_map
     with pytest.raises(fdml.InvalidWorkspace):
         fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), map_tolerance=50.0)
+
+
+def test_suggest_ranks_motions_that_tell_the_components_apart():
+    ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
+    loc = fdml.Localizer(ws)
+    truth = (0.8825, 0.3716, -1.5744)
+    ms = readings(ws, truth, k=2)
+    r = loc.localize(ms, resolution=96)
+    assert r.status == "ambiguous"
+    s = loc.suggest(r, ms, top=5)
+    assert len(s["suggestions"]) == 5 and s["separable"]
+    scores = [g["expected_components"] for g in s["suggestions"]]
+    assert scores == sorted(scores) and 1.0 <= scores[0] < r.components
+    for g in s["suggestions"]:
+        assert g["predicted"].shape == (len(s["considered"]), 3)
+        assert (g["predicted"][:, 1] <= g["predicted"][:, 2]).all()
+        assert tuple(g["motion"]) not in [(0.0, 0.0, 0.0), (0.0, 0.0, math.pi / 4)]
+    # Taking the top suggestion keeps the truth among the estimates' components and narrows them.
+    dx, dy, dth = s["suggestions"][0]["motion"]
+    more = np.vstack([ms, [dx, dy, dth, loc.predict(*truth, dx, dy, dth)]])
+    assert loc.localize(more, resolution=96).components < r.components
+    only = loc.suggest(r, ms, candidates=np.array([[0.0, 0.0, 0.0]]))
+    assert only["suggestions"] == [] and only["inseparable"] == [] and not only["separable"]
+    with pytest.raises(fdml.InvalidMeasurement, match=r"\(c, 3\)"):
+        loc.suggest(r, ms, candidates=np.zeros((2, 2)))
+    with pytest.raises(fdml.InvalidMeasurement, match="non-finite"):
+        loc.suggest(r, ms, candidates=np.array([[math.nan, 0.0, 0.0]]))
+    other = fdml.Localizer(fdml.Workspace.load(os.path.join(DATA, "square_room_2m.poly")))
+    with pytest.raises(fdml.InvalidMeasurement, match="another map"):
+        other.suggest(r, ms)
