@@ -117,6 +117,7 @@ py::dict run_suggest(const fdml::Localizer& L, const PyResult& p, const py::obje
   out["separable"] = sr.separable;
   out["inseparable"] = sr.inseparable;
   out["time_ms"] = sr.time_ms;
+  if (sr.ranked.empty()) out["message"] = "no candidate motion is new and keeps the sensor inside the map";
   return out;
 }
 
@@ -261,7 +262,7 @@ PYBIND11_MODULE(fdml, m) {
            "expected number of components their reading leaves, as `fdml suggest` does. `measurements`: the "
            "readings that gave `result`. Returns a dict: suggestions (motion, expected_components, entropy_bits, "
            "groups, predicted: (m, 3) reading / min / max per considered estimate), considered, separable, "
-           "inseparable, time_ms")
+           "inseparable, time_ms, and a message when no candidate is usable")
       .def("predict", [](const fdml::Localizer& L, double x, double y, double theta, double dx, double dy, double dtheta) {
         return L.predicted_reading({x, y, theta}, {dx, dy, dtheta});
       }, py::arg("x"), py::arg("y"), py::arg("theta"), py::arg("dx") = 0.0, py::arg("dy") = 0.0, py::arg("dtheta") = 0.0,

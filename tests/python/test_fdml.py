@@ -110,6 +110,7 @@ def test_suggest_ranks_motions_that_tell_the_components_apart():
     assert loc.localize(more, resolution=96).components < r.components
     only = loc.suggest(r, ms, candidates=np.array([[0.0, 0.0, 0.0]]))
     assert only["suggestions"] == [] and only["inseparable"] == [] and not only["separable"]
+    assert "no candidate" in only["message"] and "message" not in s
     with pytest.raises(fdml.InvalidMeasurement, match=r"\(c, 3\)"):
         loc.suggest(r, ms, candidates=np.zeros((2, 2)))
     with pytest.raises(fdml.InvalidMeasurement, match="non-finite"):
