@@ -409,7 +409,7 @@ int main(int argc, char** argv) {
       j["separable"] = sr.separable;
       j["inseparable"] = sr.inseparable;
       j["time_ms"] = sr.time_ms;
-      if (sr.ranked.empty()) j["message"] = "no candidate motion is new and keeps the sensor inside the map";
+      if (!sr.message.empty()) j["message"] = sr.message;
       j["suggestions"] = nlohmann::json::array();
       for (std::size_t i = 0; i < sr.ranked.size() && static_cast<int>(i) < sug_top; ++i) {
         const Suggestion& g = sr.ranked[i];

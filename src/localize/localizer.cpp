@@ -170,11 +170,14 @@ struct Localizer::Impl {
 
 namespace {
 
+void check_resolution(int n) {
+  if (n < 4 || n > (1 << 21)) throw InvalidMeasurement("resolution: " + std::to_string(n) + " is out of range [4, 2097152]");
+}
+
 void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
   if (rs.empty()) throw InvalidMeasurement("measurements: the set is empty (at least one reading is needed)");
   if (rs.size() > 32) throw InvalidMeasurement("measurements: at most 32 readings are supported");
-  if (o.resolution < 4 || o.resolution > (1 << 21))
-    throw InvalidMeasurement("resolution: " + std::to_string(o.resolution) + " is out of range [4, 2097152]");
+  check_resolution(o.resolution);
   auto bad = [](double v) { return !std::isfinite(v); };
   if (bad(o.tolerance) || o.tolerance < 0) throw InvalidMeasurement("tolerance: must be finite and ≥ 0");
   if (bad(o.relative_tolerance) || o.relative_tolerance < 0)
@@ -443,7 +446,8 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   if (candidates.empty()) throw InvalidMeasurement("suggest: no candidate motions");
   if (!(o.tolerance >= 0) || !std::isfinite(o.tolerance)) throw InvalidMeasurement("suggest: tolerance must be finite and >= 0");
   if (!(o.clearance >= 0) || !std::isfinite(o.clearance)) throw InvalidMeasurement("suggest: clearance must be finite and >= 0");
-  if (r.resolution < 4 || r.resolution > (1 << 21) || r.cloud.n() != r.resolution)
+  check_resolution(r.resolution);
+  if (r.cloud.n() != r.resolution)
     throw InvalidMeasurement("suggest: the result's resolution (" + std::to_string(r.resolution) +
                              ") does not match its cloud's (" + std::to_string(r.cloud.n()) + ")");
   for (std::size_t i = 0; i < candidates.size(); ++i) {
@@ -778,6 +782,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     out.inseparable.push_back(std::move(set));
   }
   // Something can still be split unless every considered component is in one inseparable set.
+  if (out.ranked.empty()) out.message = "no candidate motion is new and keeps the sensor inside the map";
   out.separable = m > 1 && !out.ranked.empty() &&
                   !(out.inseparable.size() == 1 && static_cast<int>(out.inseparable[0].size()) == m);
   out.time_ms = ms_since(t0);

@@ -117,7 +117,7 @@ py::dict run_suggest(const fdml::Localizer& L, const PyResult& p, const py::obje
   out["separable"] = sr.separable;
   out["inseparable"] = sr.inseparable;
   out["time_ms"] = sr.time_ms;
-  if (sr.ranked.empty()) out["message"] = "no candidate motion is new and keeps the sensor inside the map";
+  if (!sr.message.empty()) out["message"] = sr.message;
   return out;
 }
 

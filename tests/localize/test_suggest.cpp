@@ -133,12 +133,14 @@ TEST(Suggest, WithoutAUsableCandidateNothingIsClaimed) {
   EXPECT_TRUE(s.ranked.empty());
   EXPECT_TRUE(s.inseparable.empty()) << "no candidate was tried, so no symmetry is known";
   EXPECT_FALSE(s.separable);
+  EXPECT_NE(s.message.find("no candidate"), std::string::npos);
   // One usable candidate that cannot tell them apart (the half turn maps it onto itself) makes
   // them inseparable, in ascending order.
   const SuggestResult t = L.suggest_next(r, {{0, 0, kPi / 2}, {0, 0, -kPi / 2}}, so);
   ASSERT_EQ(t.ranked.size(), 1u);
   ASSERT_EQ(t.inseparable.size(), 1u);
   EXPECT_EQ(t.inseparable[0], (std::vector<int>{0, 1}));
+  EXPECT_TRUE(t.message.empty());
 }
 
 TEST(Suggest, ClosedLoopReachesUniqueWithTheTruthInTheCloud) {

@@ -143,6 +143,7 @@ struct SuggestResult {
   std::vector<std::vector<int>> inseparable;
   /// Whether some candidate splits the components considered (false: only twins remain).
   bool separable = false;
+  std::string message;  ///< why `ranked` is empty, when it is
   double time_ms = 0;
 };
 
