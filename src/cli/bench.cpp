@@ -307,11 +307,13 @@ struct ActiveRun {
 enum class Policy { Fixed, Active, Oracle };
 const char* to_string(Policy p) { return p == Policy::Fixed ? "fixed" : p == Policy::Active ? "active" : "oracle"; }
 
-ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy policy, int n, int max_readings) {
+ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy policy, int n, int subdivision,
+                     int max_readings) {
   ActiveRun run;
   std::vector<Measurement> rs;
   LocalizeOptions o;
   o.resolution = n;
+  o.subdivision = subdivision;
   const Grid g(L.map().outer().bbox(), n);
   auto add = [&](const Motion<double>& m) {
     Measurement x;
@@ -364,9 +366,10 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
   }
 }
 
-int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed, int max_readings, bool oracle,
-               const std::string& csv) {
-  std::printf("active localization, n = %d, %d trials per scene, at most %d readings\n", n, trials, max_readings);
+int run_active(const std::string& scenes, int n, int subdivision, int trials, std::uint64_t seed, int max_readings,
+               bool oracle, const std::string& csv) {
+  std::printf("active localization, n = %d, subdivision %d, %d trials per scene, at most %d readings\n", n, subdivision,
+              trials, max_readings);
   std::printf("%-11s %-7s %7s %7s %7s %6s %6s %8s %11s %11s   readings: 2 3 4 5 6 7 8 >8\n", "scene", "policy",
               "median", "mean", "success", "unique", "twins", "truth", "suggest_ms", "suggest_max");
   std::ofstream out;
@@ -384,7 +387,7 @@ int run_active(const std::string& scenes, int n, int trials, std::uint64_t seed,
       int hist[8] = {0};
       for (int t = 0; t < trials; ++t) {
         const std::uint64_t s = seed * 7919 + static_cast<std::uint64_t>(t);
-        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, n, max_readings);
+        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, n, subdivision, max_readings);
         const bool done = run.unique || run.twins;
         counts.push_back(done ? run.readings : max_readings + 1);
         unique += run.unique;
@@ -434,6 +437,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_flag("--active", active, "closed-loop active localization vs the fixed pi/4 schedule");
   app.add_option("--max-readings", max_readings, "--active: give up after this many readings");
   bool oracle = false;
+  int subdivision = 1;
+  app.add_option("--subdivide", subdivision, "--active: localize with sub-voxels (LocalizeOptions::subdivision)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
   std::string replot;
   app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
@@ -451,7 +456,7 @@ int run_bench(int, const std::vector<std::string>& args) {
     const bool default_scenes = scenes == "square-room,lab,floor-plan,random";
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
     return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, default_res ? 128 : std::stoi(resolutions),
-                      trials == 100 ? 30 : trials, seed, max_readings, oracle, csv);
+                      subdivision, trials == 100 ? 30 : trials, seed, max_readings, oracle, csv);
   }
   if (speed) {
     const bool default_res = resolutions == "50,75,100,125,150,175,200";

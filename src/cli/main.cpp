@@ -202,7 +202,7 @@ int main(int argc, char** argv) {
   // localize
   auto* loc = app.add_subcommand("localize", "find every pose consistent with the readings");
   std::string map, meas_file, mode = "certified", cloud_file;
-  int resolution = 200, max_outliers = 0;
+  int resolution = 200, max_outliers = 0, subdivision = 1;
   bool as_json = false, no_timings = false;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
@@ -213,6 +213,7 @@ int main(int argc, char** argv) {
   loc->add_option("--measurements", meas_file, "measurement JSON")->required();
   loc->add_option("--resolution", resolution, "grid cells per axis");
   loc->add_option("--mode", mode, "certified | heuristic");
+  loc->add_option("--subdivide", subdivision, "certified: keep a voxel only if one of its S^3 sub-voxels fits every reading (1-8)");
   std::string device = "cpu";
   loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
@@ -272,13 +273,14 @@ int main(int argc, char** argv) {
   // suggest
   auto* sug = app.add_subcommand("suggest", "rank next motions by how well they tell the remaining poses apart (JSON)");
   std::string sug_map, sug_meas, sug_cands, sug_seed;
-  int sug_n = 128, sug_top = 10;
+  int sug_n = 128, sug_top = 10, sug_sub = 1;
   double sug_tol = 0;
   sug->add_option("--map", sug_map, "map file or bundled scene name")->required();
   sug->add_option("--measurements", sug_meas, "measurement JSON (the readings so far)")->required();
   sug->add_option("--resolution", sug_n, "grid cells per axis");
   sug->add_option("--candidates", sug_cands, "motions 'dx,dy,dtheta;dx,dy,dtheta;...' (default: turns by k*pi/12, moves of +-0.1, +-0.25 m)");
   sug->add_option("--top", sug_top, "how many ranked motions to print");
+  sug->add_option("--subdivide", sug_sub, "localize with sub-voxels, as fdml localize --subdivide");
   sug->add_option("--map-tolerance", sug_tol, "walls may be off by up to this (m)");
   sug->add_option("--map-seed", sug_seed, "occupancy grids: x,y of a free point");
 
@@ -313,6 +315,7 @@ int main(int argc, char** argv) {
       else if (device != "cpu") throw InvalidMeasurement("--device: unknown device '" + device + "' (expected cpu or opencl)");
       o.resolution = resolution;
       o.max_outliers = max_outliers;
+      o.subdivision = subdivision;
       o.relative_tolerance = rel_tol;
       o.motion_tolerance_xy = mtol_xy;
       o.motion_tolerance_theta = mtol_th;
@@ -383,6 +386,7 @@ int main(int argc, char** argv) {
       Localizer L(load_map_cli(sug_map, sug_tol, sug_seed));
       LocalizeOptions o = options_for(set);
       o.resolution = sug_n;
+      o.subdivision = sug_sub;
       const Result r = L.localize(set.measurements, o);
       if (r.status == Status::Inconsistent || r.status == Status::BudgetExceeded) {
         std::cout << nlohmann::json{{"status", to_string(r.status)}, {"suggestions", nlohmann::json::array()}}.dump() << "\n";

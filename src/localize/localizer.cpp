@@ -201,6 +201,12 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
       if (m.distance <= 0) throw InvalidMeasurement(where + ".distance: must be > 0");
     }
   }
+  if (o.subdivision < 1 || o.subdivision > 8)
+    throw InvalidMeasurement("subdivision: " + std::to_string(o.subdivision) + " is out of range [1, 8]");
+  if (static_cast<long>(o.resolution) * o.subdivision > (1 << 21))
+    throw InvalidMeasurement("subdivision: resolution × subdivision exceeds 2097152");
+  if (o.mode == Mode::Heuristic && o.subdivision > 1)
+    throw InvalidMeasurement("mode: 'heuristic' samples corners of the voxels themselves (subdivision is certified only)");
   if (o.device == Device::OpenCl && o.mode != Mode::Heuristic)
     throw InvalidMeasurement("device: OpenCL runs the heuristic mode's corner sampling only (use --mode heuristic)");
   if (o.mode == Mode::Heuristic && (o.max_outliers > 0 || o.motion_tolerance_xy > 0 || o.motion_tolerance_theta > 0))
@@ -245,7 +251,8 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const double budget = o.memory_budget_mib * 1024 * 1024;
   const double fixed = o.mode == Mode::Heuristic
                            ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
-                           : (impl_->map.exact() ? 1 : 2) * CellMask::bytes_needed(n) + 64.0 * n * rs.size() * (std::log2(n) + 4);
+                           : (impl_->map.exact() ? 1 : 2) * CellMask::bytes_needed(n * o.subdivision) +
+                                 64.0 * n * o.subdivision * rs.size() * (std::log2(n * o.subdivision) + 4);
   if (fixed > budget)
     throw ResourceLimit("resolution " + std::to_string(n) + " needs " + std::to_string(static_cast<long>(fixed / 1048576)) +
                         " MiB for its tables, over the memory budget of " +
@@ -283,14 +290,28 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     over_budget = hs.budget_exceeded;
     why = "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded";
   } else {
-    const detail::Problem p = impl_->problem(rs, o, *gd);
+    // The grid of s·n nests in the grid of n: fine cell s·i + a lies in coarse cell i.
+    const int s = o.subdivision;
+    LocalizeOptions fine = o;
+    fine.resolution = n * s;
+    const auto fine_grid = s == 1 ? gd : impl_->grid_for(n * s);
+    const detail::Problem p = impl_->problem(rs, fine, *fine_grid);
     res.timing.setup_ms = ms_since(t0);
     const auto t1 = Clock::now();
     detail::RefineLimits lim;
     lim.max_voxels = static_cast<std::uint64_t>((budget - fixed) / kBytesPerVoxel);
     lim.deadline = deadline;
     detail::RefineStats st;
-    res.cloud = VoxelCloud(n, detail::refine(p, lim, st));
+    std::vector<std::uint64_t> keys = detail::refine(p, lim, st);
+    if (s > 1) {
+      for (std::uint64_t& key : keys) {
+        const VoxelIndex v = VoxelCloud::index_of(key);
+        key = VoxelCloud::key_of(v.i / s, v.j / s, v.k / s);
+      }
+      std::sort(keys.begin(), keys.end());
+      keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    }
+    res.cloud = VoxelCloud(n, std::move(keys));
     res.boxes_classified = st.boxes;
     res.timing.classify_ms = ms_since(t1);
     over_budget = st.budget_exceeded;

@@ -85,6 +85,38 @@ TEST(Cli, SimulateThenLocalizeFollowsTheContract) {
   EXPECT_TRUE(found) << "the truth is not in the exported cloud";
 }
 
+TEST(Cli, SubdivideKeepsTheTruthWithFewerVoxels) {
+  const CliRun sim = run_cli("simulate --map checkpoint --seed 3 --k 3");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const std::string mf = write_temp("sub.json", sim.out);
+  const auto truth = nlohmann::json::parse(sim.out)["truth"];
+  std::size_t plain = 0;
+  for (const int s : {1, 2}) {
+    const std::string cf = ::testing::TempDir() + "/sub" + std::to_string(s) + ".txt";
+    const CliRun loc = run_cli("localize --map checkpoint --measurements " + mf + " --resolution 64 --json --subdivide " +
+                               std::to_string(s) + " --cloud " + cf);
+    ASSERT_EQ(loc.code, 0) << loc.err;
+    const auto j = nlohmann::json::parse(loc.out);
+    EXPECT_EQ(j["resolution"], 64);
+    const std::size_t voxels = j["cloud_voxels"];
+    if (s == 1) plain = voxels;
+    else EXPECT_LT(voxels, plain);
+    std::ifstream f(cf);
+    std::string line;
+    bool found = false;
+    while (std::getline(f, line)) {
+      if (line[0] == '#') continue;
+      std::istringstream ls(line);
+      std::array<double, 6> b;
+      for (double& v : b) ASSERT_TRUE(ls >> v) << line;
+      const double tx = truth[0], ty = truth[1], tt = truth[2];
+      found = found || (b[0] <= tx && tx <= b[1] && b[2] <= ty && ty <= b[3] && b[4] <= tt && tt <= b[5]);
+    }
+    EXPECT_TRUE(found) << "subdivision " << s;
+  }
+  expect_one_line_error(run_cli("localize --map checkpoint --measurements " + mf + " --subdivide 9"), "subdivision");
+}
+
 TEST(Cli, SimulateFromAPose) {
   const CliRun sim = run_cli("simulate --map square-room --pose 0.5,1,0 --k 2 --step 3.141592653589793");
   ASSERT_EQ(sim.code, 0) << sim.err;

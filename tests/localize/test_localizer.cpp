@@ -113,6 +113,17 @@ TEST_F(LabTest, BadQueriesAreRejected) {
   ms[1].distance = 1;
   o.tolerance = -0.1;
   EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  o.tolerance = 0;
+  for (const int s : {0, -2, 9}) {
+    o.subdivision = s;
+    EXPECT_THROW(L.localize(ms, o), InvalidMeasurement) << s;
+  }
+  o.subdivision = 2;
+  o.resolution = 1 << 21;
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  o.resolution = 64;
+  o.mode = Mode::Heuristic;
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
 }
 
 TEST_F(LabTest, RelativeToleranceIsCertified) {

@@ -35,6 +35,22 @@ def test_localize_from_file_finds_the_truth():
     assert r.losses[0] < 1e-3
 
 
+def test_subdivision_keeps_the_truth_in_a_smaller_cloud():
+    ws = fdml.Workspace.load(os.path.join(DATA, "checkpoint.poly"))
+    loc = fdml.Localizer(ws)
+    sizes = []
+    for s in (1, 2):
+        r = loc.localize(readings(ws, (3.0, 2.0, 0.4), k=3), resolution=64, subdivision=s)
+        c = r.cloud
+        inside = ((c[:, 0] <= 3.0) & (3.0 <= c[:, 1]) & (c[:, 2] <= 2.0) & (2.0 <= c[:, 3]) &
+                  (c[:, 4] <= 0.4) & (0.4 <= c[:, 5]))
+        assert inside.any()
+        sizes.append(c.shape[0])
+    assert sizes[1] < sizes[0]
+    with pytest.raises(Exception, match="subdivision"):
+        loc.localize(readings(ws, (3.0, 2.0, 0.4), k=3), resolution=64, subdivision=0)
+
+
 def test_workspace_from_numpy_rings_with_a_hole():
     outer = np.array([[0, 0], [4, 0], [4, 3], [0, 3]], dtype=float)
     hole = np.array([[1, 1], [2, 1], [2, 2], [1, 2]], dtype=float)

@@ -32,6 +32,7 @@ struct Scene {
 
 struct Stats {
   long trials = 0, adversarial = 0;
+  long voxels = 0, plain_voxels = 0, outside_plain = 0;  // subdivided runs against the plain cloud
   std::map<int, std::vector<double>> fraction;  // per k: cloud voxels / n³
   std::map<int, std::vector<int>> components;
 };
@@ -56,7 +57,8 @@ bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
   return false;
 }
 
-void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool adversarial, Stats& st) {
+void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool adversarial, Stats& st,
+               int subdivision = 1) {
   Pose<double> q;
   double behind = 0;
   if (adversarial) {
@@ -88,13 +90,24 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
   LocalizeOptions o;
   o.resolution = resolution_for(k);
   o.tolerance = sigma;
+  o.subdivision = subdivision;
   const Result r = s.localizer.localize(ms, o);
   ASSERT_NE(r.status, Status::BudgetExceeded);
   const Grid g(s.w.bbox(), o.resolution);
   const int i = g.cell_x(q.x), j = g.cell_y(q.y), kk = g.cell_theta(q.theta);
   ASSERT_TRUE(r.cloud.contains(i, j, kk)) << s.w.name() << " pose " << q.x << " " << q.y << " " << q.theta << " k=" << k
                                           << " noise " << sigma << " translate " << translate << " adversarial "
-                                          << adversarial;
+                                          << adversarial << " subdivision " << subdivision;
+  if (subdivision > 1) {
+    o.subdivision = 1;
+    const VoxelCloud plain = s.localizer.localize(ms, o).cloud;
+    st.voxels += static_cast<long>(r.cloud.size());
+    st.plain_voxels += static_cast<long>(plain.size());
+    for (const std::uint64_t key : r.cloud.keys()) {
+      const VoxelIndex v = VoxelCloud::index_of(key);
+      st.outside_plain += !plain.contains(v.i, v.j, v.k);
+    }
+  }
   ++st.trials;
   st.adversarial += adversarial;
   const double n3 = std::pow(static_cast<double>(o.resolution), 3);
@@ -140,6 +153,33 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
   const auto& f6 = st.fraction[6];
   EXPECT_LT(f6[f6.size() / 2], 1e-4);
   EXPECT_LT(f6.back(), 5e-3);
+}
+
+// Sub-voxels check the readings jointly inside a voxel: still complete, and a tighter cloud.
+TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
+  std::vector<Workspace> ws;
+  for (const std::string& f : test::shipped_maps()) ws.push_back(read_poly(test::map_path(f)));
+  SceneOptions so;
+  so.vertices = 40;
+  so.holes = 3;
+  ws.push_back(generate_scene(205, so));
+  Stats st;
+  Rng rng(77);
+  for (const Workspace& w : ws) {
+    const Scene s(w);
+    for (int k : {2, 3, 6})
+      for (int variant = 0; variant < 8; ++variant)
+        for (int rep = 0; rep < test::scaled(3); ++rep) {
+          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, 2 + rep % 2);
+          if (HasFatalFailure()) return;
+        }
+  }
+  std::printf("%ld trials: %ld voxels subdivided, %ld plain, %ld outside the plain cloud\n", st.trials, st.voxels,
+              st.plain_voxels, st.outside_plain);
+  EXPECT_GE(st.trials, test::scaled(150));
+  EXPECT_LT(static_cast<double>(st.voxels), 0.9 * static_cast<double>(st.plain_voxels));
+  // Both clouds are certified; the sub-voxels see the same walls through tighter fans.
+  EXPECT_LE(st.outside_plain, st.voxels / 1000);
 }
 
 }  // namespace

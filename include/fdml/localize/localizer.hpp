@@ -55,6 +55,11 @@ struct LocalizeOptions {
   double motion_tolerance_xy = 0;  ///< δxy: bound on each motion's translation error (metres)
   double motion_tolerance_theta = 0;  ///< δθ: bound on each motion's rotation error (radians)
   bool prune_edges = true;         ///< prune inherited edge lists (DESIGN §3); off for tests
+  /// Certified: classify on the grid of subdivision·n cells and keep a voxel of n only when one
+  /// of its subdivision³ sub-voxels survives. Each test holds for a whole box, so a voxel that
+  /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
+  /// dropped; the cloud stays certified. 1: the plain classification.
+  int subdivision = 1;
   int refine_estimates = 32;       ///< refine this many best components by local least squares
   double time_budget_ms = 60000;   ///< then status BudgetExceeded
   double memory_budget_mib = 2048; ///< for the cloud and the per-resolution tables
