@@ -550,7 +550,8 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     for (int c = 0; c < m; ++c) {
       // Hypotheses (one ray each per candidate) go to the likely components; every component
       // keeps its estimate.
-      const auto hypotheses = static_cast<std::size_t>(std::min<double>(per, std::round(per * m * weight[c])));
+      const double shared = std::min<double>(std::max(1, o.max_hypotheses), static_cast<double>(per) * m);
+      const auto hypotheses = static_cast<std::size_t>(std::min<double>(per, std::round(shared * weight[c])));
       const std::size_t stride = std::max<std::size_t>(1, members[c].size() / per);
       for (std::size_t t = 0; t < members[c].size() && voxels[c].size() <= per; t += stride) {
         const VoxelIndex idx = VoxelCloud::index_of(r.cloud.keys()[members[c][t]]);

@@ -104,6 +104,9 @@ struct SuggestOptions {
   /// the truth in proportion to the component's prior weight.
   int samples_per_component = 8;
   int max_components = 160;        ///< the heaviest components considered
+  /// Voxel-centre hypotheses shared by the components in proportion to their prior weight (each
+  /// costs a ray per candidate; bench/RESULTS.md has what 500 changed against 8 per component).
+  int max_hypotheses = 500;
   /// Voxel acceptance sets per suggestion, shared evenly by the kept candidates and the components
   /// (at most 1 + samples_per_component each). When there are fewer than one per component and
   /// candidate, the likeliest components get the voxel nearest their estimate and the others none.
