@@ -40,6 +40,33 @@ std::string write_temp(const std::string& name, const std::string& text) {
   return p;
 }
 
+// A cloud file (DESIGN §7): its header, how many voxels, and whether one holds the pose.
+struct CloudFile {
+  bool header = false, holds = false;
+  std::size_t voxels = 0;
+};
+
+CloudFile read_cloud(const std::string& path, double x, double y, double theta) {
+  CloudFile c;
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line)) {
+    if (line[0] == '#') {
+      c.header = true;
+      continue;
+    }
+    std::istringstream ls(line);
+    std::array<double, 6> b;
+    for (double& v : b) {
+      ls >> v;
+      EXPECT_TRUE(ls) << line;
+    }
+    ++c.voxels;
+    c.holds = c.holds || (b[0] <= x && x <= b[1] && b[2] <= y && y <= b[3] && b[4] <= theta && theta <= b[5]);
+  }
+  return c;
+}
+
 void expect_one_line_error(const CliRun& r, const std::string& fragment) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find(fragment), std::string::npos) << "'" << fragment << "' not in: " << r.err;
@@ -64,25 +91,10 @@ TEST(Cli, SimulateThenLocalizeFollowsTheContract) {
   ASSERT_GE(j["estimates"].size(), 1u);
   for (const char* key : {"x", "y", "theta", "loss", "voxels"}) EXPECT_TRUE(j["estimates"][0].contains(key)) << key;
   // The cloud file holds the truth and has the documented format.
-  std::ifstream f(cf);
-  std::string line;
-  std::size_t voxels = 0;
-  bool found = false, header = false;
-  const double tx = m["truth"][0], ty = m["truth"][1], tt = m["truth"][2];
-  while (std::getline(f, line)) {
-    if (line[0] == '#') {
-      header = true;
-      continue;
-    }
-    std::istringstream ls(line);
-    std::array<double, 6> b;
-    for (double& v : b) ASSERT_TRUE(ls >> v) << line;
-    ++voxels;
-    found = found || (b[0] <= tx && tx <= b[1] && b[2] <= ty && ty <= b[3] && b[4] <= tt && tt <= b[5]);
-  }
-  EXPECT_TRUE(header);
-  EXPECT_EQ(voxels, j["cloud_voxels"].get<std::size_t>());
-  EXPECT_TRUE(found) << "the truth is not in the exported cloud";
+  const CloudFile c = read_cloud(cf, m["truth"][0], m["truth"][1], m["truth"][2]);
+  EXPECT_TRUE(c.header);
+  EXPECT_EQ(c.voxels, j["cloud_voxels"].get<std::size_t>());
+  EXPECT_TRUE(c.holds) << "the truth is not in the exported cloud";
 }
 
 TEST(Cli, SubdivideKeepsTheTruthWithFewerVoxels) {
@@ -101,18 +113,7 @@ TEST(Cli, SubdivideKeepsTheTruthWithFewerVoxels) {
     const std::size_t voxels = j["cloud_voxels"];
     if (s == 1) plain = voxels;
     else EXPECT_LT(voxels, plain);
-    std::ifstream f(cf);
-    std::string line;
-    bool found = false;
-    while (std::getline(f, line)) {
-      if (line[0] == '#') continue;
-      std::istringstream ls(line);
-      std::array<double, 6> b;
-      for (double& v : b) ASSERT_TRUE(ls >> v) << line;
-      const double tx = truth[0], ty = truth[1], tt = truth[2];
-      found = found || (b[0] <= tx && tx <= b[1] && b[2] <= ty && ty <= b[3] && b[4] <= tt && tt <= b[5]);
-    }
-    EXPECT_TRUE(found) << "subdivision " << s;
+    EXPECT_TRUE(read_cloud(cf, truth[0], truth[1], truth[2]).holds) << "subdivision " << s;
   }
   expect_one_line_error(run_cli("localize --map checkpoint --measurements " + mf + " --subdivide 9"), "subdivision");
 }

@@ -19,6 +19,13 @@ def readings(ws, pose, k=6):
     return np.array(rows)
 
 
+def holds(cloud, pose):
+    """Whether some voxel box [xmin, xmax, ymin, ymax, tmin, tmax] of the cloud holds the pose."""
+    x, y, t = pose
+    return ((cloud[:, 0] <= x) & (x <= cloud[:, 1]) & (cloud[:, 2] <= y) & (y <= cloud[:, 3]) &
+            (cloud[:, 4] <= t) & (t <= cloud[:, 5])).any()
+
+
 def test_localize_from_file_finds_the_truth():
     ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
     truth = (0.8825, 0.3716, -1.5744)
@@ -29,9 +36,7 @@ def test_localize_from_file_finds_the_truth():
     assert abs(est[0, 0] - truth[0]) < 0.05 and abs(est[0, 1] - truth[1]) < 0.05
     cloud = r.cloud
     assert cloud.shape[1] == 6 and cloud.shape[0] == sum(r.voxels)
-    inside = ((cloud[:, 0] <= truth[0]) & (truth[0] <= cloud[:, 1]) & (cloud[:, 2] <= truth[1]) &
-              (truth[1] <= cloud[:, 3]) & (cloud[:, 4] <= truth[2]) & (truth[2] <= cloud[:, 5]))
-    assert inside.any()
+    assert holds(cloud, truth)
     assert r.losses[0] < 1e-3
 
 
@@ -41,11 +46,8 @@ def test_subdivision_keeps_the_truth_in_a_smaller_cloud():
     sizes = []
     for s in (1, 2):
         r = loc.localize(readings(ws, (3.0, 2.0, 0.4), k=3), resolution=64, subdivision=s)
-        c = r.cloud
-        inside = ((c[:, 0] <= 3.0) & (3.0 <= c[:, 1]) & (c[:, 2] <= 2.0) & (2.0 <= c[:, 3]) &
-                  (c[:, 4] <= 0.4) & (0.4 <= c[:, 5]))
-        assert inside.any()
-        sizes.append(c.shape[0])
+        assert holds(r.cloud, (3.0, 2.0, 0.4))
+        sizes.append(r.cloud.shape[0])
     assert sizes[1] < sizes[0]
     with pytest.raises(Exception, match="subdivision"):
         loc.localize(readings(ws, (3.0, 2.0, 0.4), k=3), resolution=64, subdivision=0)
@@ -96,10 +98,7 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
         assert not loc.exact_map
         r = loc.localize(rs, resolution=128)
         assert r.status in ("unique", "ambiguous")
-        cloud = r.cloud
-        inside = ((cloud[:, 0] <= truth[0]) & (truth[0] <= cloud[:, 1]) & (cloud[:, 2] <= truth[1]) &
-                  (truth[1] <= cloud[:, 3]) & (cloud[:, 4] <= truth[2]) & (truth[2] <= cloud[:, 5]))
-        assert inside.any()
+        assert holds(r.cloud, truth)
     assert fdml.Localizer(ws).exact_map
     with pytest.raises(fdml.InvalidWorkspace):
         fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), map_tolerance=50.0)
