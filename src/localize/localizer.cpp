@@ -547,10 +547,10 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
       voxels[c].push_back(best);
     }
     const std::size_t per = std::max(1, o.samples_per_component);
+    const double shared = std::min<double>(std::max(1, o.max_hypotheses), static_cast<double>(per) * m);
     for (int c = 0; c < m; ++c) {
       // Hypotheses (one ray each per candidate) go to the likely components; every component
       // keeps its estimate.
-      const double shared = std::min<double>(std::max(1, o.max_hypotheses), static_cast<double>(per) * m);
       const auto hypotheses = static_cast<std::size_t>(std::min<double>(per, std::round(shared * weight[c])));
       const std::size_t stride = std::max<std::size_t>(1, members[c].size() / per);
       for (std::size_t t = 0; t < members[c].size() && voxels[c].size() <= per; t += stride) {
