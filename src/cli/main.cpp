@@ -202,7 +202,8 @@ int main(int argc, char** argv) {
   // localize
   auto* loc = app.add_subcommand("localize", "find every pose consistent with the readings");
   std::string map, meas_file, mode = "certified", cloud_file;
-  int resolution = 200, max_outliers = 0, subdivision = 1;
+  int resolution = 200, max_outliers = 0, subdivision = 1, polish = LocalizeOptions{}.polish;
+  std::size_t polish_max = LocalizeOptions{}.polish_max_voxels;
   bool as_json = false, no_timings = false;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
@@ -214,6 +215,8 @@ int main(int argc, char** argv) {
   loc->add_option("--resolution", resolution, "grid cells per axis");
   loc->add_option("--mode", mode, "certified | heuristic");
   loc->add_option("--subdivide", subdivision, "certified: keep a voxel only if one of its S^3 sub-voxels fits every reading (1-8)");
+  loc->add_option("--polish", polish, "certified: voxels of small components need one of their P^3 sub-voxels to fit every reading (1 = off, default 8)");
+  loc->add_option("--polish-max-voxels", polish_max, "--polish applies to components of at most this many voxels (default 64)");
   std::string device = "cpu";
   loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
@@ -273,7 +276,7 @@ int main(int argc, char** argv) {
   // suggest
   auto* sug = app.add_subcommand("suggest", "rank next motions by how well they tell the remaining poses apart (JSON)");
   std::string sug_map, sug_meas, sug_cands, sug_seed;
-  int sug_n = 128, sug_top = 10, sug_sub = 1;
+  int sug_n = 128, sug_top = 10, sug_sub = 1, sug_polish = LocalizeOptions{}.polish;
   double sug_tol = 0;
   sug->add_option("--map", sug_map, "map file or bundled scene name")->required();
   sug->add_option("--measurements", sug_meas, "measurement JSON (the readings so far)")->required();
@@ -281,6 +284,7 @@ int main(int argc, char** argv) {
   sug->add_option("--candidates", sug_cands, "motions 'dx,dy,dtheta;dx,dy,dtheta;...' (default: turns by k*pi/12, moves of +-0.1, +-0.25 m)");
   sug->add_option("--top", sug_top, "how many ranked motions to print");
   sug->add_option("--subdivide", sug_sub, "localize with sub-voxels, as fdml localize --subdivide");
+  sug->add_option("--polish", sug_polish, "as fdml localize --polish");
   sug->add_option("--map-tolerance", sug_tol, "walls may be off by up to this (m)");
   sug->add_option("--map-seed", sug_seed, "occupancy grids: x,y of a free point");
 
@@ -316,6 +320,8 @@ int main(int argc, char** argv) {
       o.resolution = resolution;
       o.max_outliers = max_outliers;
       o.subdivision = subdivision;
+      o.polish = polish;
+      o.polish_max_voxels = polish_max;
       o.relative_tolerance = rel_tol;
       o.motion_tolerance_xy = mtol_xy;
       o.motion_tolerance_theta = mtol_th;
@@ -387,6 +393,7 @@ int main(int argc, char** argv) {
       LocalizeOptions o = options_for(set);
       o.resolution = sug_n;
       o.subdivision = sug_sub;
+      o.polish = sug_polish;
       const Result r = L.localize(set.measurements, o);
       if (r.status == Status::Inconsistent || r.status == Status::BudgetExceeded) {
         std::cout << nlohmann::json{{"status", to_string(r.status)}, {"suggestions", nlohmann::json::array()}}.dump() << "\n";

@@ -24,6 +24,13 @@ const std::uint32_t* all_edges(std::size_t m) {
   return all.data();
 }
 
+// Whether the mask marks a cell of this grid's cells [i0, i1] × [j0, j1] (a coarser mask's cell
+// covers each of its fine cells).
+bool mask_any(const Problem& p, const CellMask& mask, int i0, int i1, int j0, int j1) {
+  const int s = p.mask_scale;
+  return mask.any(i0 / s, i1 / s, j0 / s, j1 / s);
+}
+
 // Whether some cell under the real box [x] × [y] is marked in `mask`.
 bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const Interval& y) {
   const BBox2& b = p.grid->box();
@@ -33,7 +40,7 @@ bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const I
   // rounding of the cell index: the box only grows.
   const double sx = 1e-6 * b.width() / g.n() + 1e-14 * (std::abs(b.xmin) + std::abs(b.xmax));
   const double sy = 1e-6 * b.height() / g.n() + 1e-14 * (std::abs(b.ymin) + std::abs(b.ymax));
-  return mask.any(g.cell_x(x.inf() - sx), g.cell_x(x.sup() + sx), g.cell_y(y.inf() - sy), g.cell_y(y.sup() + sy));
+  return mask_any(p, mask, g.cell_x(x.inf() - sx), g.cell_x(x.sup() + sx), g.cell_y(y.inf() - sy), g.cell_y(y.sup() + sy));
 }
 
 }  // namespace
@@ -42,7 +49,7 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded,
                   std::uint64_t* edge_tests) {
   const Grid& g = *p.grid;
-  if (!p.mask->any(b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
+  if (!mask_any(p, *p.mask, b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
   const std::size_t m = p.measurements.size();
   out.resize(p.lists());
@@ -82,7 +89,7 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
 
 bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan) {
   const Grid& g = *p.grid;
-  if (!p.mask->any(i, i, j, j)) return false;
+  if (!mask_any(p, *p.mask, i, i, j, j)) return false;
   fan = make_fan(p.measurements[m].table, Interval(g.x_lo(i), g.x_hi(i + 1)), Interval(g.y_lo(j), g.y_hi(j + 1)), k, k,
                  p.pos_tol);
   return may_meet(p, *p.mask, fan.px, fan.py);
@@ -159,6 +166,34 @@ struct Refiner {
 };
 
 }  // namespace
+
+namespace {
+
+bool survives(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
+              std::uint32_t excluded) {
+  std::vector<std::vector<std::uint32_t>> lists;
+  if (!classify_box(p, b, in, lists, excluded, nullptr)) return false;
+  if (b.leaf()) return true;
+  std::vector<const std::vector<std::uint32_t>*> mine(lists.size());
+  for (std::size_t i = 0; i < lists.size(); ++i) mine[i] = &lists[i];
+  const int im = b.i1 - b.i0 > 1 ? (b.i0 + b.i1) / 2 : b.i1;
+  const int jm = b.j1 - b.j0 > 1 ? (b.j0 + b.j1) / 2 : b.j1;
+  const int km = b.k1 - b.k0 > 1 ? (b.k0 + b.k1) / 2 : b.k1;
+  for (int a = 0; a < 2; ++a)
+    for (int c = 0; c < 2; ++c)
+      for (int d = 0; d < 2; ++d) {
+        const Box k{a ? im : b.i0, a ? b.i1 : im, c ? jm : b.j0, c ? b.j1 : jm, d ? km : b.k0, d ? b.k1 : km};
+        if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1 && survives(p, k, mine, excluded)) return true;
+      }
+  return false;
+}
+
+}  // namespace
+
+bool any_survivor(const Problem& p, const Box& root) {
+  RoundingGuard guard;
+  return survives(p, root, std::vector<const std::vector<std::uint32_t>*>(p.lists(), nullptr), 0);
+}
 
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats) {
   FDML_ASSERT(p.measurements.size() <= 32);

@@ -25,6 +25,8 @@ struct Problem {
   const CellMask* mask = nullptr;  ///< cells that may meet W⁺
   const CellMask* band = nullptr;  ///< cells that may meet W⁺ \ W⁻ (map interval only)
   std::vector<MeasurementSpec> measurements;
+  /// The masks' grid has n / mask_scale cells per axis; its cells are unions of this grid's.
+  int mask_scale = 1;
   double pos_tol = 0;    ///< motion tolerance δxy
   int max_outliers = 0;
   bool prune = true;
@@ -55,6 +57,10 @@ struct RefineStats {
 /// surviving voxels (deterministic). Parallel with oneTBB.
 /// Proof: proofs/04-completeness.md (C) and proofs/05-adaptive-vs-dense.md (A).
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats);
+
+/// Whether some voxel of the index box `root` survives every measurement: a depth-first search
+/// that stops at the first survivor. Proof: proofs/05-adaptive-vs-dense.md (P).
+bool any_survivor(const Problem& p, const Box& root);
 
 /// Classifies every voxel independently with the full edge list (the reference for tests and
 /// the "dense" benchmark). O(n³ · E · k). Proof: proofs/05-adaptive-vs-dense.md (A).

@@ -23,6 +23,7 @@ std::string result_to_json(const Result& r, const std::optional<Pose<double>>& t
   j["timing_ms"] = json::object();
   if (timings)
     j["timing_ms"] = {{"setup", r.timing.setup_ms}, {"classify", r.timing.classify_ms},
+                      {"polish", r.timing.polish_ms},
                       {"components", r.timing.components_ms}, {"estimates", r.timing.estimates_ms},
                       {"total", r.timing.total_ms}};
   j["boxes_classified"] = r.boxes_classified;

@@ -53,6 +53,8 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 
 // Bytes per surviving voxel across refinement, components and estimates (key, parent, label).
 constexpr double kBytesPerVoxel = 48;
+// Sub-voxel grids of LocalizeOptions::polish stay at most this fine (heading tables of this size).
+constexpr int kMaxPolishCells = 8192;
 
 struct GridData {
   Grid grid;
@@ -122,6 +124,40 @@ struct Localizer::Impl {
     return data;
   }
 
+  // LocalizeOptions::polish on the cloud of `res` (classified on gd's grid, s = gd.n / n cells
+  // per voxel and axis): the voxels of small components need one sub-voxel of s·P per axis that
+  // fits every reading; the labels are those of res.cloud and are updated. Proof: proofs/05 Theorem P.
+  void polish(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd,
+              std::chrono::steady_clock::time_point deadline) const {
+    const int n = res.resolution, s = gd.grid.n() / n;
+    const int P = std::min(o.polish, std::max(1, kMaxPolishCells / gd.grid.n()));
+    if (P <= 1 || res.cloud.empty()) return;
+    std::vector<std::size_t> size(res.components, 0);
+    for (const int l : res.labels) ++size[l];
+    std::vector<std::size_t> asked;
+    for (std::size_t v = 0; v < res.cloud.size(); ++v)
+      if (size[res.labels[v]] <= o.polish_max_voxels) asked.push_back(v);
+    if (asked.empty()) return;
+    LocalizeOptions finer = o;
+    finer.resolution = gd.grid.n() * P;
+    const Grid grid(map.outer().bbox(), finer.resolution);
+    const detail::Problem p = problem(rs, finer, gd, &grid);
+    const int c = s * P;  // sub-voxels per voxel and axis
+    std::vector<char> keep(res.cloud.size(), 1);
+    detail::parallel_for(std::size_t{0}, asked.size(), [&](std::size_t a) {
+      if (Clock::now() > deadline) return;  // the voxels not tested stay: the cloud is still certified
+      const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[asked[a]]);
+      keep[asked[a]] = detail::any_survivor(p, {x.i * c, x.i * c + c, x.j * c, x.j * c + c, x.k * c, x.k * c + c});
+    });
+    if (std::find(keep.begin(), keep.end(), 0) == keep.end()) return;
+    std::vector<std::uint64_t> kept;
+    kept.reserve(res.cloud.size());
+    for (std::size_t v = 0; v < res.cloud.size(); ++v)
+      if (keep[v]) kept.push_back(res.cloud.keys()[v]);
+    res.cloud = VoxelCloud(n, std::move(kept));
+    res.labels = res.cloud.components(res.components);
+  }
+
   double reading_of(const Pose<double>& q, const Motion<double>& g) const {
     const Pose<double> s = compose(q, g);
     return shooter.shoot({s.x, s.y}, s.theta).distance;
@@ -137,10 +173,13 @@ struct Localizer::Impl {
     return l;
   }
 
-  detail::Problem problem(const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd) const {
+  // `grid`, when given, is a grid of o.resolution cells nested in gd's (see Problem::mask_scale).
+  detail::Problem problem(const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd,
+                          const Grid* grid = nullptr) const {
     detail::Problem p;
     p.edges = &edges;
-    p.grid = &gd.grid;
+    p.grid = grid ? grid : &gd.grid;
+    p.mask_scale = grid ? grid->n() / gd.grid.n() : 1;
     p.mask = &gd.mask;
     if (!map.exact()) {
       p.inner_edges = &inner_edges;
@@ -205,6 +244,7 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
     throw InvalidMeasurement("subdivision: " + std::to_string(o.subdivision) + " is out of range [1, 8]");
   if (static_cast<long>(o.resolution) * o.subdivision > (1 << 21))
     throw InvalidMeasurement("subdivision: resolution × subdivision exceeds 2097152");
+  if (o.polish < 1 || o.polish > 64) throw InvalidMeasurement("polish: " + std::to_string(o.polish) + " is out of range [1, 64]");
   if (o.mode == Mode::Heuristic && o.subdivision > 1)
     throw InvalidMeasurement("mode: 'heuristic' samples corners of the voxels themselves (subdivision is certified only)");
   if (o.device == Device::OpenCl && o.mode != Mode::Heuristic)
@@ -315,6 +355,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     res.boxes_classified = st.boxes;
     res.timing.classify_ms = ms_since(t1);
     over_budget = st.budget_exceeded;
+
     why = Clock::now() > lim.deadline ? "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded"
                                       : "memory budget exceeded: the cloud would exceed " +
                                             std::to_string(lim.max_voxels) + " voxels";
@@ -328,8 +369,13 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
 
   const auto t2 = Clock::now();
   res.labels = res.cloud.components(res.components);
-  const std::vector<int>& label = res.labels;
   res.timing.components_ms = ms_since(t2);
+  if (o.mode == Mode::Certified) {
+    const auto tp = Clock::now();
+    impl_->polish(res, rs, o, *impl_->grid_for(n * o.subdivision), deadline);
+    res.timing.polish_ms = ms_since(tp);
+  }
+  const std::vector<int>& label = res.labels;
 
   const auto t3 = Clock::now();
   const BBox2& b = gd->grid.box();

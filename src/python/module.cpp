@@ -238,7 +238,7 @@ PYBIND11_MODULE(fdml, m) {
       .def("localize",
            [](const fdml::Localizer& L, const py::object& measurements, int resolution, const std::string& mode,
               double tolerance, double relative_tolerance, int max_outliers, double motion_tolerance_xy,
-              double motion_tolerance_theta, double time_budget_ms, double memory_budget_mib, int subdivision) {
+              double motion_tolerance_theta, double time_budget_ms, double memory_budget_mib, int subdivision, int polish) {
              fdml::LocalizeOptions o;
              o.resolution = resolution;
              o.mode = fdml::parse_mode(mode);
@@ -250,14 +250,17 @@ PYBIND11_MODULE(fdml, m) {
              o.time_budget_ms = time_budget_ms;
              o.memory_budget_mib = memory_budget_mib;
              o.subdivision = subdivision;
+             o.polish = polish;
              return run_localize(L, measurements, o);
            },
            py::arg("measurements"), py::arg("resolution") = 200, py::arg("mode") = "certified",
            py::arg("tolerance") = 0.0, py::arg("relative_tolerance") = 0.0, py::arg("max_outliers") = 0,
            py::arg("motion_tolerance_xy") = 0.0, py::arg("motion_tolerance_theta") = 0.0,
            py::arg("time_budget_ms") = 60000.0, py::arg("memory_budget_mib") = 2048.0, py::arg("subdivision") = 1,
+           py::arg("polish") = fdml::LocalizeOptions{}.polish,
            "Every pose consistent with the readings; the GIL is released while it runs. subdivision s: keep a "
-           "voxel only if one of its s^3 sub-voxels fits every reading (a tighter certified cloud)")
+           "voxel only if one of its s^3 sub-voxels fits every reading (a tighter certified cloud); polish p: "
+           "the same test on p^3 sub-voxels for the voxels of small components only (1 = off)")
       .def("suggest", &run_suggest, py::arg("result"), py::arg("measurements"), py::arg("candidates") = py::none(),
            py::arg("tolerance") = 0.0, py::arg("top") = 10,
            "Ranks next motions (default: turns by k*pi/12, moves of +-0.1, +-0.25 m; or a (c, 3) array) by the "

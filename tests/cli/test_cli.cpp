@@ -118,6 +118,36 @@ TEST(Cli, SubdivideKeepsTheTruthWithFewerVoxels) {
   expect_one_line_error(run_cli("localize --map checkpoint --measurements " + mf + " --subdivide 9"), "subdivision");
 }
 
+TEST(Cli, PolishKeepsTheTruthAndDropsSmallComponents) {
+  for (const int seed : {1, 5}) {
+    const CliRun sim = run_cli("simulate --map checkpoint --seed " + std::to_string(seed) + " --k 4");
+    ASSERT_EQ(sim.code, 0) << sim.err;
+    const std::string mf = write_temp("polish.json", sim.out);
+    const auto truth = nlohmann::json::parse(sim.out)["truth"];
+    int plain_components = 0;
+    std::size_t plain_voxels = 0;
+    for (const std::string polish : {"1", "8"}) {
+      const std::string cf = ::testing::TempDir() + "/polish" + polish + ".txt";
+      const CliRun loc = run_cli("localize --map checkpoint --measurements " + mf +
+                                 " --resolution 64 --json --polish " + polish + " --cloud " + cf);
+      ASSERT_EQ(loc.code, 0) << loc.err;
+      const auto j = nlohmann::json::parse(loc.out);
+      EXPECT_TRUE(j["timing_ms"].contains("polish"));
+      EXPECT_TRUE(read_cloud(cf, truth[0], truth[1], truth[2]).holds) << "seed " << seed << " polish " << polish;
+      if (polish == "1") {
+        plain_components = j["components"];
+        plain_voxels = j["cloud_voxels"];
+        EXPECT_GT(plain_components, 1) << seed;
+      } else {
+        EXPECT_LT(j["components"].get<int>(), plain_components) << seed;
+        EXPECT_LT(j["cloud_voxels"].get<std::size_t>(), plain_voxels) << seed;
+      }
+    }
+    for (const char* bad : {"0", "65"})
+      expect_one_line_error(run_cli("localize --map checkpoint --measurements " + mf + " --polish " + bad), "polish");
+  }
+}
+
 TEST(Cli, SimulateFromAPose) {
   const CliRun sim = run_cli("simulate --map square-room --pose 0.5,1,0 --k 2 --step 3.141592653589793");
   ASSERT_EQ(sim.code, 0) << sim.err;

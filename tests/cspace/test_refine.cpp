@@ -71,13 +71,17 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
         o.motion_tolerance_xy = c.motion_tol_xy;
         o.motion_tolerance_theta = c.motion_tol_theta;
         o.prune_edges = false;
+        o.polish = 1;  // the plain classification, which the dense one must equal
         const VoxelCloud dense = L.classify_dense(ms, o);
         const VoxelCloud unpruned = L.localize(ms, o).cloud;
         o.prune_edges = true;
         const VoxelCloud pruned = L.localize(ms, o).cloud;
+        o.polish = LocalizeOptions{}.polish;
+        const VoxelCloud polished = L.localize(ms, o).cloud;
         ++comparisons;
         ASSERT_EQ(unpruned.keys(), dense.keys()) << w.name() << " / " << c.name << " n=" << n;
         ASSERT_TRUE(subset(pruned, dense)) << w.name() << " / " << c.name << " n=" << n;
+        ASSERT_TRUE(subset(polished, pruned)) << w.name() << " / " << c.name << " n=" << n;
         // Every voxel that holds a consistent pose is in both clouds: the truth, and samples
         // drawn inside the dense cloud's voxels.
         const Grid grid(w.bbox(), n);
@@ -101,6 +105,7 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
           ++consistent_checked;
           const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
           ASSERT_TRUE(pruned.contains(i, j, k)) << w.name() << " / " << c.name << " n=" << n;
+          ASSERT_TRUE(polished.contains(i, j, k)) << w.name() << " / " << c.name << " n=" << n;
           ASSERT_TRUE(dense.contains(i, j, k)) << w.name() << " / " << c.name << " n=" << n;
         }
       }

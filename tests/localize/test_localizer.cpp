@@ -118,6 +118,11 @@ TEST_F(LabTest, BadQueriesAreRejected) {
     o.subdivision = s;
     EXPECT_THROW(L.localize(ms, o), InvalidMeasurement) << s;
   }
+  for (const int p : {0, -1, 65}) {
+    o.polish = p;
+    EXPECT_THROW(L.localize(ms, o), InvalidMeasurement) << p;
+  }
+  o.polish = LocalizeOptions{}.polish;
   o.subdivision = 2;
   o.resolution = 1 << 21;
   EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);

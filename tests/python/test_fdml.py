@@ -53,6 +53,19 @@ def test_subdivision_keeps_the_truth_in_a_smaller_cloud():
         loc.localize(readings(ws, (3.0, 2.0, 0.4), k=3), resolution=64, subdivision=0)
 
 
+def test_polish_keeps_the_truth_and_drops_small_components():
+    ws = fdml.Workspace.load(os.path.join(DATA, "checkpoint.poly"))
+    loc = fdml.Localizer(ws)
+    truth = (3.0, 2.0, 0.4)
+    plain = loc.localize(readings(ws, truth, k=4), resolution=64, polish=1)
+    polished = loc.localize(readings(ws, truth, k=4), resolution=64)
+    assert holds(plain.cloud, truth) and holds(polished.cloud, truth)
+    assert polished.cloud.shape[0] < plain.cloud.shape[0]
+    assert len(polished.losses) < len(plain.losses) / 4  # 75 components without polish, 4 with
+    with pytest.raises(Exception, match="polish"):
+        loc.localize(readings(ws, truth, k=4), resolution=64, polish=0)
+
+
 def test_workspace_from_numpy_rings_with_a_hole():
     outer = np.array([[0, 0], [4, 0], [4, 3], [0, 3]], dtype=float)
     hole = np.array([[1, 1], [2, 1], [2, 2], [1, 2]], dtype=float)

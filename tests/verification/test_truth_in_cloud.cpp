@@ -32,9 +32,10 @@ struct Scene {
 
 struct Stats {
   long trials = 0, adversarial = 0;
-  long voxels = 0, plain_voxels = 0, outside_plain = 0;  // subdivided runs against the plain cloud
+  // Runs with sub-voxels or polish against the plain cloud (neither).
+  long voxels = 0, plain_voxels = 0, outside_plain = 0, components = 0, plain_components = 0;
   std::map<int, std::vector<double>> fraction;  // per k: cloud voxels / n³
-  std::map<int, std::vector<int>> components;
+  std::map<int, std::vector<int>> components_by_k;
 };
 
 int resolution_for(int k) { return k == 1 ? 40 : k == 2 ? 64 : 128; }
@@ -57,8 +58,9 @@ bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
   return false;
 }
 
+// With subdivision > 1 or polish > 1 the cloud is also compared with the plain one.
 void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool adversarial, Stats& st,
-               int subdivision = 1) {
+               int subdivision = 1, int polish = LocalizeOptions{}.polish) {
   Pose<double> q;
   double behind = 0;
   if (adversarial) {
@@ -91,18 +93,23 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
   o.resolution = resolution_for(k);
   o.tolerance = sigma;
   o.subdivision = subdivision;
+  o.polish = polish;
   const Result r = s.localizer.localize(ms, o);
   ASSERT_NE(r.status, Status::BudgetExceeded);
   const Grid g(s.w.bbox(), o.resolution);
   const int i = g.cell_x(q.x), j = g.cell_y(q.y), kk = g.cell_theta(q.theta);
   ASSERT_TRUE(r.cloud.contains(i, j, kk)) << s.w.name() << " pose " << q.x << " " << q.y << " " << q.theta << " k=" << k
                                           << " noise " << sigma << " translate " << translate << " adversarial "
-                                          << adversarial << " subdivision " << subdivision;
-  if (subdivision > 1) {
+                                          << adversarial << " subdivision " << subdivision << " polish " << polish;
+  if (subdivision > 1 || polish > 1) {
     o.subdivision = 1;
-    const VoxelCloud plain = s.localizer.localize(ms, o).cloud;
+    o.polish = 1;
+    const Result plain_result = s.localizer.localize(ms, o);
+    const VoxelCloud& plain = plain_result.cloud;
     st.voxels += static_cast<long>(r.cloud.size());
     st.plain_voxels += static_cast<long>(plain.size());
+    st.components += r.components;
+    st.plain_components += plain_result.components;
     for (const std::uint64_t key : r.cloud.keys()) {
       const VoxelIndex v = VoxelCloud::index_of(key);
       st.outside_plain += !plain.contains(v.i, v.j, v.k);
@@ -112,7 +119,7 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
   st.adversarial += adversarial;
   const double n3 = std::pow(static_cast<double>(o.resolution), 3);
   st.fraction[k].push_back(r.cloud.size() / n3);
-  st.components[k].push_back(r.components);
+  st.components_by_k[k].push_back(r.components);
 }
 
 TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
@@ -143,7 +150,7 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
   EXPECT_GE(st.adversarial, test::scaled(500));
   for (auto& [k, f] : st.fraction) {
     std::sort(f.begin(), f.end());
-    auto& c = st.components[k];
+    auto& c = st.components_by_k[k];
     std::sort(c.begin(), c.end());
     std::printf("k=%d: %zu trials, cloud fraction of n^3 median %.2e max %.2e, components median %d max %d\n", k,
                 f.size(), f[f.size() / 2], f.back(), c[c.size() / 2], c.back());
@@ -170,7 +177,7 @@ TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
     for (int k : {2, 3, 6})
       for (int variant = 0; variant < 8; ++variant)
         for (int rep = 0; rep < test::scaled(3); ++rep) {
-          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, 2 + rep % 2);
+          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, 2 + rep % 2, 1);
           if (HasFatalFailure()) return;
         }
   }
@@ -180,6 +187,34 @@ TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
   EXPECT_LT(static_cast<double>(st.voxels), 0.9 * static_cast<double>(st.plain_voxels));
   // Both clouds are certified; the sub-voxels see the same walls through tighter fans.
   EXPECT_LE(st.outside_plain, st.voxels / 1000);
+}
+
+// Polish tests the voxels of small components again on sub-voxels: it only removes voxels,
+// never the truth's, and most of the small components that the readings met in different
+// corners of a voxel go.
+TEST(Verification, PolishedCloudHoldsTheTruthAndHasFewerComponents) {
+  std::vector<Workspace> ws;
+  for (const std::string& f : test::shipped_maps()) ws.push_back(read_poly(test::map_path(f)));
+  SceneOptions so;
+  so.vertices = 40;
+  so.holes = 3;
+  ws.push_back(generate_scene(206, so));
+  Stats st;
+  Rng rng(78);
+  for (const Workspace& w : ws) {
+    const Scene s(w);
+    for (int k : {2, 3, 4, 6})
+      for (int variant = 0; variant < 8; ++variant)
+        for (int rep = 0; rep < test::scaled(3); ++rep) {
+          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, 1, rep % 2 ? 4 : 8);
+          if (HasFatalFailure()) return;
+        }
+  }
+  std::printf("%ld trials: %ld voxels in %ld components polished, %ld voxels in %ld components plain\n", st.trials,
+              st.voxels, st.components, st.plain_voxels, st.plain_components);
+  EXPECT_GE(st.trials, test::scaled(200));
+  EXPECT_EQ(st.outside_plain, 0);  // polish removes voxels and adds none
+  EXPECT_LT(static_cast<double>(st.components), 0.8 * static_cast<double>(st.plain_components));
 }
 
 }  // namespace

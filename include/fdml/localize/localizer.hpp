@@ -60,6 +60,13 @@ struct LocalizeOptions {
   /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
   /// dropped; the cloud stays certified. 1: the plain classification.
   int subdivision = 1;
+  /// Certified: each voxel of a component with at most polish_max_voxels voxels is tested again
+  /// on polish³ sub-voxels (depth first, stopping at the first that fits every reading) and
+  /// dropped when none fits. The small components that readings met in different corners of a
+  /// voxel leave disappear; the cloud stays certified. 1: off. Capped so that the sub-voxel grid
+  /// has at most 8192 cells per axis. The heuristic mode ignores it.
+  int polish = 8;
+  std::size_t polish_max_voxels = 64;
   int refine_estimates = 32;       ///< refine this many best components by local least squares
   double time_budget_ms = 60000;   ///< then status BudgetExceeded
   double memory_budget_mib = 2048; ///< for the cloud and the per-resolution tables
@@ -79,7 +86,7 @@ struct Estimate {
 
 /// Wall-clock time of each stage of one query, in milliseconds.
 struct Timing {
-  double setup_ms = 0, classify_ms = 0, components_ms = 0, estimates_ms = 0, total_ms = 0;
+  double setup_ms = 0, classify_ms = 0, polish_ms = 0, components_ms = 0, estimates_ms = 0, total_ms = 0;
 };
 
 /// The answer to one query (DESIGN §5): status, cloud, components and ranked estimates.
