@@ -227,7 +227,7 @@ std::vector<Point> read_points(const std::string& csv) {
   return out;
 }
 
-int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n,
+int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n, int polish,
               const std::string& csv) {
   Workspace w = load_workspace(map);
   std::vector<MeasurementSet> sets;
@@ -250,6 +250,7 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
     int truth_in = 0;
     LocalizeOptions o;
     o.resolution = n;
+    o.polish = polish;
     reset_peak_rss();
     L.localize(sets[0].measurements, o);  // warm the per-resolution cache, as a robot would
     for (const MeasurementSet& s : sets) {
@@ -308,12 +309,13 @@ enum class Policy { Fixed, Active, Oracle };
 const char* to_string(Policy p) { return p == Policy::Fixed ? "fixed" : p == Policy::Active ? "active" : "oracle"; }
 
 ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy policy, int n, int subdivision,
-                     int max_readings) {
+                     int polish, int max_readings) {
   ActiveRun run;
   std::vector<Measurement> rs;
   LocalizeOptions o;
   o.resolution = n;
   o.subdivision = subdivision;
+  o.polish = polish;
   const Grid g(L.map().outer().bbox(), n);
   auto add = [&](const Motion<double>& m) {
     Measurement x;
@@ -366,10 +368,10 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
   }
 }
 
-int run_active(const std::string& scenes, int n, int subdivision, int trials, std::uint64_t seed, int max_readings,
+int run_active(const std::string& scenes, int n, int subdivision, int polish, int trials, std::uint64_t seed, int max_readings,
                bool oracle, const std::string& csv) {
-  std::printf("active localization, n = %d, subdivision %d, %d trials per scene, at most %d readings\n", n, subdivision,
-              trials, max_readings);
+  std::printf("active localization, n = %d, subdivision %d, polish %d, %d trials per scene, at most %d readings\n", n,
+              subdivision, polish, trials, max_readings);
   std::printf("%-11s %-7s %7s %7s %7s %6s %6s %8s %11s %11s   readings: 2 3 4 5 6 7 8 >8\n", "scene", "policy",
               "median", "mean", "success", "unique", "twins", "truth", "suggest_ms", "suggest_max");
   std::ofstream out;
@@ -387,7 +389,7 @@ int run_active(const std::string& scenes, int n, int subdivision, int trials, st
       int hist[8] = {0};
       for (int t = 0; t < trials; ++t) {
         const std::uint64_t s = seed * 7919 + static_cast<std::uint64_t>(t);
-        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, n, subdivision, max_readings);
+        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, n, subdivision, polish, max_readings);
         const bool done = run.unique || run.twins;
         counts.push_back(done ? run.readings : max_readings + 1);
         unique += run.unique;
@@ -437,8 +439,9 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_flag("--active", active, "closed-loop active localization vs the fixed pi/4 schedule");
   app.add_option("--max-readings", max_readings, "--active: give up after this many readings");
   bool oracle = false;
-  int subdivision = 1;
+  int subdivision = 1, polish = LocalizeOptions{}.polish;
   app.add_option("--subdivide", subdivision, "--active: localize with sub-voxels (LocalizeOptions::subdivision)");
+  app.add_option("--polish", polish, "certified queries: LocalizeOptions::polish (1 = off, the plain classifier)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
   std::string replot;
   app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
@@ -456,11 +459,11 @@ int run_bench(int, const std::vector<std::string>& args) {
     const bool default_scenes = scenes == "square-room,lab,floor-plan,random";
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
     return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, default_res ? 128 : std::stoi(resolutions),
-                      subdivision, trials == 100 ? 30 : trials, seed, max_readings, oracle, csv);
+                      subdivision, polish, trials == 100 ? 30 : trials, seed, max_readings, oracle, csv);
   }
   if (speed) {
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
-    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, trials == 100 ? 20 : trials, k, dense_n, csv);
+    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, trials == 100 ? 20 : trials, k, dense_n, polish, csv);
   }
   if (quick) {
     resolutions = "50,100";
@@ -492,6 +495,7 @@ int run_bench(int, const std::vector<std::string>& args) {
           LocalizeOptions o;
           o.resolution = n;
           o.mode = parse_mode(mode);
+          o.polish = polish;
           const auto t0 = Clock::now();
           const Result r = L.localize(set.measurements, o);
           c.time_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
