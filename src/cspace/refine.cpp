@@ -169,8 +169,10 @@ struct Refiner {
 
 namespace {
 
+// `boxes` counts down the classifications left; at 0 the answer is "survives", which is sound.
 bool survives(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
-              std::uint32_t excluded) {
+              std::uint32_t excluded, long& boxes) {
+  if (--boxes < 0) return true;
   std::vector<std::vector<std::uint32_t>> lists;
   if (!classify_box(p, b, in, lists, excluded, nullptr)) return false;
   if (b.leaf()) return true;
@@ -183,16 +185,16 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
     for (int c = 0; c < 2; ++c)
       for (int d = 0; d < 2; ++d) {
         const Box k{a ? im : b.i0, a ? b.i1 : im, c ? jm : b.j0, c ? b.j1 : jm, d ? km : b.k0, d ? b.k1 : km};
-        if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1 && survives(p, k, mine, excluded)) return true;
+        if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1 && survives(p, k, mine, excluded, boxes)) return true;
       }
   return false;
 }
 
 }  // namespace
 
-bool any_survivor(const Problem& p, const Box& root) {
+bool any_survivor(const Problem& p, const Box& root, long max_boxes) {
   RoundingGuard guard;
-  return survives(p, root, std::vector<const std::vector<std::uint32_t>*>(p.lists(), nullptr), 0);
+  return survives(p, root, std::vector<const std::vector<std::uint32_t>*>(p.lists(), nullptr), 0, max_boxes);
 }
 
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats) {

@@ -59,8 +59,9 @@ struct RefineStats {
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats);
 
 /// Whether some voxel of the index box `root` survives every measurement: a depth-first search
-/// that stops at the first survivor. Proof: proofs/05-adaptive-vs-dense.md (P).
-bool any_survivor(const Problem& p, const Box& root);
+/// that stops at the first survivor, or answers true after `max_boxes` classifications (a bound
+/// on the work, deterministic, and sound). Proof: proofs/05-adaptive-vs-dense.md (P).
+bool any_survivor(const Problem& p, const Box& root, long max_boxes);
 
 /// Classifies every voxel independently with the full edge list (the reference for tests and
 /// the "dense" benchmark). O(n³ · E · k). Proof: proofs/05-adaptive-vs-dense.md (A).

@@ -55,6 +55,9 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 constexpr double kBytesPerVoxel = 48;
 // Sub-voxel grids of LocalizeOptions::polish stay at most this fine (heading tables of this size).
 constexpr int kMaxPolishCells = 8192;
+// Box classifications per polished voxel, then it stays: 17× the most seen (233, floor plan and
+// lab, k = 2–6, 50,772 voxels), a bound for adversarial inputs.
+constexpr long kPolishBoxesPerVoxel = 4096;
 
 struct GridData {
   Grid grid;
@@ -147,7 +150,8 @@ struct Localizer::Impl {
     detail::parallel_for(std::size_t{0}, asked.size(), [&](std::size_t a) {
       if (Clock::now() > deadline) return;  // the voxels not tested stay: the cloud is still certified
       const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[asked[a]]);
-      keep[asked[a]] = detail::any_survivor(p, {x.i * c, x.i * c + c, x.j * c, x.j * c + c, x.k * c, x.k * c + c});
+      keep[asked[a]] = detail::any_survivor(p, {x.i * c, x.i * c + c, x.j * c, x.j * c + c, x.k * c, x.k * c + c},
+                                            kPolishBoxesPerVoxel);
     });
     if (std::find(keep.begin(), keep.end(), 0) == keep.end()) return;
     std::vector<std::uint64_t> kept;
