@@ -83,6 +83,7 @@ struct Localizer::Impl {
   std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
+  mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // no masks: polish reads coarser ones
   // Heading tables by (n, dx, dy, dθ, δθ): a robot (and suggest_next) asks for the same motions
   // again and again, and a table costs O(n) rigorous evaluations.
   mutable std::map<std::array<double, 5>, std::shared_ptr<const HeadingTable>> tables;
@@ -127,6 +128,15 @@ struct Localizer::Impl {
     return data;
   }
 
+  // A grid's exact boundaries cost O(n) rational operations: built once per resolution.
+  std::shared_ptr<const Grid> polish_grid_for(int n) const {
+    std::lock_guard lock(cache_mutex);
+    auto it = polish_grids.find(n);
+    if (it != polish_grids.end()) return it->second;
+    if (polish_grids.size() >= 4) polish_grids.erase(polish_grids.begin());
+    return polish_grids[n] = std::make_shared<const Grid>(map.outer().bbox(), n);
+  }
+
   // LocalizeOptions::polish on the cloud of `res` (classified on gd's grid, s = gd.n / n cells
   // per voxel and axis): the voxels of small components need one sub-voxel of s·P per axis that
   // fits every reading; the labels are those of res.cloud and are updated. Proof: proofs/05 Theorem P.
@@ -143,8 +153,8 @@ struct Localizer::Impl {
     if (asked.empty()) return;
     LocalizeOptions finer = o;
     finer.resolution = gd.grid.n() * P;
-    const Grid grid(map.outer().bbox(), finer.resolution);
-    const detail::Problem p = problem(rs, finer, gd, &grid);
+    const auto grid = polish_grid_for(finer.resolution);
+    const detail::Problem p = problem(rs, finer, gd, grid.get());
     const int c = s * P;  // sub-voxels per voxel and axis
     std::vector<char> keep(res.cloud.size(), 1);
     detail::parallel_for(std::size_t{0}, asked.size(), [&](std::size_t a) {
@@ -359,7 +369,6 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     res.boxes_classified = st.boxes;
     res.timing.classify_ms = ms_since(t1);
     over_budget = st.budget_exceeded;
-
     why = Clock::now() > lim.deadline ? "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded"
                                       : "memory budget exceeded: the cloud would exceed " +
                                             std::to_string(lim.max_voxels) + " voxels";
