@@ -114,6 +114,21 @@ void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<do
 
 namespace {
 
+// The up to 8 children of a box, halving each axis that is wider than one cell.
+int split(const Box& b, Box kids[8]) {
+  int nk = 0;
+  const int im = b.i1 - b.i0 > 1 ? (b.i0 + b.i1) / 2 : b.i1;
+  const int jm = b.j1 - b.j0 > 1 ? (b.j0 + b.j1) / 2 : b.j1;
+  const int km = b.k1 - b.k0 > 1 ? (b.k0 + b.k1) / 2 : b.k1;
+  for (int a = 0; a < 2; ++a)
+    for (int c = 0; c < 2; ++c)
+      for (int d = 0; d < 2; ++d) {
+        const Box k{a ? im : b.i0, a ? b.i1 : im, c ? jm : b.j0, c ? b.j1 : jm, d ? km : b.k0, d ? b.k1 : km};
+        if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1) kids[nk++] = k;
+      }
+  return nk;
+}
+
 struct Refiner {
   const Problem& p;
   const RefineLimits& limits;
@@ -143,16 +158,7 @@ struct Refiner {
     }
     // Excluded measurements keep their (stale) list; children skip them by the mask.
     Box kids[8];
-    int nk = 0;
-    const int im = b.i1 - b.i0 > 1 ? (b.i0 + b.i1) / 2 : b.i1;
-    const int jm = b.j1 - b.j0 > 1 ? (b.j0 + b.j1) / 2 : b.j1;
-    const int km = b.k1 - b.k0 > 1 ? (b.k0 + b.k1) / 2 : b.k1;
-    for (int a = 0; a < 2; ++a)
-      for (int c = 0; c < 2; ++c)
-        for (int d = 0; d < 2; ++d) {
-          const Box k{a ? im : b.i0, a ? b.i1 : im, c ? jm : b.j0, c ? b.j1 : jm, d ? km : b.k0, d ? b.k1 : km};
-          if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1) kids[nk++] = k;
-        }
+    const int nk = split(b, kids);
     const long volume = static_cast<long>(b.i1 - b.i0) * (b.j1 - b.j0) * (b.k1 - b.k0);
     if (volume > 512) {
       detail::parallel_for(0, nk, [&](int c) {
@@ -165,10 +171,6 @@ struct Refiner {
   }
 };
 
-}  // namespace
-
-namespace {
-
 // `boxes` counts down the classifications left; at 0 the answer is "survives", which is sound.
 bool survives(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
               std::uint32_t excluded, long& boxes) {
@@ -178,15 +180,10 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
   if (b.leaf()) return true;
   std::vector<const std::vector<std::uint32_t>*> mine(lists.size());
   for (std::size_t i = 0; i < lists.size(); ++i) mine[i] = &lists[i];
-  const int im = b.i1 - b.i0 > 1 ? (b.i0 + b.i1) / 2 : b.i1;
-  const int jm = b.j1 - b.j0 > 1 ? (b.j0 + b.j1) / 2 : b.j1;
-  const int km = b.k1 - b.k0 > 1 ? (b.k0 + b.k1) / 2 : b.k1;
-  for (int a = 0; a < 2; ++a)
-    for (int c = 0; c < 2; ++c)
-      for (int d = 0; d < 2; ++d) {
-        const Box k{a ? im : b.i0, a ? b.i1 : im, c ? jm : b.j0, c ? b.j1 : jm, d ? km : b.k0, d ? b.k1 : km};
-        if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1 && survives(p, k, mine, excluded, boxes)) return true;
-      }
+  Box kids[8];
+  const int nk = split(b, kids);
+  for (int c = 0; c < nk; ++c)
+    if (survives(p, kids[c], mine, excluded, boxes)) return true;
   return false;
 }
 
