@@ -116,6 +116,65 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
   std::printf("%ld comparisons, %ld consistent poses checked\n", comparisons, consistent_checked);
 }
 
+// Polish keeps a voxel exactly when its depth-first search finds a sub-voxel that the classifier
+// keeps on the finer grid. Without edge pruning that classification is the dense one of
+// subdivision = P (Theorem A), so polish must keep every plain voxel that subdivision keeps;
+// it may keep more, since it reads the coarser grid's masks.
+TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
+  std::vector<Workspace> ws;
+  for (const char* f : {"lab_lidar.poly", "checkpoint.poly"}) ws.push_back(read_poly(test::map_path(f)));
+  SceneOptions holes;
+  holes.vertices = 24;
+  holes.holes = 3;
+  ws.push_back(generate_scene(22, holes));
+  std::size_t plain_voxels = 0, polished_voxels = 0;
+  for (const Workspace& w : ws) {
+    const Localizer L(w);
+    const RayShooter shooter(w);
+    Rng rng(100);
+    for (const Case& c : cases())
+      for (const int P : {2, 4}) {
+        const Point2 at = test::random_point_in(w, rng);
+        const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+        std::vector<Measurement> ms;
+        for (const Motion<double>& g : c.motions) {
+          const Pose<double> s = compose(q, g);
+          if (w.locate({s.x, s.y}) != Location::Inside) continue;
+          Measurement m;
+          m.motion = g;
+          m.distance = shooter.h(s.x, s.y, s.theta) + rng.uniform(-c.tolerance, c.tolerance);
+          if (m.distance > 0) ms.push_back(m);
+        }
+        if (ms.empty()) continue;
+        LocalizeOptions o;
+        o.resolution = test::scaled(2) == 2 ? 24 : 12;  // smaller under the sanitizers
+        o.tolerance = c.tolerance;
+        o.max_outliers = c.max_outliers;
+        o.motion_tolerance_xy = c.motion_tol_xy;
+        o.motion_tolerance_theta = c.motion_tol_theta;
+        o.prune_edges = false;
+        o.polish = 1;
+        const VoxelCloud plain = L.localize(ms, o).cloud;
+        o.subdivision = P;
+        const VoxelCloud subdivided = L.localize(ms, o).cloud;
+        o.subdivision = 1;
+        o.polish = P;
+        o.polish_max_voxels = SIZE_MAX;
+        const VoxelCloud polished = L.localize(ms, o).cloud;
+        ASSERT_TRUE(subset(polished, plain)) << w.name() << " / " << c.name << " P=" << P;
+        for (const std::uint64_t key : plain.keys()) {
+          const VoxelIndex v = VoxelCloud::index_of(key);
+          if (subdivided.contains(v.i, v.j, v.k))
+            ASSERT_TRUE(polished.contains(v.i, v.j, v.k)) << w.name() << " / " << c.name << " P=" << P;
+        }
+        plain_voxels += plain.size();
+        polished_voxels += polished.size();
+      }
+  }
+  std::printf("%zu plain voxels, %zu after polish\n", plain_voxels, polished_voxels);
+  EXPECT_LT(polished_voxels, plain_voxels);  // polish removed something, so the test has teeth
+}
+
 TEST(Refine, OutputIsDeterministicAcrossRuns) {
   const Localizer L(read_poly(test::map_path("checkpoint.poly")));
   std::vector<Measurement> ms;
