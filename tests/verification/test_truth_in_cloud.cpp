@@ -162,25 +162,35 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
   EXPECT_LT(f6.back(), 5e-3);
 }
 
-// Sub-voxels check the readings jointly inside a voxel: still complete, and a tighter cloud.
-TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
+// Trials on the shipped maps and a generated 40-gon with 3 holes, each compared with the plain
+// cloud; `options(rep)` gives the (subdivision, polish) of repetition `rep`.
+template <class Options>
+Stats against_plain(std::uint64_t scene_seed, std::uint64_t rng_seed, std::initializer_list<int> ks, Options options) {
   std::vector<Workspace> ws;
   for (const std::string& f : test::shipped_maps()) ws.push_back(read_poly(test::map_path(f)));
   SceneOptions so;
   so.vertices = 40;
   so.holes = 3;
-  ws.push_back(generate_scene(205, so));
+  ws.push_back(generate_scene(scene_seed, so));
   Stats st;
-  Rng rng(77);
+  Rng rng(rng_seed);
   for (const Workspace& w : ws) {
     const Scene s(w);
-    for (int k : {2, 3, 6})
+    for (int k : ks)
       for (int variant = 0; variant < 8; ++variant)
         for (int rep = 0; rep < test::scaled(3); ++rep) {
-          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, 2 + rep % 2, 1);
-          if (HasFatalFailure()) return;
+          const auto [subdivision, polish] = options(rep);
+          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, subdivision, polish);
+          if (::testing::Test::HasFatalFailure()) return st;
         }
   }
+  return st;
+}
+
+// Sub-voxels check the readings jointly inside a voxel: still complete, and a tighter cloud.
+TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
+  const Stats st = against_plain(205, 77, {2, 3, 6}, [](int rep) { return std::pair{2 + rep % 2, 1}; });
+  if (HasFatalFailure()) return;
   std::printf("%ld trials: %ld voxels subdivided, %ld plain, %ld outside the plain cloud\n", st.trials, st.voxels,
               st.plain_voxels, st.outside_plain);
   EXPECT_GE(st.trials, test::scaled(150));
@@ -193,23 +203,8 @@ TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
 // never the truth's, and most of the small components that the readings met in different
 // corners of a voxel go.
 TEST(Verification, PolishedCloudHoldsTheTruthAndHasFewerComponents) {
-  std::vector<Workspace> ws;
-  for (const std::string& f : test::shipped_maps()) ws.push_back(read_poly(test::map_path(f)));
-  SceneOptions so;
-  so.vertices = 40;
-  so.holes = 3;
-  ws.push_back(generate_scene(206, so));
-  Stats st;
-  Rng rng(78);
-  for (const Workspace& w : ws) {
-    const Scene s(w);
-    for (int k : {2, 3, 4, 6})
-      for (int variant = 0; variant < 8; ++variant)
-        for (int rep = 0; rep < test::scaled(3); ++rep) {
-          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, 1, rep % 2 ? 4 : 8);
-          if (HasFatalFailure()) return;
-        }
-  }
+  const Stats st = against_plain(206, 78, {2, 3, 4, 6}, [](int rep) { return std::pair{1, rep % 2 ? 4 : 8}; });
+  if (HasFatalFailure()) return;
   std::printf("%ld trials: %ld voxels in %ld components polished, %ld voxels in %ld components plain\n", st.trials,
               st.voxels, st.components, st.plain_voxels, st.plain_components);
   EXPECT_GE(st.trials, test::scaled(200));
