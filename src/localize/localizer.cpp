@@ -116,25 +116,26 @@ struct Localizer::Impl {
     if (!map.exact()) inner_edges = detail::make_edge_data(map.inner());
   }
 
-  std::shared_ptr<const GridData> grid_for(int n) const {
+  // Per-resolution data, at most four resolutions kept.
+  template <class T, class Make>
+  std::shared_ptr<const T> cached(std::map<int, std::shared_ptr<const T>>& cache, int n, Make make) const {
     std::lock_guard lock(cache_mutex);
-    auto it = grids.find(n);
-    if (it != grids.end()) return it->second;
-    if (grids.size() >= 4) grids.erase(grids.begin());
-    Grid g(map.outer().bbox(), n);
-    auto data = std::make_shared<const GridData>(
-        GridData{g, CellMask(map.outer(), g), map.exact() ? CellMask() : CellMask(map.inner(), map.outer(), g)});
-    grids[n] = data;
-    return data;
+    if (const auto it = cache.find(n); it != cache.end()) return it->second;
+    if (cache.size() >= 4) cache.erase(cache.begin());
+    return cache[n] = make();
+  }
+
+  std::shared_ptr<const GridData> grid_for(int n) const {
+    return cached(grids, n, [&] {
+      Grid g(map.outer().bbox(), n);
+      return std::make_shared<const GridData>(
+          GridData{g, CellMask(map.outer(), g), map.exact() ? CellMask() : CellMask(map.inner(), map.outer(), g)});
+    });
   }
 
   // A grid's exact boundaries cost O(n) rational operations: built once per resolution.
   std::shared_ptr<const Grid> polish_grid_for(int n) const {
-    std::lock_guard lock(cache_mutex);
-    auto it = polish_grids.find(n);
-    if (it != polish_grids.end()) return it->second;
-    if (polish_grids.size() >= 4) polish_grids.erase(polish_grids.begin());
-    return polish_grids[n] = std::make_shared<const Grid>(map.outer().bbox(), n);
+    return cached(polish_grids, n, [&] { return std::make_shared<const Grid>(map.outer().bbox(), n); });
   }
 
   // LocalizeOptions::polish on the cloud of `res` (classified on gd's grid, s = gd.n / n cells
