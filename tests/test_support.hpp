@@ -1,6 +1,7 @@
 #pragma once
 // Helpers shared by the tests: bundled scenes and seeded sampling.
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <numbers>
 #include <string>
@@ -14,12 +15,23 @@
 
 namespace fdml::test {
 
-/// n scaled by FDML_TEST_SCALE (default 1): the sanitizer builds run the property tests with
-/// fewer cases (scripts/sanitize sets 0.05), never with different assertions.
-inline int scaled(int n, int at_least = 1) {
+/// FDML_TEST_SCALE (default 1): the sanitizer builds run the property tests with fewer cases
+/// (scripts/sanitize sets 0.05), never with different assertions.
+inline double test_scale() {
   const char* s = std::getenv("FDML_TEST_SCALE");
   const double f = s ? std::atof(s) : 1.0;
-  return std::min(n, std::max(at_least, static_cast<int>(n * (f > 0 ? f : 1.0))));
+  return f > 0 && f < 1 ? f : 1.0;
+}
+
+/// n scaled by FDML_TEST_SCALE, at least `at_least`.
+inline int scaled(int n, int at_least = 1) {
+  return std::min(n, std::max(at_least, static_cast<int>(n * test_scale())));
+}
+
+/// Whether case `i` of a fixed enumeration runs: all of them at scale 1, every ⌈1/f⌉-th at
+/// FDML_TEST_SCALE = f, so a scaled run still visits every scene and variant of the enumeration.
+inline bool sampled(long i) {
+  return i % static_cast<long>(std::ceil(1 / test_scale())) == 0;
 }
 
 inline std::string map_path(const std::string& file) { return std::string(FDML_DATA_DIR) + "/maps/" + file; }

@@ -133,7 +133,7 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
     const RayShooter shooter(w);
     Rng rng(100);
     for (const Case& c : cases())
-      for (const int P : {2, 4}) {
+      for (const int P : test::scaled(2) == 2 ? std::vector<int>{2, 4} : std::vector<int>{2}) {
         const Point2 at = test::random_point_in(w, rng);
         const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
         std::vector<Measurement> ms;

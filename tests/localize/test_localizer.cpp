@@ -132,7 +132,7 @@ TEST_F(LabTest, BadQueriesAreRejected) {
 }
 
 TEST_F(LabTest, RelativeToleranceIsCertified) {
-  for (int t = 0; t < 30; ++t) {
+  for (int t = 0; t < test::scaled(30, 10); ++t) {
     const Pose<double> q = random_pose();
     std::vector<Measurement> ms = readings(shooter, q, rotations(4));
     for (Measurement& m : ms) m.distance *= 1 + rng.uniform(-0.02, 0.02);
@@ -145,7 +145,7 @@ TEST_F(LabTest, RelativeToleranceIsCertified) {
 
 TEST_F(LabTest, NoReturnReadingsAreCertifiedAndConstrain) {
   int constrained = 0;
-  for (int t = 0; t < 30; ++t) {
+  for (int t = 0; t < test::scaled(30, 10); ++t) {
     const Pose<double> q = random_pose();
     std::vector<Measurement> ms = readings(shooter, q, rotations(4));
     // The sensor's range is just below the longest reading: that one becomes "no return".
@@ -167,12 +167,12 @@ TEST_F(LabTest, NoReturnReadingsAreCertifiedAndConstrain) {
                               with.cloud.keys().end()));
     constrained += with.cloud.size() < less.cloud.size();
   }
-  EXPECT_GT(constrained, 20) << "a no-return reading should usually remove poses";
+  EXPECT_GT(3 * constrained, 2 * test::scaled(30, 10)) << "a no-return reading should usually remove poses";
 }
 
 TEST_F(LabTest, OutliersAllowedKeepTheTruth) {
   int lost_without = 0;
-  for (int t = 0; t < 30; ++t) {
+  for (int t = 0; t < test::scaled(30, 10); ++t) {
     const Pose<double> q = random_pose();
     std::vector<Measurement> ms = readings(shooter, q, rotations(6));
     ms[t % 6].distance += 0.7;  // e.g. a person walked through the beam
@@ -184,11 +184,11 @@ TEST_F(LabTest, OutliersAllowedKeepTheTruth) {
     o.max_outliers = 0;
     lost_without += !truth_in(L.localize(ms, o), w, q);
   }
-  EXPECT_GT(lost_without, 20) << "without the outlier allowance the corrupted reading should exclude the truth";
+  EXPECT_GT(3 * lost_without, 2 * test::scaled(30, 10)) << "without the outlier allowance the corrupted reading should exclude the truth";
 }
 
 TEST_F(LabTest, MotionToleranceIsCertified) {
-  for (int t = 0; t < 30; ++t) {
+  for (int t = 0; t < test::scaled(30, 10); ++t) {
     const Pose<double> q = random_pose();
     std::vector<Motion<double>> nominal{{0, 0, 0}, {0.15, 0, kStep}, {0.15, 0.05, 2 * kStep}, {0, -0.1, 3 * kStep}};
     std::vector<Motion<double>> actual = nominal;

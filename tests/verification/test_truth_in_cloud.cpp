@@ -134,13 +134,14 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
   }
   Stats st;
   Rng rng(2024);
+  long case_no = 0;
   for (const Workspace& w : ws) {
     const Scene s(w);
     for (int k : {1, 2, 3, 6})
       for (int variant = 0; variant < 8; ++variant) {
         const bool noise = variant & 1, translate = variant & 2, adversarial = variant & 4;
-        const int reps = test::scaled(k == 1 ? 4 : 9);
-        for (int rep = 0; rep < reps; ++rep) {
+        for (int rep = 0; rep < (k == 1 ? 4 : 9); ++rep) {
+          if (!test::sampled(case_no++)) continue;
           run_trial(s, rng, k, noise, translate, adversarial, st);
           if (HasFatalFailure()) return;
         }
@@ -174,11 +175,13 @@ Stats against_plain(std::uint64_t scene_seed, std::uint64_t rng_seed, std::initi
   ws.push_back(generate_scene(scene_seed, so));
   Stats st;
   Rng rng(rng_seed);
+  long case_no = 0;
   for (const Workspace& w : ws) {
     const Scene s(w);
     for (int k : ks)
       for (int variant = 0; variant < 8; ++variant)
-        for (int rep = 0; rep < test::scaled(3); ++rep) {
+        for (int rep = 0; rep < 3; ++rep) {
+          if (!test::sampled(case_no++)) continue;
           const auto [subdivision, polish] = options(rep);
           run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, subdivision, polish);
           if (::testing::Test::HasFatalFailure()) return st;
