@@ -139,8 +139,8 @@ void print_result(const Result& r, const std::optional<Pose<double>>& truth, con
   }
   const double cw = box.width() / r.resolution, ch = box.height() / r.resolution;
   std::printf("voxel size: %.4f m x %.4f m x %.4f rad\n", cw, ch, 2 * std::numbers::pi / r.resolution);
-  std::printf("time: %.1f ms (setup %.1f, classify %.1f, components %.1f, estimates %.1f)\n", r.timing.total_ms,
-              r.timing.setup_ms, r.timing.classify_ms, r.timing.components_ms, r.timing.estimates_ms);
+  std::printf("time: %.1f ms (setup %.1f, classify %.1f, components %.1f, polish %.1f, estimates %.1f)\n", r.timing.total_ms,
+              r.timing.setup_ms, r.timing.classify_ms, r.timing.components_ms, r.timing.polish_ms, r.timing.estimates_ms);
 }
 
 // Localizes, adds one single-reading cloud per reading (at a resolution kept small: a single
@@ -276,7 +276,8 @@ int main(int argc, char** argv) {
   // suggest
   auto* sug = app.add_subcommand("suggest", "rank next motions by how well they tell the remaining poses apart (JSON)");
   std::string sug_map, sug_meas, sug_cands, sug_seed;
-  int sug_n = 128, sug_top = 10, sug_sub = 1, sug_polish = LocalizeOptions{}.polish;
+  int sug_n = 128, sug_top = 10, sug_sub = 1, sug_polish = LocalizeOptions{}.polish,
+      sug_hyp = SuggestOptions{}.max_hypotheses;
   double sug_tol = 0;
   sug->add_option("--map", sug_map, "map file or bundled scene name")->required();
   sug->add_option("--measurements", sug_meas, "measurement JSON (the readings so far)")->required();
@@ -285,6 +286,7 @@ int main(int argc, char** argv) {
   sug->add_option("--top", sug_top, "how many ranked motions to print");
   sug->add_option("--subdivide", sug_sub, "localize with sub-voxels, as fdml localize --subdivide");
   sug->add_option("--polish", sug_polish, "as fdml localize --polish");
+  sug->add_option("--max-hypotheses", sug_hyp, "voxel centres shared by the components as hypotheses of the truth");
   sug->add_option("--map-tolerance", sug_tol, "walls may be off by up to this (m)");
   sug->add_option("--map-seed", sug_seed, "occupancy grids: x,y of a free point");
 
@@ -412,6 +414,7 @@ int main(int argc, char** argv) {
       SuggestOptions so;
       so.tolerance = set.tolerance;
       so.measured = set.measurements;
+      so.max_hypotheses = sug_hyp;
       const SuggestResult sr = L.suggest_next(r, cands, so);
       nlohmann::json j;
       j["status"] = to_string(r.status);

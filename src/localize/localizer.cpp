@@ -527,6 +527,9 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
   if (candidates.empty()) throw InvalidMeasurement("suggest: no candidate motions");
   if (!(o.tolerance >= 0) || !std::isfinite(o.tolerance)) throw InvalidMeasurement("suggest: tolerance must be finite and >= 0");
   if (!(o.clearance >= 0) || !std::isfinite(o.clearance)) throw InvalidMeasurement("suggest: clearance must be finite and >= 0");
+  if (o.max_hypotheses < 1 || o.max_hypotheses > kMaxHypotheses)
+    throw InvalidMeasurement("suggest: max_hypotheses must be in 1.." + std::to_string(kMaxHypotheses) + ", found " +
+                             std::to_string(o.max_hypotheses));
   check_resolution(r.resolution);
   if (r.cloud.n() != r.resolution)
     throw InvalidMeasurement("suggest: the result's resolution (" + std::to_string(r.resolution) +

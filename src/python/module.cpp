@@ -74,12 +74,13 @@ PyResult run_localize(const fdml::Localizer& L, const py::object& measurements, 
 }
 
 py::dict run_suggest(const fdml::Localizer& L, const PyResult& p, const py::object& measurements, const py::object& candidates,
-                     double tolerance, int top) {
+                     double tolerance, int top, int max_hypotheses) {
   const fdml::BBox2 box = L.workspace().bbox();
   if (p.box.xmin != box.xmin || p.box.xmax != box.xmax || p.box.ymin != box.ymin || p.box.ymax != box.ymax)
     throw fdml::InvalidMeasurement("suggest: the result comes from another map");
   fdml::SuggestOptions so;
   so.tolerance = tolerance;
+  so.max_hypotheses = max_hypotheses;
   so.measured = readings_from(measurements);
   std::vector<fdml::Motion<double>> cands;
   if (candidates.is_none()) {
@@ -262,10 +263,10 @@ PYBIND11_MODULE(fdml, m) {
            "voxel only if one of its s^3 sub-voxels fits every reading (a tighter certified cloud); polish p: "
            "the same test on p^3 sub-voxels for the voxels of small components only (1 = off)")
       .def("suggest", &run_suggest, py::arg("result"), py::arg("measurements"), py::arg("candidates") = py::none(),
-           py::arg("tolerance") = 0.0, py::arg("top") = 10,
+           py::arg("tolerance") = 0.0, py::arg("top") = 10, py::arg("max_hypotheses") = fdml::SuggestOptions{}.max_hypotheses,
            "Ranks next motions (default: turns by k*pi/12, moves of +-0.1, +-0.25 m; or a (c, 3) array) by the "
            "expected number of components their reading leaves, as `fdml suggest` does. `measurements`: the "
-           "readings that gave `result`. Returns a dict: suggestions (motion, expected_components, entropy_bits, "
+           "readings that gave `result`; max_hypotheses: voxel centres shared by the components as hypotheses. Returns a dict: suggestions (motion, expected_components, entropy_bits, "
            "groups, predicted: (m, 3) reading / min / max per considered estimate), considered, separable, "
            "inseparable, time_ms, and a message when no candidate is usable")
       .def("predict", [](const fdml::Localizer& L, double x, double y, double theta, double dx, double dy, double dtheta) {

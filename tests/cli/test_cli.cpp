@@ -273,6 +273,10 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
   ASSERT_EQ(two.code, 0) << two.err;
   EXPECT_LE(nlohmann::json::parse(two.out)["suggestions"].size(), 2u);
   expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0'"), "expected x,y,theta");
+  expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --max-hypotheses 0"), "max_hypotheses");
+  const CliRun few = run_cli("suggest --map lab_lidar --measurements " + mf + " --resolution 96 --max-hypotheses 20");
+  ASSERT_EQ(few.code, 0) << few.err;
+  EXPECT_FALSE(nlohmann::json::parse(few.out)["suggestions"].empty());
   // The first reading's own motion is the only candidate: nothing new to suggest, and no claim
   // that the components are twins.
   const CliRun none = run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0,0'");

@@ -228,6 +228,13 @@ TEST(Suggest, BadInput) {
   SuggestOptions so;
   so.clearance = NAN;
   EXPECT_THROW(L.suggest_next(r, default_candidates(), so), InvalidMeasurement);
+  so = {};
+  for (const int h : {0, -3, kMaxHypotheses + 1}) {
+    so.max_hypotheses = h;
+    EXPECT_THROW(L.suggest_next(r, default_candidates(), so), InvalidMeasurement) << h;
+  }
+  so.max_hypotheses = 1;
+  EXPECT_FALSE(L.suggest_next(r, default_candidates(), so).ranked.empty());
 }
 
 }  // namespace

@@ -143,6 +143,9 @@ def test_suggest_ranks_motions_that_tell_the_components_apart():
         loc.suggest(r, ms, candidates=np.zeros((2, 2)))
     with pytest.raises(fdml.InvalidMeasurement, match="non-finite"):
         loc.suggest(r, ms, candidates=np.array([[math.nan, 0.0, 0.0]]))
+    with pytest.raises(fdml.InvalidMeasurement, match="max_hypotheses"):
+        loc.suggest(r, ms, max_hypotheses=0)
+    assert loc.suggest(r, ms, max_hypotheses=20)["suggestions"]
     other = fdml.Localizer(fdml.Workspace.load(os.path.join(DATA, "square_room_2m.poly")))
     with pytest.raises(fdml.InvalidMeasurement, match="another map"):
         other.suggest(r, ms)

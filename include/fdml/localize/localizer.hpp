@@ -105,6 +105,9 @@ struct Result {
 };
 
 /// How suggest_next predicts and groups the next reading.
+/// The most voxel-centre hypotheses one suggestion may ask for (each is a ray per candidate).
+inline constexpr int kMaxHypotheses = 100000;
+
 struct SuggestOptions {
   double tolerance = 0;            ///< ε of the next reading: predictions closer than 2ε are confusable
   /// Voxels per component, besides the one nearest its estimate; their centres are hypotheses of
@@ -113,7 +116,7 @@ struct SuggestOptions {
   int max_components = 160;        ///< the heaviest components considered
   /// Voxel-centre hypotheses shared by the components in proportion to their prior weight (each
   /// costs a ray per candidate; bench/RESULTS.md has what 500 changed against 8 per component).
-  int max_hypotheses = 500;
+  int max_hypotheses = 500;        ///< 1 … kMaxHypotheses
   /// Voxel acceptance sets per suggestion, shared evenly by the kept candidates and the components
   /// (at most 1 + samples_per_component each). When there are fewer than one per component and
   /// candidate, the likeliest components get the voxel nearest their estimate and the others none.
