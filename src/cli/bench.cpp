@@ -308,15 +308,31 @@ struct ActiveRun {
 enum class Policy { Fixed, Active, Oracle };
 const char* to_string(Policy p) { return p == Policy::Fixed ? "fixed" : p == Policy::Active ? "active" : "oracle"; }
 
-ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy policy, int n, int subdivision,
-                     int polish, int max_readings) {
+struct ActiveSetup {
+  LocalizeOptions localize;  // resolution, subdivision, polish
+  int max_readings = 8;
+  std::string candidates_name = "default";
+  std::vector<Motion<double>> candidates = default_candidates();
+};
+
+// The default candidates' turns, and moves of up to 1 m forward, back and sideways before each of
+// the 24 turns: 407 motions, to see how much farther moves would tell the components apart.
+std::vector<Motion<double>> wide_candidates() {
+  std::vector<Motion<double>> c;
+  for (int k = 1; k < 24; ++k) c.push_back({0, 0, wrap_angle(k * kPi / 12)});
+  for (const double d : {-1.0, -0.5, -0.25, -0.1, 0.1, 0.25, 0.5, 1.0})
+    for (int k = 0; k < 24; ++k) {
+      c.push_back({d, 0, wrap_angle(k * kPi / 12)});
+      c.push_back({0, d, wrap_angle(k * kPi / 12)});
+    }
+  return c;
+}
+
+ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy policy, const ActiveSetup& setup) {
   ActiveRun run;
   std::vector<Measurement> rs;
-  LocalizeOptions o;
-  o.resolution = n;
-  o.subdivision = subdivision;
-  o.polish = polish;
-  const Grid g(L.map().outer().bbox(), n);
+  const LocalizeOptions& o = setup.localize;
+  const Grid g(L.map().outer().bbox(), o.resolution);
   auto add = [&](const Motion<double>& m) {
     Measurement x;
     x.motion = m;
@@ -338,14 +354,14 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
     if (r.status != Status::Ambiguous) return run;
     SuggestOptions so;
     so.measured = rs;
-    const SuggestResult s = L.suggest_next(r, default_candidates(), so);
+    const SuggestResult s = L.suggest_next(r, setup.candidates, so);
     run.suggest_ms.push_back(s.time_ms);
     if (s.ranked.empty()) return run;  // no usable candidate: neither unique nor twins
     if (!s.separable) {
       run.twins = true;
       return run;
     }
-    if (run.readings >= max_readings) return run;
+    if (run.readings >= setup.max_readings) return run;
     // The paper's fixed schedule turns by π/4 each time; the active one takes the top suggestion.
     Motion<double> next = policy == Policy::Fixed ? Motion<double>{0, 0, wrap_angle(run.readings * kPi / 4)} : s.ranked.front().motion;
     if (policy == Policy::Oracle) {
@@ -368,10 +384,12 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
   }
 }
 
-int run_active(const std::string& scenes, int n, int subdivision, int polish, int trials, std::uint64_t seed, int max_readings,
-               bool oracle, const std::string& csv) {
-  std::printf("active localization, n = %d, subdivision %d, polish %d, %d trials per scene, at most %d readings\n", n,
-              subdivision, polish, trials, max_readings);
+int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, std::uint64_t seed, bool oracle,
+               const std::string& csv) {
+  const int max_readings = setup.max_readings;
+  std::printf("active localization, n = %d, subdivision %d, polish %d, %s candidates (%zu), %d trials per scene, "
+              "at most %d readings\n", setup.localize.resolution, setup.localize.subdivision, setup.localize.polish,
+              setup.candidates_name.c_str(), setup.candidates.size(), trials, max_readings);
   std::printf("%-11s %-7s %7s %7s %7s %6s %6s %8s %11s %11s   readings: 2 3 4 5 6 7 8 >8\n", "scene", "policy",
               "median", "mean", "success", "unique", "twins", "truth", "suggest_ms", "suggest_max");
   std::ofstream out;
@@ -389,7 +407,7 @@ int run_active(const std::string& scenes, int n, int subdivision, int polish, in
       int hist[8] = {0};
       for (int t = 0; t < trials; ++t) {
         const std::uint64_t s = seed * 7919 + static_cast<std::uint64_t>(t);
-        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, n, subdivision, polish, max_readings);
+        const ActiveRun run = run_policy(L, random_pose(L.workspace(), s), policy, setup);
         const bool done = run.unique || run.twins;
         counts.push_back(done ? run.readings : max_readings + 1);
         unique += run.unique;
@@ -442,6 +460,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   int subdivision = 1, polish = LocalizeOptions{}.polish;
   app.add_option("--subdivide", subdivision, "--active: localize with sub-voxels (LocalizeOptions::subdivision)");
   app.add_option("--polish", polish, "certified queries: LocalizeOptions::polish (1 = off, the plain classifier)");
+  std::string candidates = "default";
+  app.add_option("--candidates", candidates, "--active: default (suggest's) or wide (moves of up to 1 m, sideways too)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
   std::string replot;
   app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
@@ -458,8 +478,17 @@ int run_bench(int, const std::vector<std::string>& args) {
   if (active) {
     const bool default_scenes = scenes == "square-room,lab,floor-plan,random";
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
-    return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, default_res ? 128 : std::stoi(resolutions),
-                      subdivision, polish, trials == 100 ? 30 : trials, seed, max_readings, oracle, csv);
+    ActiveSetup setup;
+    setup.localize.resolution = default_res ? 128 : std::stoi(resolutions);
+    setup.localize.subdivision = subdivision;
+    setup.localize.polish = polish;
+    setup.max_readings = max_readings;
+    if (candidates == "wide") setup.candidates = wide_candidates();
+    else if (candidates != "default")
+      throw InvalidMeasurement("bench --candidates: expected default or wide, found '" + candidates + "'");
+    setup.candidates_name = candidates;
+    return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, setup, trials == 100 ? 30 : trials, seed,
+                      oracle, csv);
   }
   if (speed) {
     const bool default_res = resolutions == "50,75,100,125,150,175,200";
