@@ -55,9 +55,6 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 constexpr double kBytesPerVoxel = 48;
 // Sub-voxel grids of LocalizeOptions::polish stay at most this fine (heading tables of this size).
 constexpr int kMaxPolishCells = 8192;
-// Box classifications per polished voxel, then it stays: 17× the most seen (233, floor plan and
-// lab, k = 2–6, 50,772 voxels), a bound for adversarial inputs.
-constexpr long kPolishBoxesPerVoxel = 4096;
 
 struct GridData {
   Grid grid;
@@ -162,7 +159,7 @@ struct Localizer::Impl {
       if (Clock::now() > deadline) return;  // the voxels not tested stay: the cloud is still certified
       const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[asked[a]]);
       keep[asked[a]] = detail::any_survivor(p, {x.i * c, x.i * c + c, x.j * c, x.j * c + c, x.k * c, x.k * c + c},
-                                            kPolishBoxesPerVoxel);
+                                            o.polish_max_boxes);
     });
     if (std::find(keep.begin(), keep.end(), 0) == keep.end()) return;
     std::vector<std::uint64_t> kept;
@@ -260,6 +257,8 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
   if (static_cast<long>(o.resolution) * o.subdivision > (1 << 21))
     throw InvalidMeasurement("subdivision: resolution × subdivision exceeds 2097152");
   if (o.polish < 1 || o.polish > 64) throw InvalidMeasurement("polish: " + std::to_string(o.polish) + " is out of range [1, 64]");
+  if (o.polish_max_boxes < 0)
+    throw InvalidMeasurement("polish_max_boxes: " + std::to_string(o.polish_max_boxes) + " is negative");
   if (o.mode == Mode::Heuristic && o.subdivision > 1)
     throw InvalidMeasurement("mode: 'heuristic' samples corners of the voxels themselves (subdivision is certified only)");
   if (o.device == Device::OpenCl && o.mode != Mode::Heuristic)

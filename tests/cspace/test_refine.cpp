@@ -175,6 +175,54 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
   EXPECT_LT(polished_voxels, plain_voxels);  // polish removed something, so the test has teeth
 }
 
+// The cap on one search's classifications only ever keeps voxels: a larger cap keeps a subset of
+// what a smaller one keeps, cap 0 keeps the plain cloud, and the truth stays at every cap.
+TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
+  std::vector<Workspace> ws;
+  for (const char* f : {"lab_lidar.poly", "checkpoint.poly"}) ws.push_back(read_poly(test::map_path(f)));
+  SceneOptions holes;
+  holes.vertices = 24;
+  holes.holes = 3;
+  ws.push_back(generate_scene(23, holes));
+  const std::vector<long> caps{0, 9, 16, 64, 256, 4096};
+  std::vector<std::size_t> total(caps.size(), 0);
+  int trials = 0;
+  for (const Workspace& w : ws) {
+    const Localizer L(w);
+    const RayShooter shooter(w);
+    Rng rng(101);
+    for (int t = 0; t < test::scaled(8, 2); ++t) {
+      const Point2 at = test::random_point_in(w, rng);
+      const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+      const std::vector<Measurement> ms = test::readings(shooter, q, test::rotations(3 + t % 3));
+      LocalizeOptions o;
+      o.resolution = 40;
+      o.tolerance = 0.005;
+      o.polish = 1;
+      const VoxelCloud plain = L.localize(ms, o).cloud;
+      o.polish = 4;
+      o.polish_max_voxels = SIZE_MAX;
+      const Grid g(w.bbox(), o.resolution);
+      VoxelCloud larger_cap = plain;
+      for (std::size_t c = 0; c < caps.size(); ++c) {
+        o.polish_max_boxes = caps[c];
+        const VoxelCloud cloud = L.localize(ms, o).cloud;
+        if (c == 0) ASSERT_EQ(cloud.keys(), plain.keys()) << w.name() << " trial " << t;
+        ASSERT_TRUE(subset(cloud, larger_cap)) << w.name() << " trial " << t << " cap " << caps[c];
+        ASSERT_TRUE(cloud.contains(g.cell_x(q.x), g.cell_y(q.y), g.cell_theta(q.theta))) << w.name() << " cap " << caps[c];
+        total[c] += cloud.size();
+        larger_cap = cloud;
+      }
+      ++trials;
+    }
+  }
+  for (std::size_t c = 0; c < caps.size(); ++c) std::printf("cap %ld: %zu voxels\n", caps[c], total[c]);
+  // The caps bind: a small cap leaves voxels that the full search removes.
+  EXPECT_GT(total[0], total[2]);
+  EXPECT_GT(total[2], total.back());
+  EXPECT_GE(trials, 6);
+}
+
 TEST(Refine, OutputIsDeterministicAcrossRuns) {
   const Localizer L(read_poly(test::map_path("checkpoint.poly")));
   std::vector<Measurement> ms;

@@ -123,6 +123,9 @@ TEST_F(LabTest, BadQueriesAreRejected) {
     EXPECT_THROW(L.localize(ms, o), InvalidMeasurement) << p;
   }
   o.polish = LocalizeOptions{}.polish;
+  o.polish_max_boxes = -1;
+  EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  o.polish_max_boxes = LocalizeOptions{}.polish_max_boxes;
   o.subdivision = 2;
   o.resolution = 1 << 21;
   EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);

@@ -67,6 +67,10 @@ struct LocalizeOptions {
   /// has at most 8192 cells per axis. The heuristic mode ignores it.
   int polish = 8;
   std::size_t polish_max_voxels = 64;
+  /// Box classifications of one polished voxel's search; a voxel whose search is not done by then
+  /// stays (sound: keeping is always certified). 0 keeps every voxel: the plain cloud. 4096 is 17×
+  /// the most any search took on the floor plan and lab (233, k = 2–6): a bound for hostile input.
+  long polish_max_boxes = 4096;
   int refine_estimates = 32;       ///< refine this many best components by local least squares
   double time_budget_ms = 60000;   ///< then status BudgetExceeded
   double memory_budget_mib = 2048; ///< for the cloud and the per-resolution tables
