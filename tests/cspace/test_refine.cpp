@@ -196,7 +196,7 @@ TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
       const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
       const std::vector<Measurement> ms = test::readings(shooter, q, test::rotations(3 + t % 3));
       LocalizeOptions o;
-      o.resolution = 40;
+      o.resolution = test::scaled(2) == 2 ? 40 : 24;  // smaller under the sanitizers
       o.tolerance = 0.005;
       o.polish = 1;
       const VoxelCloud plain = L.localize(ms, o).cloud;
