@@ -116,17 +116,23 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
   std::printf("%ld comparisons, %ld consistent poses checked\n", comparisons, consistent_checked);
 }
 
-// Polish keeps a voxel exactly when its depth-first search finds a sub-voxel that the classifier
-// keeps on the finer grid. Without edge pruning that classification is the dense one of
-// subdivision = P (Theorem A), so polish must keep every plain voxel that subdivision keeps;
-// it may keep more, since it reads the coarser grid's masks.
-TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
+// The lab, the floor plan and a generated 24-gon with 3 holes (from `seed`).
+std::vector<Workspace> lab_floor_plan_and_holes(std::uint64_t seed) {
   std::vector<Workspace> ws;
   for (const char* f : {"lab_lidar.poly", "checkpoint.poly"}) ws.push_back(read_poly(test::map_path(f)));
   SceneOptions holes;
   holes.vertices = 24;
   holes.holes = 3;
-  ws.push_back(generate_scene(22, holes));
+  ws.push_back(generate_scene(seed, holes));
+  return ws;
+}
+
+// Polish keeps a voxel exactly when its depth-first search finds a sub-voxel that the classifier
+// keeps on the finer grid. Without edge pruning that classification is the dense one of
+// subdivision = P (Theorem A), so polish must keep every plain voxel that subdivision keeps;
+// it may keep more, since it reads the coarser grid's masks.
+TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
+  const std::vector<Workspace> ws = lab_floor_plan_and_holes(22);
   std::size_t plain_voxels = 0, polished_voxels = 0;
   for (const Workspace& w : ws) {
     const Localizer L(w);
@@ -178,12 +184,7 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
 // The cap on one search's classifications only ever keeps voxels: a larger cap keeps a subset of
 // what a smaller one keeps, cap 0 keeps the plain cloud, and the truth stays at every cap.
 TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
-  std::vector<Workspace> ws;
-  for (const char* f : {"lab_lidar.poly", "checkpoint.poly"}) ws.push_back(read_poly(test::map_path(f)));
-  SceneOptions holes;
-  holes.vertices = 24;
-  holes.holes = 3;
-  ws.push_back(generate_scene(23, holes));
+  const std::vector<Workspace> ws = lab_floor_plan_and_holes(23);
   const std::vector<long> caps{0, 9, 16, 64, 256, 4096};
   std::vector<std::size_t> total(caps.size(), 0);
   int trials = 0;
