@@ -92,7 +92,7 @@ MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, 
     m.motion = {0, 0, wrap_angle(i * step)};
     const Pose<double> sp = compose(truth, m.motion);
     const double h = shooter.shoot({sp.x, sp.y}, sp.theta).distance;
-    m.distance = std::max(h + (noise > 0 ? rng.uniform(-noise, noise) : 0.0), 1e-9);
+    m.distance = std::max(h + (noise > 0 ? rng.uniform(-noise, noise) : 0.0), 0.0);
     s.measurements.push_back(m);
   }
   return s;

@@ -64,7 +64,7 @@ MeasurementSet parse_measurements(const std::string& text, const std::string& na
         throw InvalidMeasurement(w + ".distance: null ('no return') needs a 'max_range'");
     } else {
       r.distance = number(m["distance"], w + ".distance");
-      if (r.distance <= 0) throw InvalidMeasurement(w + ".distance: must be > 0, found " + m["distance"].dump());
+      if (r.distance < 0) throw InvalidMeasurement(w + ".distance: must be ≥ 0, found " + m["distance"].dump());
       if (r.distance > 1e150) throw InvalidMeasurement(w + ".distance: above 1e150 (squared distances would overflow)");
     }
     if (m.contains("tolerance")) {

@@ -249,7 +249,7 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
       if (bad(m.max_range)) throw InvalidMeasurement(where + ".distance: a 'no return' reading needs a finite max_range");
     } else {
       if (bad(m.distance)) throw InvalidMeasurement(where + ".distance: non-finite value");
-      if (m.distance <= 0) throw InvalidMeasurement(where + ".distance: must be > 0");
+      if (m.distance < 0) throw InvalidMeasurement(where + ".distance: must be ≥ 0");
     }
   }
   if (o.subdivision < 1 || o.subdivision > 8)

@@ -39,6 +39,14 @@ TEST(Measurements, ParsesTheDesignFormat) {
   EXPECT_TRUE(r.measurements[2].no_return());
 }
 
+TEST(Measurements, ZeroDistanceIsAReading) {
+  const MeasurementSet s =
+      parse_measurements(R"({"tolerance": 0.05, "measurements": [{"motion": [0, 0, 0], "distance": 0}]})", "m.json");
+  ASSERT_EQ(s.measurements.size(), 1u);
+  EXPECT_EQ(s.measurements[0].distance, 0.0);
+  EXPECT_FALSE(s.measurements[0].no_return());
+}
+
 TEST(Measurements, BadInputNamesTheField) {
   expect_error<IoError>("{\"measurements\": [\n{\"motion\": [0,0,0], \"distance\": }]}", "m.json:2");
   expect_error<IoError>("", "malformed JSON");
@@ -51,8 +59,8 @@ TEST(Measurements, BadInputNamesTheField) {
   expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0], "distance": 1}]})", "measurements[0].motion");
   expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, "a", 0], "distance": 1}]})", "motion[1]");
   expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0]}]})", "missing field 'distance'");
-  expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0], "distance": -1}]})", "must be > 0");
-  expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0], "distance": 0}]})", "must be > 0");
+  expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0], "distance": -1}]})", "must be ≥ 0");
+  expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0], "distance": -1e-300}]})", "must be ≥ 0");
   expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0], "distance": "1"}]})", "expected a number");
   expect_error<InvalidMeasurement>(R"({"measurements": [{"motion": [0, 0, 0], "distance": null}]})", "max_range");
   expect_error<InvalidMeasurement>(R"({"tolerance": -1, "measurements": [{"motion": [0, 0, 0], "distance": 1}]})",

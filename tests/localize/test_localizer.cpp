@@ -4,6 +4,7 @@
 
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <numbers>
 
 #include "fdml/cspace/grid.hpp"
@@ -144,6 +145,30 @@ TEST_F(LabTest, RelativeToleranceIsCertified) {
     o.relative_tolerance = 0.0205;  // ε = 0.0205·d ≥ 0.02·h
     ASSERT_TRUE(truth_in(L.localize(ms, o), w, q));
   }
+}
+
+// A noisy reading near a wall may come out as 0 once clamped: with a tolerance that covers the
+// noise it is a valid reading (h ≤ ε), so the truth stays.
+TEST_F(LabTest, ZeroReadingsWithinToleranceKeepTheTruth) {
+  int zeros = 0;
+  for (int t = 0; t < test::scaled(30, 10); ++t) {
+    const Pose<double> q = random_pose();
+    std::vector<Measurement> ms = readings(shooter, q, rotations(4));
+    const double noise = 1.5 * std::min_element(ms.begin(), ms.end(), [](const Measurement& a, const Measurement& b) {
+                                 return a.distance < b.distance;
+                               })->distance;
+    for (Measurement& m : ms) {
+      m.distance = std::max(0.0, m.distance + rng.uniform(-noise, noise));
+      zeros += m.distance == 0;
+    }
+    LocalizeOptions o;
+    o.resolution = 64;
+    o.tolerance = noise;
+    const Result r = L.localize(ms, o);
+    ASSERT_NE(r.status, Status::Inconsistent);
+    ASSERT_TRUE(truth_in(r, w, q));
+  }
+  EXPECT_GT(zeros, 0);
 }
 
 TEST_F(LabTest, NoReturnReadingsAreCertifiedAndConstrain) {
