@@ -774,7 +774,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
         cover[c].push_back({v - e, v + e});
       }
       detail::merge_intervals(cover[c]);
-      s.predicted[c] = {reading[c][0], cover[c].front().first, cover[c].back().second};
+      s.predicted[c] = {reading[c][0], std::max(0.0, cover[c].front().first), cover[c].back().second};  // no reading is < 0
     }
     // Hypothesis readings, sorted, with their prior weights summed: W(x, y) is the weight of the
     // hypotheses reading in [x, y].

@@ -191,9 +191,11 @@ TEST(Suggest, PredictedRangesHoldEveryReadingOfTheEstimatesVoxel) {
       if (r.status != Status::Ambiguous) continue;
       SuggestOptions so;
       so.max_components = 12;
+      so.tolerance = trial % 2 ? 0.0 : 0.1;
       const SuggestResult s = L.suggest_next(r, default_candidates(), so);
       for (const Suggestion& sg : s.ranked)
         for (std::size_t c = 0; c < s.components.size(); ++c) {
+          ASSERT_GE(sg.predicted[c][1], 0.0);  // widened by 2ε, but no reading is negative
           const Pose<double>& e = r.estimates[s.components[c]].pose;
           const int i = g.cell_x(e.x), j = g.cell_y(e.y), k = g.cell_theta(e.theta);
           const auto at = std::lower_bound(r.cloud.keys().begin(), r.cloud.keys().end(), VoxelCloud::key_of(i, j, k));
