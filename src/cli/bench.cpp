@@ -301,6 +301,9 @@ struct ActiveRun {
   int readings = 0;
   bool unique = false, twins = false, truth_always = true;
   std::vector<double> suggest_ms;
+  // Oracle only: the fewest components that any kept candidate's true reading leaves as the third
+  // reading, the first one a policy chooses (-1 when no third reading was chosen).
+  int fewest_at_third = -1;
 };
 
 // fixed: the paper's π/4 turns; active: the top of suggest_next; oracle: a bound on any greedy
@@ -376,10 +379,8 @@ ActiveRun run_policy(const Localizer& L, const Pose<double>& truth, Policy polic
         const std::pair<int, std::size_t> left{after.components, after.cloud.size()};
         if (left < best) best = left, next = c.motion;
       }
+      if (run.readings == 2 && best.first != INT_MAX) run.fewest_at_third = best.first;
     }
-    if (std::getenv("FDML_DEBUG_ACTIVE"))
-      std::fprintf(stderr, "  %d readings: %d comps, next (%.2f, %.2f, %.3f) exp %.2f mass %.3f; top cands %zu\n", run.readings,
-                   r.components, next.dx, next.dy, next.dtheta, s.ranked.front().expected_components, s.ranked.front().expected_mass, s.ranked.size());
     if (!add(next)) return run;
   }
 }
@@ -402,7 +403,7 @@ int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, 
     std::vector<Policy> policies{Policy::Fixed, Policy::Active};
     if (oracle) policies.push_back(Policy::Oracle);
     for (const Policy policy : policies) {
-      std::vector<double> counts, ms;
+      std::vector<double> counts, ms, fewest;
       int unique = 0, twins = 0, truth = 0;
       int hist[8] = {0};
       for (int t = 0; t < trials; ++t) {
@@ -415,6 +416,7 @@ int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, 
         truth += run.truth_always;
         ++hist[std::clamp(done ? run.readings - 2 : 7, 0, 7)];
         ms.insert(ms.end(), run.suggest_ms.begin(), run.suggest_ms.end());
+        if (run.fewest_at_third >= 0) fewest.push_back(run.fewest_at_third);
         if (out) out << scene << "," << to_string(policy) << "," << t << "," << run.readings << "," << run.unique
                      << "," << run.twins << "," << run.truth_always << "," << mean(run.suggest_ms) << "\n";
       }
@@ -423,6 +425,11 @@ int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, 
                   unique, twins, 100.0 * truth / trials, percentile(ms, 0.5), percentile(ms, 1.0));
       for (int h : hist) std::printf("%d ", h);
       std::printf("\n");
+      if (!fewest.empty())
+        // No policy over these candidates can end with 3 readings in more runs than this.
+        std::printf("%-11s %-7s third reading: some candidate leaves 1 component in %d of %zu runs; fewest left: "
+                    "median %.1f, max %.0f\n", "", "bound", static_cast<int>(std::count(fewest.begin(), fewest.end(), 1.0)),
+                    fewest.size(), percentile(fewest, 0.5), percentile(fewest, 1.0));
       std::fflush(stdout);
     }
   }

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace {
@@ -286,6 +287,42 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
   EXPECT_TRUE(jn["inseparable"].empty());
   EXPECT_FALSE(jn["separable"].get<bool>());
   EXPECT_NE(jn.value("message", "").find("no candidate"), std::string::npos);
+}
+
+// The closed loop of `fdml bench --active`: every policy keeps the truth at every step, and the
+// oracle's bound holds: no policy ends `unique` with 3 readings in more runs than the bound line
+// says some candidate could (all policies share the first two readings).
+TEST(Cli, BenchActiveKeepsTheTruthAndItsBoundHolds) {
+  const std::string csv = write_temp("active.csv", "");
+  const CliRun r = run_cli("bench --active --scenes lab --trials 3 --oracle --max-readings 4 --resolutions 64 --csv " + csv);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream f(csv);
+  std::string line;
+  std::getline(f, line);
+  EXPECT_EQ(line, "scene,policy,trial,readings,unique,twins,truth_always,mean_suggest_ms");
+  std::map<std::string, int> rows, unique_at_three;
+  while (std::getline(f, line)) {
+    std::vector<std::string> v;
+    std::stringstream ls(line);
+    for (std::string x; std::getline(ls, x, ',');) v.push_back(x);
+    ASSERT_EQ(v.size(), 8u) << line;
+    EXPECT_EQ(v[0], "lab");
+    ++rows[v[1]];
+    const int readings = std::stoi(v[3]);
+    EXPECT_GE(readings, 2) << line;
+    EXPECT_LE(readings, 4) << line;
+    EXPECT_EQ(v[6], "1") << "truth lost: " << line;
+    unique_at_three[v[1]] += readings == 3 && v[4] == "1";
+  }
+  EXPECT_EQ(rows, (std::map<std::string, int>{{"active", 3}, {"fixed", 3}, {"oracle", 3}}));
+  const auto at = r.out.find("some candidate leaves 1 component in ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  int bound = -1, runs = -1;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + at, "some candidate leaves 1 component in %d of %d runs", &bound, &runs), 2);
+  EXPECT_LE(runs, 3);
+  for (const auto& [policy, n] : unique_at_three) EXPECT_LE(n, bound) << policy;
+  EXPECT_EQ(unique_at_three["oracle"], bound);  // the oracle takes such a candidate when there is one
+  expect_one_line_error(run_cli("bench --active --candidates narrow"), "--candidates");
 }
 
 }  // namespace
