@@ -476,7 +476,7 @@ int run_bench(int, const std::vector<std::string>& args) {
   try {
     app.parse(rev);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return exit_after_parse(app, e);
   }
   if (!replot.empty()) {
     write_plots(plots.empty() ? "." : plots, read_points(replot));

@@ -7,7 +7,16 @@
 #include "fdml/geometry/workspace.hpp"
 #include "fdml/io/measurements.hpp"
 
+namespace CLI {
+class App;
+class ParseError;
+}  // namespace CLI
+
 namespace fdml::cli {
+
+/// Help and version go to stdout as CLI11 prints them; a usage error becomes one line on stderr,
+/// like every other error of the tool. Returns the exit code.
+int exit_after_parse(const CLI::App& app, const CLI::ParseError& e);
 
 /// A map path, or the name of a bundled scene (lab, lab_lidar, checkpoint, floor-plan, square-room, ...).
 std::string resolve_map(const std::string& map);
@@ -18,7 +27,11 @@ MapInterval load_map_cli(const std::string& map, double tolerance, const std::st
 /// Uniform random pose in W (rejection sampling in the bounding box), deterministic per seed.
 Pose<double> random_pose(const Workspace& w, std::uint64_t seed);
 
-/// k readings at headings θ + i·step (pure rotations), distances h + uniform noise in [−σ, σ].
+/// One reading after each motion (relative to `truth`, DESIGN §1), distances h + uniform noise in
+/// [−σ, σ] clamped at 0. A move whose straight path from the pose meets a wall is an error.
+MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, const std::vector<Motion<double>>& motions,
+                                 double noise, double tolerance, std::uint64_t noise_seed);
+/// k readings at headings θ + i·step (pure rotations).
 MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, int k, double step, double noise,
                                  double tolerance, std::uint64_t noise_seed);
 

@@ -75,27 +75,48 @@ Pose<double> random_pose(const Workspace& w, std::uint64_t seed) {
   throw Error("random_pose: could not sample a pose inside the workspace");
 }
 
-MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, int k, double step, double noise,
-                                 double tolerance, std::uint64_t noise_seed) {
+MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, const std::vector<Motion<double>>& motions,
+                                 double noise, double tolerance, std::uint64_t noise_seed) {
   if (w.locate({truth.x, truth.y}) != Location::Inside)
     throw InvalidMeasurement("pose (" + std::to_string(truth.x) + ", " + std::to_string(truth.y) +
                              ") is not inside the workspace");
-  if (k < 1 || k > 32) throw InvalidMeasurement("k: must be in [1, 32]");
+  if (motions.empty() || motions.size() > 32) throw InvalidMeasurement("k: must be in [1, 32]");
   if (!(noise >= 0) || !std::isfinite(noise)) throw InvalidMeasurement("noise: must be finite and ≥ 0");
   RayShooter shooter(w);
   Rng rng(noise_seed ^ 0x5DEECE66Dull);
   MeasurementSet s;
   s.tolerance = tolerance;
   s.truth = truth;
-  for (int i = 0; i < k; ++i) {
+  for (std::size_t i = 0; i < motions.size(); ++i) {
     Measurement m;
-    m.motion = {0, 0, wrap_angle(i * step)};
+    m.motion = motions[i];
+    const double step = std::hypot(m.motion.dx, m.motion.dy);
+    if (step > 0) {
+      const double free = shooter.shoot({truth.x, truth.y}, truth.theta + std::atan2(m.motion.dy, m.motion.dx)).distance;
+      if (!(free > step))
+        throw InvalidMeasurement("motions[" + std::to_string(i) + "]: the move of " + std::to_string(step) +
+                                 " m meets a wall after " + std::to_string(free) + " m");
+    }
     const Pose<double> sp = compose(truth, m.motion);
     const double h = shooter.shoot({sp.x, sp.y}, sp.theta).distance;
     m.distance = std::max(h + (noise > 0 ? rng.uniform(-noise, noise) : 0.0), 0.0);
     s.measurements.push_back(m);
   }
   return s;
+}
+
+MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, int k, double step, double noise,
+                                 double tolerance, std::uint64_t noise_seed) {
+  if (k < 1 || k > 32) throw InvalidMeasurement("k: must be in [1, 32]");
+  std::vector<Motion<double>> motions;
+  for (int i = 0; i < k; ++i) motions.push_back({0, 0, wrap_angle(i * step)});
+  return simulate_readings(w, truth, motions, noise, tolerance, noise_seed);
+}
+
+int exit_after_parse(const CLI::App& app, const CLI::ParseError& e) {
+  if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);
+  std::fprintf(stderr, "fdml: %s (see --help)\n", e.what());
+  return e.get_exit_code();
 }
 
 namespace {
@@ -109,6 +130,17 @@ Pose<double> parse_pose(const std::string& s, const std::string& what = "--pose"
     throw InvalidMeasurement(what + ": expected x,y,theta (three finite numbers), found '" + s + "'");
   q.theta = wrap_angle(q.theta);
   return q;
+}
+
+// Motions 'dx,dy,dtheta;dx,dy,dtheta;…' (a trailing ';' is allowed).
+std::vector<Motion<double>> parse_motions(const std::string& text, const std::string& what) {
+  std::vector<Motion<double>> out;
+  std::stringstream all(text);
+  for (std::string one; std::getline(all, one, ';');) {
+    const Pose<double> g = parse_pose(one, what);
+    out.push_back({g.x, g.y, g.theta});
+  }
+  return out;
 }
 
 void print_result(const Result& r, const std::optional<Pose<double>>& truth, const BBox2& box) {
@@ -238,8 +270,12 @@ int main(int argc, char** argv) {
   auto* pose_opt = sim->add_option("--pose", pose_str, "true pose x,y,theta");
   auto* seed_opt = sim->add_option("--seed", seed, "seed for a uniform random pose in W");
   pose_opt->excludes(seed_opt);
-  sim->add_option("--k", k, "number of readings");
-  sim->add_option("--step", step, "rotation between readings (rad)");
+  auto* k_opt = sim->add_option("--k", k, "number of readings");
+  auto* step_opt = sim->add_option("--step", step, "rotation between readings (rad)");
+  std::string sim_motions;
+  sim->add_option("--motions", sim_motions, "motions 'dx,dy,dtheta;...' instead of --k turns by --step (e.g. a suggestion)")
+      ->excludes(k_opt)
+      ->excludes(step_opt);
   sim->add_option("--noise", noise, "readings get uniform noise in [-noise, noise]");
   sim->add_option("--tolerance", tolerance, "tolerance written to the file (default: the noise bound)");
 
@@ -306,7 +342,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    return exit_after_parse(app, e);
   }
   std::unique_ptr<tbb::global_control> tc;
   if (threads > 0) tc = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
@@ -342,7 +378,9 @@ int main(int argc, char** argv) {
       Workspace w = load_map_cli(sim_map, 0, "").nominal();
       const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed);
       if (!*pose_opt && !*seed_opt) throw InvalidMeasurement("simulate: give --pose x,y,theta or --seed S");
-      const MeasurementSet s = simulate_readings(w, truth, k, step, noise, tolerance >= 0 ? tolerance : noise, seed);
+      const double eps = tolerance >= 0 ? tolerance : noise;
+      const MeasurementSet s = sim_motions.empty() ? simulate_readings(w, truth, k, step, noise, eps, seed)
+                                                   : simulate_readings(w, truth, parse_motions(sim_motions, "--motions"), noise, eps, seed);
       std::cout << to_json(s);
       return 0;
     }
@@ -401,16 +439,7 @@ int main(int argc, char** argv) {
         std::cout << nlohmann::json{{"status", to_string(r.status)}, {"suggestions", nlohmann::json::array()}}.dump() << "\n";
         return 0;
       }
-      std::vector<Motion<double>> cands = default_candidates();
-      if (!sug_cands.empty()) {
-        cands.clear();
-        std::stringstream all(sug_cands);
-        std::string one;
-        while (std::getline(all, one, ';')) {
-          const Pose<double> g = parse_pose(one, "--candidates");
-          cands.push_back({g.x, g.y, g.theta});
-        }
-      }
+      const std::vector<Motion<double>> cands = sug_cands.empty() ? default_candidates() : parse_motions(sug_cands, "--candidates");
       SuggestOptions so;
       so.tolerance = set.tolerance;
       so.measured = set.measurements;

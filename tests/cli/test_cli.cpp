@@ -175,6 +175,29 @@ TEST(Cli, BadInputGetsOneLineNamingTheFileAndProblem) {
   expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --mode fancy"), "unknown mode 'fancy'");
   expect_one_line_error(run_cli("simulate --map lab --pose 100,100,0"), "not inside the workspace");
   expect_one_line_error(run_cli("simulate --map lab --pose 1,x,0"), "--pose");
+  // Usage errors too: one line, not CLI11's two.
+  expect_one_line_error(run_cli("simulate --map lab --pose 1,1,0 --seed 3"), "--pose excludes --seed");
+  expect_one_line_error(run_cli("localize --map lab"), "--measurements is required");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --frobnicate"), "--frobnicate");
+  expect_one_line_error(run_cli("bench --frobnicate"), "--frobnicate");
+  EXPECT_EQ(run_cli("localize --help").code, 0);
+}
+
+// --motions takes any motions, e.g. a suggestion, in suggest's syntax; a move that would carry the
+// sensor through a wall is refused.
+TEST(Cli, SimulateAfterMotions) {
+  // square-room is [0, 2] x [0, 2]: from (0.5, 1) facing +x.
+  const CliRun sim = run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0;0.25,0,0;0,0.5,1.5707963267948966;-0.25,0,3.141592653589793'");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const auto m = nlohmann::json::parse(sim.out);
+  ASSERT_EQ(m["measurements"].size(), 4u);
+  const double expected[] = {1.5, 1.25, 0.5, 0.25};  // the last: back to x = 0.25, then facing -x
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(m["measurements"][i]["distance"].get<double>(), expected[i], 1e-12) << i;
+  EXPECT_EQ(m["measurements"][1]["motion"][0].get<double>(), 0.25);
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0;-0.6,0,0'"),
+                        "motions[1]: the move of 0.600000 m meets a wall after 0.500000 m");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0'"), "--motions");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0' --k 3"), "excludes");
 }
 
 TEST(Cli, Demo) {
