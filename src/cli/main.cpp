@@ -80,7 +80,8 @@ MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, 
   if (w.locate({truth.x, truth.y}) != Location::Inside)
     throw InvalidMeasurement("pose (" + std::to_string(truth.x) + ", " + std::to_string(truth.y) +
                              ") is not inside the workspace");
-  if (motions.empty() || motions.size() > 32) throw InvalidMeasurement("k: must be in [1, 32]");
+  if (motions.empty() || motions.size() > 32)
+    throw InvalidMeasurement("motions: 1 to 32 readings, found " + std::to_string(motions.size()));
   if (!(noise >= 0) || !std::isfinite(noise)) throw InvalidMeasurement("noise: must be finite and ≥ 0");
   RayShooter shooter(w);
   Rng rng(noise_seed ^ 0x5DEECE66Dull);

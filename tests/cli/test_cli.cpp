@@ -198,6 +198,10 @@ TEST(Cli, SimulateAfterMotions) {
                         "motions[1]: the move of 0.600000 m meets a wall after 0.500000 m");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0'"), "--motions");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0' --k 3"), "excludes");
+  std::string many;
+  for (int i = 0; i < 33; ++i) many += "0,0," + std::to_string(0.1 * i) + ";";
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '" + many + "'"), "1 to 32 readings, found 33");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --k 33"), "k: must be in [1, 32]");
 }
 
 TEST(Cli, Demo) {
