@@ -24,11 +24,9 @@ double spread(const Interval& a, const Interval& b) {
   return std::max((Interval(b.sup()) - Interval(a.inf())).sup(), (Interval(a.sup()) - Interval(b.inf())).sup());
 }
 
-// Clips s ∈ [s0, s1] of the segment a + s(b − a) to the half-plane {E : n·E ≥ c}, which contains
-// the fan. Returns false if the clipped part is certainly empty.
-bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double& s0, double& s1) {
-  const Interval fa = Interval(n.x) * ax + Interval(n.y) * ay - c;
-  const Interval fb = Interval(n.x) * bx + Interval(n.y) * by - c;
+// Clips s ∈ [s0, s1] of the segment a + s(b − a) to {f ≥ 0} for f affine along it, given
+// enclosures fa ∋ f(a) and fb ∋ f(b). Returns false if the clipped part is certainly empty.
+bool clip_affine(const Interval& fa, const Interval& fb, double& s0, double& s1) {
   if (fa.sup() < 0 && fb.sup() < 0) return false;
   if (fa.inf() >= 0 && fb.inf() >= 0) return true;
   // f(s) = fa + s(fb − fa). With fa certainly negative, f(s) ≥ 0 needs s ≥ |fa|/(|fa| + fb),
@@ -43,6 +41,18 @@ bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double
     s1 = std::min(s1, (Interval(fa.sup()) / (Interval(fa.sup()) + nb)).sup());
   }
   return s0 <= s1;
+}
+
+// The half-plane {E : n·E ≥ c}, which contains the fan.
+bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double& s0, double& s1) {
+  return clip_affine(Interval(n.x) * ax + Interval(n.y) * ay - c, Interval(n.x) * bx + Interval(n.y) * by - c, s0, s1);
+}
+
+// The closed left side of the line through w's end points: cross(b − a, E − a) ≥ 0.
+bool clip_left_of(const EdgeData& w, double ax, double ay, double bx, double by, double& s0, double& s1) {
+  const Interval vx = Interval(w.bx) - w.ax, vy = Interval(w.by) - w.ay;
+  auto left = [&](double x, double y) { return vx * (Interval(y) - w.ay) - vy * (Interval(x) - w.ax); };
+  return clip_affine(left(ax, ay), left(bx, by), s0, s1);
 }
 
 }  // namespace
@@ -82,11 +92,13 @@ Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, doub
   return f;
 }
 
-bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out) {
+bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData* wall) {
   // Back-face test: a ray from a point of W meets the boundary first on an edge whose closed
   // left side holds the ray's origin (at a vertex, on at least one of its two edges).
   const Interval side = e.nx * f.px + e.ny * f.py - e.c;
   if (side.sup() < 0) return false;
+  out.may_meet_positions = side.inf() <= 0 && std::min(e.ax, e.bx) <= f.px.sup() && std::max(e.ax, e.bx) >= f.px.inf() &&
+                           std::min(e.ay, e.by) <= f.py.sup() && std::max(e.ay, e.by) >= f.py.inf();
 
   double s0 = 0, s1 = 1;
   if (f.narrow) {
@@ -104,6 +116,7 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out) {
     if (f.cw.y >= 0 && f.ccw.y >= 0 && !clip(e.ax, e.ay, e.bx, e.by, {0, 1}, py0, s0, s1)) return false;
     if (f.cw.y <= 0 && f.ccw.y <= 0 && !clip(e.ax, e.ay, e.bx, e.by, {0, -1}, -py1, s0, s1)) return false;
   }
+  if (wall && !clip_left_of(*wall, e.ax, e.ay, e.bx, e.by, s0, s1)) return false;
   // Enclose the clipped piece's end points.
   const Interval dx = Interval(e.bx) - e.ax, dy = Interval(e.by) - e.ay;
   const Interval e0x = s0 == 0 ? Interval(e.ax) : Interval(e.ax) + dx * s0;
@@ -136,15 +149,70 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out) {
   return true;
 }
 
+Straddle straddled_wall(const EdgeData& e, const Fan& f) {
+  if (!f.narrow) return Straddle::None;
+  const Interval nx = e.nx, ny = e.ny;
+  bool free_corner = false;
+  for (const double x : {f.px.inf(), f.px.sup()})
+    for (const double y : {f.py.inf(), f.py.sup()}) free_corner = free_corner || (nx * x + ny * y - e.c).inf() > 0;
+  if (!free_corner) return Straddle::None;
+  // Along v = b − a, a point E of the line lies at (E − a)·v ∈ [0, |v|²] when it is on e.
+  const Interval vx = Interval(e.bx) - e.ax, vy = Interval(e.by) - e.ay;
+  const double len2 = (vx * vx + vy * vy).inf();
+  const Interval along = (f.px - e.ax) * vx + (f.py - e.ay) * vy;
+  auto on_edge = [&](const Interval& a) { return a.inf() >= 0 && a.sup() <= len2; };
+  auto toward = [&](Point2 d) { return -(nx * d.x + ny * d.y); };
+  const Interval tw = toward(f.cw), tc = toward(f.ccw);
+  if (tw.sup() <= 0 && tc.sup() <= 0) return on_edge(along) ? Straddle::Away : Straddle::None;
+  if (!(tw.inf() > 0 && tc.inf() > 0)) return Straddle::None;
+  // A ray p + t·d from the free side meets the line at t = (n·p − c)/(−n·d), at (p − a)·v +
+  // (n·p − c)·(v·d)/(−n·d) along v. Over the chord d = cw + λ(ccw − cw) the ratio is
+  // linear-fractional with a positive denominator, so it lies between its values at the ends.
+  const Interval ratio = hull((vx * f.cw.x + vy * f.cw.y) / tw, (vx * f.ccw.x + vy * f.ccw.y) / tc);
+  const double depth = std::max(0.0, (nx * f.px + ny * f.py - e.c).sup());
+  return on_edge(along + Interval(0, depth) * ratio) ? Straddle::Hit : Straddle::None;
+}
+
 namespace {
+
+// E8: when exactly one edge may meet P and it decides the rays from P ∩ W, tightens the bounds:
+// a certain hit on it, or every other edge clipped to its free side. An edge left without a piece
+// keeps its place in the list with empty bounds, so that only pruning drops edges (Theorem A).
+// `index` holds the edge numbers of `bounds`. Returns whether it changed them.
+bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_t* index, std::vector<EdgeBound>& bounds,
+                          const Fan& fan) {
+  int only = -1;
+  for (std::size_t k = 0; k < bounds.size(); ++k) {
+    if (!bounds[k].may_meet_positions) continue;
+    if (only >= 0) return false;
+    only = static_cast<int>(k);
+  }
+  if (only < 0) return false;
+  const EdgeData& wall = edges[index[only]];
+  switch (straddled_wall(wall, fan)) {
+    case Straddle::None:
+      return false;
+    case Straddle::Hit:
+      if (bounds[only].certain_hit) return false;
+      bounds[only].certain_hit = true;
+      return true;
+    case Straddle::Away:
+      break;
+  }
+  for (std::size_t k = 0; k < bounds.size(); ++k)
+    if (static_cast<int>(k) != only && !bound_edge(edges[index[k]], fan, bounds[k], &wall))
+      bounds[k] = EdgeBound{kInf, 0, false, false};
+  return true;
+}
 
 // Pass 1 over one edge set: the reachable edges, their bounds, the largest upper bound and the
 // nearest certain hit.
 struct Scan {
   double max_hi2 = 0, cert_hi2 = kInf;
 };
+// With `tighten`, E8 too (off, the enclosure is the plain monotone one of Theorem A).
 Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
-          std::vector<EdgeBound>& bounds, const Fan& fan) {
+          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten) {
   Scan sc;
   bounds.clear();
   out.clear();
@@ -155,6 +223,13 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
     bounds.push_back(b);
     sc.max_hi2 = std::max(sc.max_hi2, b.hi2);
     if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
+  }
+  if (tighten && apply_straddled_wall(edges, out.data(), bounds, fan)) {
+    sc = Scan{};
+    for (const EdgeBound& b : bounds) {
+      sc.max_hi2 = std::max(sc.max_hi2, b.hi2);
+      if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
+    }
   }
   return sc;
 }
@@ -198,7 +273,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bounds;
-  const Scan sc = scan(edges, in, n_in, out, bounds, fan);
+  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune);
   const double r_hi2 = squared_hi(r);
   // Pruning: an edge whose nearest point is beyond hU, or beyond the reading, cannot be the one
   // hit by a consistent pose.
@@ -215,7 +290,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bo, bi;
-  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan);
+  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune);
   const double r_hi2 = squared_hi(r);
   // Upper bounds come from W⁺ (the true hit is no farther than the exit from W⁺); a reading bound
   // may not prune them, since a consistent pose can see beyond the reading on W⁺.
@@ -230,7 +305,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   const double hu2 = std::min(max_hi2, so.cert_hi2);
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
-  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan);
+  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune);
   double inner_hi2 = si.max_hi2;
   double lo2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), prune, inner_hi2);
   if (may_meet_band) {
@@ -266,7 +341,9 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
 void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<std::pair<double, double>>& out,
                 const EdgeOrder* by_distance) {
   thread_local std::vector<EdgeBound> bounds;
+  thread_local std::vector<std::uint32_t> index;
   bounds.clear();
+  index.clear();
   double cert_hi2 = kInf;
   for (std::size_t t = 0; t < edges.size(); ++t) {
     const std::uint32_t e = by_distance ? by_distance->order[t] : static_cast<std::uint32_t>(t);
@@ -278,11 +355,17 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
     EdgeBound b;
     if (!bound_edge(edges[e], fan, b)) continue;
     bounds.push_back(b);
+    index.push_back(e);
     if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
+  }
+  if (apply_straddled_wall(edges, index.data(), bounds, fan)) {
+    cert_hi2 = kInf;
+    for (const EdgeBound& b : bounds)
+      if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
   }
   out.clear();
   for (const EdgeBound& b : bounds)
-    if (b.lo2 <= cert_hi2)
+    if (b.lo2 <= cert_hi2 && b.lo2 <= b.hi2)
       out.push_back({CGAL::sqrt(Interval(b.lo2)).inf(), CGAL::sqrt(Interval(std::min(b.hi2, cert_hi2))).sup()});
   merge_intervals(out);
 }

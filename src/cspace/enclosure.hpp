@@ -35,11 +35,21 @@ Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, doub
 struct EdgeBound {
   double lo2, hi2;
   bool certain_hit;
+  /// The edge may meet P: every edge that does is flagged (a superset).
+  bool may_meet_positions;
 };
 
-/// Bounds for edge e; false if no ray of the fan can reach e from its free side.
-/// Proof: proofs/03-enclosure.md (E1, E2, E3, E4, E5).
-bool bound_edge(const EdgeData& e, const Fan& fan, EdgeBound& out);
+/// Bounds for edge e; false if no ray of the fan can reach e from its free side. With `wall`, the
+/// edge is also clipped to the closed free side of wall's line.
+/// Proof: proofs/03-enclosure.md (E1, E2, E3, E4, E5, E8).
+bool bound_edge(const EdgeData& e, const Fan& fan, EdgeBound& out, const EdgeData* wall = nullptr);
+
+/// What a box of positions cut by one wall e (the only edge that may meet P) tells about its rays
+/// from P ∩ W, all of which start on e's free side: Hit, every ray heads into e's line and crosses
+/// it within e (a certain hit); Away, no ray heads into the line (every first hit is on its free
+/// side); None, neither is certain. Proof: proofs/03-enclosure.md (E8).
+enum class Straddle { None, Hit, Away };
+Straddle straddled_wall(const EdgeData& e, const Fan& fan);
 
 /// The reading interval a measurement accepts: h ∈ [lo, hi] (hi = ∞ for "no return").
 struct Reading {
@@ -50,7 +60,8 @@ enum class BoxClass : std::uint8_t { Excluded, Undecided };
 
 /// Classifies the fan against one reading. `in` is the inherited list of candidate edges; the
 /// surviving list is written to `out` (may alias nothing). With prune, edges farther than
-/// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading).
+/// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading), and a box
+/// cut by one wall is tightened (E8); without, the enclosure is the plain monotone one.
 /// `h_lo`, `h_hi` receive the enclosure of h over the fan (over the kept edges).
 /// Proof: proofs/03-enclosure.md (E, soundness) and proofs/03-enclosure.md (E6, pruning).
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <map>
 #include <numbers>
 
 #include "cspace/enclosure.hpp"
@@ -27,6 +28,14 @@ struct Checker {
   std::vector<detail::EdgeData> edges;
   long boxes = 0, samples = 0, split = 0, readings_compared = 0;
   std::vector<double> leaf_widths;
+  std::map<int, Grid> grids;
+
+  // A grid's exact boundaries cost O(n) rational operations: one per resolution.
+  const Grid& grid_of(int n) {
+    auto it = grids.find(n);
+    if (it == grids.end()) it = grids.emplace(n, Grid(w.bbox(), n)).first;
+    return it->second;
+  }
 
   Checker(const Workspace& ws, const RayShooter& s) : w(ws), shooter(s) {
     RoundingGuard g;
@@ -36,7 +45,7 @@ struct Checker {
   // Checks the box; `forced` are extra poses (inside the box) that must be checked too.
   void check(const BoxSpec& b, const Motion<double>& g, const HeadingTable& t, Rng& rng,
              const std::vector<Pose<double>>& forced = {}) {
-    const Grid grid(w.bbox(), b.n);
+    const Grid& grid = grid_of(b.n);
     detail::HBounds h;
     std::vector<std::pair<double, double>> accepted, accepted_sorted;
     {
@@ -212,6 +221,74 @@ TEST(Enclosure, ContainsHAcrossDiscontinuities) {
     boxes += c.boxes;
   }
   EXPECT_GT(boxes, test::scaled(10000));
+}
+
+// Voxels cut by one wall (proofs/03 E8): positions on both sides of an edge, headings into the
+// wall, away from it, and along it. Every pose of W in the box stays enclosed, and when every ray
+// heads into the wall and crosses it within the edge, the bound is that edge's: nothing seen
+// through the wall from the box's part behind it counts.
+TEST(Enclosure, BoxesCutByOneWall) {
+  long hits = 0, aways = 0, boxes = 0;
+  const std::array<int, 3> resolutions{256, 1024, 4096};
+  const std::array<double, 3> turns{0.0, 1.1, -2.3};
+  // Heading tables of fine grids cost O(n) rigorous evaluations each: built once.
+  std::vector<HeadingTable> tables;
+  for (const int n : resolutions)
+    for (const double dtheta : turns) tables.push_back(make_heading_table(n, 0, 0, dtheta, 0.0));
+  for (const Workspace& w : scenes()) {
+    const RayShooter shooter(w);
+    Checker c(w, shooter);
+    Rng rng(9);
+
+    for (int trial = 0; trial < test::scaled(3000, 600); ++trial) {
+      const std::size_t ei = rng.next() % w.edges().size();
+      const Edge& e = w.edges()[ei];
+      const double s = rng.uniform(0.05, 0.95);
+      const Point2 x{e.a.x + s * (e.b.x - e.a.x), e.a.y + s * (e.b.y - e.a.y)};
+      const std::size_t ni = rng.next() % 3, ti = rng.next() % 3;
+      const int n = resolutions[ni];
+      const Grid& grid = c.grid_of(n);
+      const HeadingTable& t = tables[3 * ni + ti];
+      const double along = std::atan2(e.b.y - e.a.y, e.b.x - e.a.x);
+      // Into the wall (the free side is on the left), away from it, or nearly along it.
+      const double phi = wrap_angle(along + std::array{-std::numbers::pi / 2, std::numbers::pi / 2, 0.003}[trial % 3] +
+                                    rng.uniform(-1.2, 1.2) * (trial % 3 == 2 ? 0.002 : 1.0));
+      const Motion<double> g{0, 0, turns[ti]};
+      const Pose<double> q{x.x, x.y, wrap_angle(phi - g.dtheta)};
+      if (q.x < w.bbox().xmin || q.x >= w.bbox().xmax || q.y < w.bbox().ymin || q.y >= w.bbox().ymax) continue;
+      const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
+      // Poses just on the free side of the wall, which the random samples may miss.
+      std::vector<Pose<double>> forced;
+      const double len = std::hypot(e.b.x - e.a.x, e.b.y - e.a.y);
+      for (const double d : {1e-9, 1e-6, 1e-4}) {
+        const Point2 p{x.x - d * (e.b.y - e.a.y) / len, x.y + d * (e.b.x - e.a.x) / len};
+        if (grid.cell_x(p.x) == i && grid.cell_y(p.y) == j) forced.push_back({p.x, p.y, q.theta});
+      }
+      c.check(BoxSpec{n, i, i, j, j, k, k}, g, t, rng, forced);
+      if (HasFatalFailure()) return;
+      ++boxes;
+      RoundingGuard guard;
+      const Fan fan = detail::make_fan(t, Interval(grid.x_lo(i), grid.x_hi(i + 1)), Interval(grid.y_lo(j), grid.y_hi(j + 1)), k, k, 0.0);
+      int flagged = 0;
+      detail::EdgeBound wall{};
+      for (std::size_t f = 0; f < c.edges.size(); ++f) {
+        detail::EdgeBound b;
+        if (!detail::bound_edge(c.edges[f], fan, b) || !b.may_meet_positions) continue;
+        ++flagged;
+        if (f == ei) wall = b;
+      }
+      if (flagged != 1 || !wall.may_meet_positions) continue;
+      const detail::Straddle st = detail::straddled_wall(c.edges[ei], fan);
+      aways += st == detail::Straddle::Away;
+      if (st != detail::Straddle::Hit) continue;
+      ++hits;
+      const detail::HBounds h = detail::enclose(c.edges, fan);
+      ASSERT_LE(h.hi, CGAL::sqrt(Interval(wall.hi2)).sup()) << w.name() << " edge " << ei << " n " << n;
+    }
+  }
+  std::printf("%ld boxes cut by one wall: %ld certain hits on it, %ld with every ray heading away\n", boxes, hits, aways);
+  EXPECT_GT(hits, boxes / 10);
+  EXPECT_GT(aways, boxes / 10);
 }
 
 }  // namespace

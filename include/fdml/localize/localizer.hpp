@@ -54,7 +54,9 @@ struct LocalizeOptions {
   int max_outliers = 0;            ///< a box survives if at most this many readings discard it
   double motion_tolerance_xy = 0;  ///< δxy: bound on each motion's translation error (metres)
   double motion_tolerance_theta = 0;  ///< δθ: bound on each motion's rotation error (radians)
-  bool prune_edges = true;         ///< prune inherited edge lists (DESIGN §3); off for tests
+  /// Prune inherited edge lists (DESIGN §3) and tighten boxes of positions cut by one wall
+  /// (proofs/03 E8); off, the plain enclosure that dense classification equals, for tests.
+  bool prune_edges = true;
   /// Certified: classify on the grid of subdivision·n cells and keep a voxel of n only when one
   /// of its subdivision³ sub-voxels survives. Each test holds for a whole box, so a voxel that
   /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
