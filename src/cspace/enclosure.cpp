@@ -26,7 +26,7 @@ double spread(const Interval& a, const Interval& b) {
 
 // Clips s ∈ [s0, s1] of the segment a + s(b − a) to {f ≥ 0} for f affine along it, given
 // enclosures fa ∋ f(a) and fb ∋ f(b). Returns false if the clipped part is certainly empty.
-bool clip_affine(const Interval& fa, const Interval& fb, double& s0, double& s1) {
+[[gnu::always_inline]] inline bool clip_affine(const Interval& fa, const Interval& fb, double& s0, double& s1) {
   if (fa.sup() < 0 && fb.sup() < 0) return false;
   if (fa.inf() >= 0 && fb.inf() >= 0) return true;
   // f(s) = fa + s(fb − fa). With fa certainly negative, f(s) ≥ 0 needs s ≥ |fa|/(|fa| + fb),
@@ -199,9 +199,15 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
     case Straddle::Away:
       break;
   }
-  for (std::size_t k = 0; k < bounds.size(); ++k)
-    if (static_cast<int>(k) != only && !bound_edge(edges[index[k]], fan, bounds[k], &wall))
-      bounds[k] = EdgeBound{kInf, 0, false, false};
+  const Interval vx = Interval(wall.bx) - wall.ax, vy = Interval(wall.by) - wall.ay;
+  auto left = [&](double x, double y) { return vx * (Interval(y) - wall.ay) - vy * (Interval(x) - wall.ax); };
+  for (std::size_t k = 0; k < bounds.size(); ++k) {
+    if (static_cast<int>(k) == only) continue;
+    const EdgeData& e = edges[index[k]];
+    const Interval la = left(e.ax, e.ay), lb = left(e.bx, e.by);
+    if (la.inf() >= 0 && lb.inf() >= 0) continue;  // wholly on the free side: the clip changes nothing
+    if ((la.sup() < 0 && lb.sup() < 0) || !bound_edge(e, fan, bounds[k], &wall)) bounds[k] = EdgeBound{kInf, 0, false, false};
+  }
   return true;
 }
 
