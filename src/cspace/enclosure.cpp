@@ -48,11 +48,14 @@ bool clip(double ax, double ay, double bx, double by, Point2 n, double c, double
   return clip_affine(Interval(n.x) * ax + Interval(n.y) * ay - c, Interval(n.x) * bx + Interval(n.y) * by - c, s0, s1);
 }
 
-// The closed left side of the line through w's end points: cross(b − a, E − a) ≥ 0.
+// cross(b − a, E − a) for w's end points a, b: E is on the closed left side of w's line iff ≥ 0.
+Interval left_of(const EdgeData& w, double x, double y) {
+  return (Interval(w.bx) - w.ax) * (Interval(y) - w.ay) - (Interval(w.by) - w.ay) * (Interval(x) - w.ax);
+}
+
+// The closed left side of the line through w's end points.
 bool clip_left_of(const EdgeData& w, double ax, double ay, double bx, double by, double& s0, double& s1) {
-  const Interval vx = Interval(w.bx) - w.ax, vy = Interval(w.by) - w.ay;
-  auto left = [&](double x, double y) { return vx * (Interval(y) - w.ay) - vy * (Interval(x) - w.ax); };
-  return clip_affine(left(ax, ay), left(bx, by), s0, s1);
+  return clip_affine(left_of(w, ax, ay), left_of(w, bx, by), s0, s1);
 }
 
 }  // namespace
@@ -199,12 +202,10 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
     case Straddle::Away:
       break;
   }
-  const Interval vx = Interval(wall.bx) - wall.ax, vy = Interval(wall.by) - wall.ay;
-  auto left = [&](double x, double y) { return vx * (Interval(y) - wall.ay) - vy * (Interval(x) - wall.ax); };
   for (std::size_t k = 0; k < bounds.size(); ++k) {
     if (static_cast<int>(k) == only) continue;
     const EdgeData& e = edges[index[k]];
-    const Interval la = left(e.ax, e.ay), lb = left(e.bx, e.by);
+    const Interval la = left_of(wall, e.ax, e.ay), lb = left_of(wall, e.bx, e.by);
     if (la.inf() >= 0 && lb.inf() >= 0) continue;  // wholly on the free side: the clip changes nothing
     if ((la.sup() < 0 && lb.sup() < 0) || !bound_edge(e, fan, bounds[k], &wall)) bounds[k] = EdgeBound{kInf, 0, false, false};
   }

@@ -239,7 +239,6 @@ TEST(Enclosure, BoxesCutByOneWall) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
     Rng rng(9);
-
     for (int trial = 0; trial < test::scaled(3000, 600); ++trial) {
       const std::size_t ei = rng.next() % w.edges().size();
       const Edge& e = w.edges()[ei];
