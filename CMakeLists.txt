@@ -56,6 +56,12 @@ add_library(fdml
   src/io/occupancy_yaml.cpp
 )
 add_library(fdml::fdml ALIAS fdml)
+# The sanitizer builds (scripts/sanitize) compile at -O1, where the enclosure's interval operations
+# are not inlined and the tests spend most of their time in calls. That file is optimised there
+# too: every sanitizer check stays.
+if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
+  set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS -O2)
+endif()
 set(FDML_HAVE_OPENCL OFF)
 if(FDML_WITH_OPENCL)
   find_package(OpenCL QUIET)

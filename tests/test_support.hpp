@@ -15,8 +15,8 @@
 
 namespace fdml::test {
 
-/// FDML_TEST_SCALE (default 1): the sanitizer builds run the property tests with fewer cases
-/// (scripts/sanitize sets 0.05), never with different assertions.
+/// FDML_TEST_SCALE (default 1): the sanitizer builds run the property tests with fewer cases and
+/// on coarser grids (scripts/sanitize sets 0.05 and 0.2), never with different assertions.
 inline double test_scale() {
   const char* s = std::getenv("FDML_TEST_SCALE");
   const double f = s ? std::atof(s) : 1.0;
@@ -27,6 +27,13 @@ inline double test_scale() {
 inline int scaled(int n, int at_least = 1) {
   return std::min(n, std::max(at_least, static_cast<int>(n * test_scale())));
 }
+
+/// Whether FDML_TEST_SCALE reduces this run (the sanitizer builds).
+inline bool reduced() { return test_scale() < 1; }
+
+/// `full` in a full run, `small` in a reduced one: memory and threading errors show on the same
+/// code paths at a coarser resolution, at a fraction of the cost under the sanitizers.
+inline int resolution(int full, int small) { return reduced() ? small : full; }
 
 /// Whether case `i` of a fixed enumeration runs: all of them at scale 1, every ⌈1/f⌉-th at
 /// FDML_TEST_SCALE = f, so a scaled run still visits every scene and variant of the enumeration.

@@ -136,7 +136,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
                                      : Motion<double>{rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-3, 3)};
       for (int n : {8, 32, 128, 512}) {
         const HeadingTable t = make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0);
-        for (int b = 0; b < test::scaled(700, 200); ++b) {
+        for (int b = 0; b < test::scaled(700, 50); ++b) {
           // Sizes from single voxels to a quarter of the grid, biased to small boxes.
           auto range = [&](int& lo, int& hi) {
             const int len = std::max(1, static_cast<int>(std::pow(n / 4.0, rng.uniform())));
@@ -239,7 +239,7 @@ TEST(Enclosure, BoxesCutByOneWall) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
     Rng rng(9);
-    for (int trial = 0; trial < test::scaled(3000, 600); ++trial) {
+    for (int trial = 0; trial < test::scaled(3000, 200); ++trial) {
       const std::size_t ei = rng.next() % w.edges().size();
       const Edge& e = w.edges()[ei];
       const double s = rng.uniform(0.05, 0.95);

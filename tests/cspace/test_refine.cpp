@@ -32,6 +32,10 @@ std::vector<Case> cases() {
   };
 }
 
+// Scene `s` and case `c` run together in a full run; in a reduced one, one pair in three, chosen
+// so that every case still runs on some scene.
+bool in_reduced_run(std::size_t s, std::size_t c) { return !test::reduced() || (s + c) % 3 == 0; }
+
 bool subset(const VoxelCloud& a, const VoxelCloud& b) {
   return std::includes(b.keys().begin(), b.keys().end(), a.keys().begin(), a.keys().end());
 }
@@ -44,13 +48,16 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
   holes.holes = 3;
   ws.push_back(generate_scene(21, holes));
   long consistent_checked = 0, comparisons = 0;
-  for (const Workspace& w : ws) {
+  for (std::size_t si = 0; si < ws.size(); ++si) {
+    const Workspace& w = ws[si];
     const Localizer L(w);
     const RayShooter shooter(w);
     Rng rng(99);
-    for (const Case& c : cases()) {
-      // Smaller grids when the sanitizer builds scale the property tests down.
-      for (int n : test::scaled(2) == 2 ? std::vector<int>{24, 32} : std::vector<int>{16}) {
+    const std::vector<Case> cs = cases();
+    for (std::size_t ci = 0; ci < cs.size(); ++ci) {
+      if (!in_reduced_run(si, ci)) continue;
+      const Case& c = cs[ci];
+      for (int n : test::reduced() ? std::vector<int>{16} : std::vector<int>{24, 32}) {
         const Point2 p = test::random_point_in(w, rng);
         const Pose<double> truth{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
         std::vector<Measurement> ms;
@@ -111,7 +118,7 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
       }
     }
   }
-  EXPECT_GE(comparisons, test::scaled(2) == 2 ? 40 : 20);
+  EXPECT_GE(comparisons, test::reduced() ? 6 : 40);
   EXPECT_GT(consistent_checked, test::scaled(200, 10));
   std::printf("%ld comparisons, %ld consistent poses checked\n", comparisons, consistent_checked);
 }
@@ -134,12 +141,16 @@ std::vector<Workspace> lab_floor_plan_and_holes(std::uint64_t seed) {
 TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
   const std::vector<Workspace> ws = lab_floor_plan_and_holes(22);
   std::size_t plain_voxels = 0, polished_voxels = 0;
-  for (const Workspace& w : ws) {
+  const std::vector<Case> cs = cases();
+  for (std::size_t si = 0; si < ws.size(); ++si) {
+    const Workspace& w = ws[si];
     const Localizer L(w);
     const RayShooter shooter(w);
     Rng rng(100);
-    for (const Case& c : cases())
-      for (const int P : test::scaled(2) == 2 ? std::vector<int>{2, 4} : std::vector<int>{2}) {
+    for (std::size_t ci = 0; ci < cs.size(); ++ci)
+      for (const int P : test::reduced() ? std::vector<int>{2} : std::vector<int>{2, 4}) {
+        if (!in_reduced_run(si, ci)) continue;
+        const Case& c = cs[ci];
         const Point2 at = test::random_point_in(w, rng);
         const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
         std::vector<Measurement> ms;
@@ -153,7 +164,7 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
         }
         if (ms.empty()) continue;
         LocalizeOptions o;
-        o.resolution = test::scaled(2) == 2 ? 24 : 12;  // smaller under the sanitizers
+        o.resolution = test::resolution(24, 12);
         o.tolerance = c.tolerance;
         o.max_outliers = c.max_outliers;
         o.motion_tolerance_xy = c.motion_tol_xy;
@@ -185,7 +196,8 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
 // what a smaller one keeps, cap 0 keeps the plain cloud, and the truth stays at every cap.
 TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
   const std::vector<Workspace> ws = lab_floor_plan_and_holes(23);
-  const std::vector<long> caps{0, 9, 16, 64, 256, 4096};
+  const std::vector<long> caps = test::reduced() ? std::vector<long>{0, 16, 1024} : std::vector<long>{0, 9, 16, 64, 256, 4096};
+  const std::size_t small_cap = test::reduced() ? 1 : 2;
   std::vector<std::size_t> total(caps.size(), 0);
   int trials = 0;
   for (const Workspace& w : ws) {
@@ -197,7 +209,7 @@ TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
       const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
       const std::vector<Measurement> ms = test::readings(shooter, q, test::rotations(3 + t % 3));
       LocalizeOptions o;
-      o.resolution = test::scaled(2) == 2 ? 40 : 24;  // smaller under the sanitizers
+      o.resolution = test::resolution(40, 16);
       o.tolerance = 0.005;
       o.polish = 1;
       const VoxelCloud plain = L.localize(ms, o).cloud;
@@ -219,8 +231,8 @@ TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
   }
   for (std::size_t c = 0; c < caps.size(); ++c) std::printf("cap %ld: %zu voxels\n", caps[c], total[c]);
   // The caps bind: a small cap leaves voxels that the full search removes.
-  EXPECT_GT(total[0], total[2]);
-  EXPECT_GT(total[2], total.back());
+  EXPECT_GT(total[0], total[small_cap]);
+  EXPECT_GT(total[small_cap], total.back());
   EXPECT_GE(trials, 6);
 }
 

@@ -40,7 +40,8 @@ class LabTest : public ::testing::Test {
 
 TEST_F(LabTest, SixReadingsGiveRankedEstimatesAroundTheTruth) {
   int unique = 0;
-  for (int t = 0; t < 20; ++t) {
+  const int trials = test::scaled(20, 4);
+  for (int t = 0; t < trials; ++t) {
     const Pose<double> q = random_pose();
     LocalizeOptions o;
     o.resolution = 200;
@@ -66,7 +67,7 @@ TEST_F(LabTest, SixReadingsGiveRankedEstimatesAroundTheTruth) {
     // Exact readings: the best estimate fits them at least as well as the voxel centre it started from.
     EXPECT_LT(r.estimates[0].loss, 1e-2);
   }
-  EXPECT_GE(unique, 15) << "six readings in the lab should usually pin the pose down";
+  EXPECT_GE(4 * unique, 3 * trials) << "six readings in the lab should usually pin the pose down";
 }
 
 TEST_F(LabTest, StatusInconsistentForImpossibleReadings) {
@@ -141,7 +142,7 @@ TEST_F(LabTest, RelativeToleranceIsCertified) {
     std::vector<Measurement> ms = readings(shooter, q, rotations(4));
     for (Measurement& m : ms) m.distance *= 1 + rng.uniform(-0.02, 0.02);
     LocalizeOptions o;
-    o.resolution = 128;
+    o.resolution = test::resolution(128, 48);
     o.relative_tolerance = 0.0205;  // ε = 0.0205·d ≥ 0.02·h
     ASSERT_TRUE(truth_in(L.localize(ms, o), w, q));
   }
@@ -162,7 +163,7 @@ TEST_F(LabTest, ZeroReadingsWithinToleranceKeepTheTruth) {
       zeros += m.distance == 0;
     }
     LocalizeOptions o;
-    o.resolution = 64;
+    o.resolution = test::resolution(64, 24);
     o.tolerance = noise;
     const Result r = L.localize(ms, o);
     ASSERT_NE(r.status, Status::Inconsistent);
@@ -184,7 +185,7 @@ TEST_F(LabTest, NoReturnReadingsAreCertifiedAndConstrain) {
     for (Measurement& m : ms) m.max_range = range;
     ms[longest].distance = std::numeric_limits<double>::quiet_NaN();
     LocalizeOptions o;
-    o.resolution = 96;
+    o.resolution = test::resolution(96, 32);
     const Result with = L.localize(ms, o);
     ASSERT_TRUE(truth_in(with, w, q));
     std::vector<Measurement> without;
@@ -205,7 +206,7 @@ TEST_F(LabTest, OutliersAllowedKeepTheTruth) {
     std::vector<Measurement> ms = readings(shooter, q, rotations(6));
     ms[t % 6].distance += 0.7;  // e.g. a person walked through the beam
     LocalizeOptions o;
-    o.resolution = 96;
+    o.resolution = test::resolution(96, 32);
     o.tolerance = 0.005;
     o.max_outliers = 1;
     ASSERT_TRUE(truth_in(L.localize(ms, o), w, q));
@@ -234,7 +235,7 @@ TEST_F(LabTest, MotionToleranceIsCertified) {
     std::vector<Measurement> ms = readings(shooter, q, actual);
     for (std::size_t i = 0; i < ms.size(); ++i) ms[i].motion = nominal[i];
     LocalizeOptions o;
-    o.resolution = 96;
+    o.resolution = test::resolution(96, 32);
     o.motion_tolerance_xy = 0.01;
     o.motion_tolerance_theta = 0.01;
     ASSERT_TRUE(truth_in(L.localize(ms, o), w, q)) << t;
@@ -247,7 +248,7 @@ TEST_F(LabTest, ResultsAreIdenticalAcrossThreadCounts) {
     std::vector<Measurement> ms = readings(shooter, q, rotations(t == 0 ? 2 : 6));
     for (Measurement& m : ms) m.distance += rng.uniform(-0.01, 0.01);
     LocalizeOptions o;
-    o.resolution = 128;
+    o.resolution = test::resolution(128, 48);
     o.tolerance = 0.01;
     std::vector<Result> rs;
     for (int threads : {1, 2, 8}) {

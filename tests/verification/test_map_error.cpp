@@ -80,7 +80,7 @@ TEST(MapError, PerturbedPolygonMapsKeepTheTruth) {
         pose.y = p.y;
       }
       LocalizeOptions o;
-      o.resolution = 64;
+      o.resolution = test::resolution(64, 32);
       o.tolerance = 1e-9;
       const Result r = L.localize(readings_in(truth_map, pose, 3 + t % 4), o);
       ASSERT_NE(r.status, Status::BudgetExceeded);

@@ -38,7 +38,7 @@ struct Stats {
   std::map<int, std::vector<int>> components_by_k;
 };
 
-int resolution_for(int k) { return k == 1 ? 40 : k == 2 ? 64 : 128; }
+int resolution_for(int k) { return k == 1 ? test::resolution(40, 16) : k == 2 ? test::resolution(64, 24) : test::resolution(128, 40); }
 
 // A pose whose first beam grazes a reflex vertex: the sensor sees the vertex itself first.
 bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
@@ -157,10 +157,12 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
                 f.size(), f[f.size() / 2], f.back(), c[c.size() / 2], c.back());
   }
   std::printf("%ld trials (%ld adversarial), truth in the cloud in all of them\n", st.trials, st.adversarial);
-  // Not trivially large: with six readings the cloud is a tiny fraction of the configuration space.
+  // Not trivially large: with six readings the cloud is a few voxels around each solution, under
+  // 210 (a fraction 1e-4 of n³ at n = 128) for most poses and under 10,486 (5e-3) for all.
   const auto& f6 = st.fraction[6];
-  EXPECT_LT(f6[f6.size() / 2], 1e-4);
-  EXPECT_LT(f6.back(), 5e-3);
+  const double n3 = std::pow(resolution_for(6), 3.0);
+  EXPECT_LT(f6[f6.size() / 2] * n3, 1e-4 * std::pow(128, 3));
+  EXPECT_LT(f6.back() * n3, 5e-3 * std::pow(128, 3));
 }
 
 // Trials on the shipped maps and a generated 40-gon with 3 holes, each compared with the plain
