@@ -93,7 +93,7 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
         // drawn inside the dense cloud's voxels.
         const Grid grid(w.bbox(), n);
         std::vector<Pose<double>> probes{truth};
-        for (int s = 0; s < test::scaled(1000, 50) && !dense.empty(); ++s) {
+        for (int s = 0; s < test::scaled(1000, 200) && !dense.empty(); ++s) {
           const VoxelIndex v = VoxelCloud::index_of(dense.keys()[rng.next() % dense.size()]);
           probes.push_back({grid.x_at(v.i + rng.uniform()), grid.y_at(v.j + rng.uniform()),
                             grid.theta_at(v.k + rng.uniform())});
@@ -119,7 +119,7 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
     }
   }
   EXPECT_GE(comparisons, test::reduced() ? 6 : 40);
-  EXPECT_GT(consistent_checked, test::scaled(200, 10));
+  EXPECT_GT(consistent_checked, test::reduced() ? 10 : 200);
   std::printf("%ld comparisons, %ld consistent poses checked\n", comparisons, consistent_checked);
 }
 
