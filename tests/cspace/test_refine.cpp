@@ -48,12 +48,12 @@ TEST(Refine, AdaptiveEqualsDenseWithoutPruningAndIsASubsetWithIt) {
   holes.holes = 3;
   ws.push_back(generate_scene(21, holes));
   long consistent_checked = 0, comparisons = 0;
+  const std::vector<Case> cs = cases();
   for (std::size_t si = 0; si < ws.size(); ++si) {
     const Workspace& w = ws[si];
     const Localizer L(w);
     const RayShooter shooter(w);
     Rng rng(99);
-    const std::vector<Case> cs = cases();
     for (std::size_t ci = 0; ci < cs.size(); ++ci) {
       if (!in_reduced_run(si, ci)) continue;
       const Case& c = cs[ci];
@@ -147,10 +147,10 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
     const Localizer L(w);
     const RayShooter shooter(w);
     Rng rng(100);
-    for (std::size_t ci = 0; ci < cs.size(); ++ci)
+    for (std::size_t ci = 0; ci < cs.size(); ++ci) {
+      if (!in_reduced_run(si, ci)) continue;
+      const Case& c = cs[ci];
       for (const int P : test::reduced() ? std::vector<int>{2} : std::vector<int>{2, 4}) {
-        if (!in_reduced_run(si, ci)) continue;
-        const Case& c = cs[ci];
         const Point2 at = test::random_point_in(w, rng);
         const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
         std::vector<Measurement> ms;
@@ -187,6 +187,7 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
         plain_voxels += plain.size();
         polished_voxels += polished.size();
       }
+    }
   }
   std::printf("%zu plain voxels, %zu after polish\n", plain_voxels, polished_voxels);
   EXPECT_LT(polished_voxels, plain_voxels);  // polish removed something, so the test has teeth
@@ -197,7 +198,7 @@ TEST(Refine, PolishKeepsEveryVoxelWithASurvivingSubVoxel) {
 TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
   const std::vector<Workspace> ws = lab_floor_plan_and_holes(23);
   const std::vector<long> caps = test::reduced() ? std::vector<long>{0, 16, 1024} : std::vector<long>{0, 9, 16, 64, 256, 4096};
-  const std::size_t small_cap = test::reduced() ? 1 : 2;
+  const std::size_t small_cap = std::find(caps.begin(), caps.end(), 16) - caps.begin();
   std::vector<std::size_t> total(caps.size(), 0);
   int trials = 0;
   for (const Workspace& w : ws) {
