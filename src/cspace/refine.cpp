@@ -189,9 +189,19 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
 
 }  // namespace
 
-bool any_survivor(const Problem& p, const Box& root, long max_boxes) {
+bool box_lists(const Problem& p, const Box& b, BoxLists& out) {
   RoundingGuard guard;
-  return survives(p, root, std::vector<const std::vector<std::uint32_t>*>(p.lists(), nullptr), 0, max_boxes);
+  out.excluded = 0;
+  return classify_box(p, b, std::vector<const std::vector<std::uint32_t>*>(p.lists(), nullptr), out.lists,
+                      out.excluded, nullptr);
+}
+
+bool any_survivor(const Problem& p, const Box& root, long max_boxes, const BoxLists* within) {
+  RoundingGuard guard;
+  std::vector<const std::vector<std::uint32_t>*> in(p.lists(), nullptr);
+  if (within)
+    for (std::size_t i = 0; i < in.size(); ++i) in[i] = &within->lists[i];
+  return survives(p, root, in, within ? within->excluded : 0, max_boxes);
 }
 
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats) {

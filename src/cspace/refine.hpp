@@ -58,10 +58,22 @@ struct RefineStats {
 /// Proof: proofs/04-completeness.md (C) and proofs/05-adaptive-vs-dense.md (A).
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats);
 
+/// The edge lists and excluded readings that classify_box() gives a box: valid for every box
+/// inside it, as a parent's are for its children.
+struct BoxLists {
+  std::vector<std::vector<std::uint32_t>> lists;
+  std::uint32_t excluded = 0;
+};
+
+/// Classifies `b` with the full edge lists; false when no voxel of it survives.
+bool box_lists(const Problem& p, const Box& b, BoxLists& out);
+
 /// Whether some voxel of the index box `root` survives every measurement: a depth-first search
 /// that stops at the first survivor, or answers true after `max_boxes` classifications (a bound
-/// on the work, deterministic, and sound). Proof: proofs/05-adaptive-vs-dense.md (P).
-bool any_survivor(const Problem& p, const Box& root, long max_boxes);
+/// on the work, deterministic, and sound). `within`, when given, holds box_lists() of a box that
+/// contains `root`: the search starts from its shorter lists instead of every edge.
+/// Proof: proofs/05-adaptive-vs-dense.md (P).
+bool any_survivor(const Problem& p, const Box& root, long max_boxes, const BoxLists* within = nullptr);
 
 /// Classifies every voxel independently with the full edge list (the reference for tests and
 /// the "dense" benchmark). O(n³ · E · k). Proof: proofs/05-adaptive-vs-dense.md (A).

@@ -154,12 +154,40 @@ struct Localizer::Impl {
     const auto grid = polish_grid_for(finer.resolution);
     const detail::Problem p = problem(rs, finer, gd, grid.get());
     const int c = s * P;  // sub-voxels per voxel and axis
+    // Each component's index box, classified once: its edge lists start the search of each of
+    // its voxels, instead of every edge of the map.
+    std::vector<detail::Box> span(res.components, detail::Box{n, -1, n, -1, n, -1});
+    for (const std::size_t v : asked) {
+      const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[v]);
+      detail::Box& b = span[res.labels[v]];
+      b = {std::min(b.i0, x.i), std::max(b.i1, x.i), std::min(b.j0, x.j), std::max(b.j1, x.j), std::min(b.k0, x.k),
+           std::max(b.k1, x.k)};
+    }
+    std::vector<int> labels;
+    for (int l = 0; l < res.components; ++l)
+      if (span[l].i1 >= 0) labels.push_back(l);
+    std::vector<detail::BoxLists> within(res.components);
+    std::vector<char> none_survive(res.components, 0), use_lists(res.components, 0);
+    detail::parallel_for(std::size_t{0}, labels.size(), [&](std::size_t a) {
+      const int l = labels[a];
+      const detail::Box& b = span[l];
+      // A component across θ = ±π spans the whole θ range here: every edge is about as short a list.
+      if (2 * (b.k1 - b.k0 + 1) > n) return;
+      use_lists[l] = 1;
+      none_survive[l] = !detail::box_lists(p, {b.i0 * c, (b.i1 + 1) * c, b.j0 * c, (b.j1 + 1) * c, b.k0 * c, (b.k1 + 1) * c},
+                                           within[l]);
+    });
     std::vector<char> keep(res.cloud.size(), 1);
     detail::parallel_for(std::size_t{0}, asked.size(), [&](std::size_t a) {
       if (Clock::now() > deadline) return;  // the voxels not tested stay: the cloud is still certified
+      const int l = res.labels[asked[a]];
+      if (none_survive[l]) {
+        keep[asked[a]] = 0;
+        return;
+      }
       const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[asked[a]]);
       keep[asked[a]] = detail::any_survivor(p, {x.i * c, x.i * c + c, x.j * c, x.j * c + c, x.k * c, x.k * c + c},
-                                            o.polish_max_boxes);
+                                            o.polish_max_boxes, use_lists[l] ? &within[l] : nullptr);
     });
     if (std::find(keep.begin(), keep.end(), 0) == keep.end()) return;
     std::vector<std::uint64_t> kept;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <map>
 #include <numbers>
+#include <optional>
 
 #include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/predicates.hpp"
@@ -58,9 +59,14 @@ bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
   return false;
 }
 
-// With subdivision > 1 or polish > 1 the cloud is also compared with the plain one.
+// The (subdivision, polish) of a run that is compared with the plain cloud (neither).
+struct AgainstPlain {
+  int subdivision = 1, polish = 1;
+};
+
+// With the default options, or with `against` and then also with neither.
 void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool adversarial, Stats& st,
-               int subdivision = 1, int polish = LocalizeOptions{}.polish) {
+               std::optional<AgainstPlain> against = std::nullopt) {
   Pose<double> q;
   double behind = 0;
   if (adversarial) {
@@ -92,16 +98,18 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
   LocalizeOptions o;
   o.resolution = resolution_for(k);
   o.tolerance = sigma;
-  o.subdivision = subdivision;
-  o.polish = polish;
+  if (against) {
+    o.subdivision = against->subdivision;
+    o.polish = against->polish;
+  }
   const Result r = s.localizer.localize(ms, o);
   ASSERT_NE(r.status, Status::BudgetExceeded);
   const Grid g(s.w.bbox(), o.resolution);
   const int i = g.cell_x(q.x), j = g.cell_y(q.y), kk = g.cell_theta(q.theta);
   ASSERT_TRUE(r.cloud.contains(i, j, kk)) << s.w.name() << " pose " << q.x << " " << q.y << " " << q.theta << " k=" << k
                                           << " noise " << sigma << " translate " << translate << " adversarial "
-                                          << adversarial << " subdivision " << subdivision << " polish " << polish;
-  if (subdivision > 1 || polish > 1) {
+                                          << adversarial << " subdivision " << o.subdivision << " polish " << o.polish;
+  if (against) {
     o.subdivision = 1;
     o.polish = 1;
     const Result plain_result = s.localizer.localize(ms, o);
@@ -184,8 +192,7 @@ Stats against_plain(std::uint64_t scene_seed, std::uint64_t rng_seed, std::initi
       for (int variant = 0; variant < 8; ++variant)
         for (int rep = 0; rep < 3; ++rep) {
           if (!test::sampled(case_no++)) continue;
-          const auto [subdivision, polish] = options(rep);
-          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, subdivision, polish);
+          run_trial(s, rng, k, variant & 1, variant & 2, variant & 4, st, options(rep));
           if (::testing::Test::HasFatalFailure()) return st;
         }
   }
@@ -194,7 +201,7 @@ Stats against_plain(std::uint64_t scene_seed, std::uint64_t rng_seed, std::initi
 
 // Sub-voxels check the readings jointly inside a voxel: still complete, and a tighter cloud.
 TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
-  const Stats st = against_plain(205, 77, {2, 3, 6}, [](int rep) { return std::pair{2 + rep % 2, 1}; });
+  const Stats st = against_plain(205, 77, {2, 3, 6}, [](int rep) { return AgainstPlain{2 + rep % 2, 1}; });
   if (HasFatalFailure()) return;
   std::printf("%ld trials: %ld voxels subdivided, %ld plain, %ld outside the plain cloud\n", st.trials, st.voxels,
               st.plain_voxels, st.outside_plain);
@@ -208,7 +215,7 @@ TEST(Verification, SubdividedCloudHoldsTheTruthAndIsTighter) {
 // never the truth's, and most of the small components that the readings met in different
 // corners of a voxel go.
 TEST(Verification, PolishedCloudHoldsTheTruthAndHasFewerComponents) {
-  const Stats st = against_plain(206, 78, {2, 3, 4, 6}, [](int rep) { return std::pair{1, rep % 2 ? 4 : 8}; });
+  const Stats st = against_plain(206, 78, {2, 3, 4, 6}, [](int rep) { return AgainstPlain{1, rep % 2 ? 4 : 8}; });
   if (HasFatalFailure()) return;
   std::printf("%ld trials: %ld voxels in %ld components polished, %ld voxels in %ld components plain\n", st.trials,
               st.voxels, st.components, st.plain_voxels, st.plain_components);
