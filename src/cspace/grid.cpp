@@ -10,20 +10,36 @@
 namespace fdml {
 namespace {
 
-// Bounds of x0 + i·(x1 − x0)/n rounded down and up (exact rational, then directed rounding).
+// Bounds of x0 + i·(x1 − x0)/n rounded down and up. With x0 = A·2^e and x1 = B·2^e for integers
+// A, B (e the lesser exponent), boundary i is N_i·2^e/n for the integer N_i = n·A + i·(B − A): one
+// integer addition and two correctly rounded divisions each, no rational normalisation.
 void boundaries(double x0, double x1, int n, std::vector<double>& lo, std::vector<double>& hi) {
   lo.resize(n + 1);
   hi.resize(n + 1);
-  mpfr_t r;
+  int e0 = 0, e1 = 0;
+  const double f0 = std::frexp(x0, &e0), f1 = std::frexp(x1, &e1);  // x = f·2^k, f·2^53 an integer
+  if (x0 == 0) e0 = e1;
+  if (x1 == 0) e1 = e0;
+  const int e = std::min(e0, e1) - 53;
+  mpz_class a(std::ldexp(f0, 53)), b(std::ldexp(f1, 53));
+  mpz_mul_2exp(a.get_mpz_t(), a.get_mpz_t(), static_cast<mp_bitcnt_t>(e0 - 53 - e));
+  mpz_mul_2exp(b.get_mpz_t(), b.get_mpz_t(), static_cast<mp_bitcnt_t>(e1 - 53 - e));
+  const mpz_class step = b - a;
+  mpz_class num = a * n;
+  // |N_i| ≤ n·max(|A|, |B|): this many bits hold every N_i exactly.
+  const mpz_class bound = (abs(a) > abs(b) ? abs(a) : abs(b)) * n;
+  mpfr_t exact, r;
+  mpfr_init2(exact, static_cast<mpfr_prec_t>(mpz_sizeinbase(bound.get_mpz_t(), 2) + 1));
   mpfr_init2(r, 53);
-  const mpq_class a(x0), w = mpq_class(x1) - mpq_class(x0);
-  for (int i = 0; i <= n; ++i) {
-    const mpq_class v = a + w * i / n;
-    mpfr_set_q(r, v.get_mpq_t(), MPFR_RNDD);
-    lo[i] = mpfr_get_d(r, MPFR_RNDD);
-    mpfr_set_q(r, v.get_mpq_t(), MPFR_RNDU);
-    hi[i] = mpfr_get_d(r, MPFR_RNDU);
+  for (int i = 0; i <= n; ++i, num += step) {
+    mpfr_set_z(exact, num.get_mpz_t(), MPFR_RNDN);
+    for (const mpfr_rnd_t dir : {MPFR_RNDD, MPFR_RNDU}) {
+      mpfr_div_ui(r, exact, static_cast<unsigned long>(n), dir);
+      mpfr_mul_2si(r, r, e, dir);
+      (dir == MPFR_RNDD ? lo : hi)[i] = mpfr_get_d(r, dir);
+    }
   }
+  mpfr_clear(exact);
   mpfr_clear(r);
 }
 

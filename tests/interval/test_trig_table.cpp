@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include "test_support.hpp"
+#include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 #include "interval/interval.hpp"
 #include "fdml/interval/trig_table.hpp"
@@ -62,6 +63,45 @@ TEST(Interval, ArithmeticEnclosesExactRationals) {
     ASSERT_LE(mpq_class(s.inf()) * mpq_class(s.inf()), mpq_class(std::abs(a0)));
     ASSERT_GE(mpq_class(s.sup()) * mpq_class(s.sup()), mpq_class(std::abs(a0)));
   }
+}
+
+// Whether lo and hi are the doubles next to the exact real x, below and above (equal when x is one).
+bool rounded_down_and_up(double lo, double hi, const mpq_class& x) {
+  const mpq_class l(lo), h(hi);
+  return l <= x && x <= h && (l == x || mpq_class(std::nextafter(lo, INFINITY)) > x) &&
+         (h == x || mpq_class(std::nextafter(hi, -INFINITY)) < x) && (l == x) == (h == x);
+}
+
+// Boundary i of a grid is x0 + i·(x1 − x0)/n rounded down and up, for boxes of every magnitude
+// and sign, far from the origin, through zero, and at one or thousands of cells.
+TEST(GridBoundaries, AreTheExactBoundariesRoundedDownAndUp) {
+  Rng rng(5);
+  long checked = 0;
+  for (int trial = 0; trial < test::scaled(200, 40); ++trial) {
+    auto coordinate = [&] {
+      switch (rng.next() % 5) {
+        case 0: return 0.0;
+        case 1: return rng.uniform(-10, 10);
+        case 2: return 1e6 + rng.uniform(-1, 1);  // far from the origin: most bits are shared
+        case 3: return (rng.next() % 2 ? 1 : -1) * std::pow(10.0, rng.uniform(-300, 300));
+        default: return std::ldexp(static_cast<double>(rng.next() % 4096), static_cast<int>(rng.next() % 40) - 20);
+      }
+    };
+    double a = coordinate(), b = coordinate(), c = coordinate(), d = coordinate();
+    if (a == b || c == d) continue;
+    if (a > b) std::swap(a, b);
+    if (c > d) std::swap(c, d);
+    const int n = trial % 4 == 0 ? 1 + static_cast<int>(rng.next() % 5) : 1 + static_cast<int>(rng.next() % 2000);
+    const Grid g(BBox2{a, c, b, d}, n);
+    for (int i = 0; i <= n; ++i) {
+      const mpq_class x = mpq_class(a) + (mpq_class(b) - mpq_class(a)) * i / n;
+      const mpq_class y = mpq_class(c) + (mpq_class(d) - mpq_class(c)) * i / n;
+      ASSERT_TRUE(rounded_down_and_up(g.x_lo(i), g.x_hi(i), x)) << a << " " << b << " n " << n << " i " << i;
+      ASSERT_TRUE(rounded_down_and_up(g.y_lo(i), g.y_hi(i), y)) << c << " " << d << " n " << n << " i " << i;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, test::scaled(100000, 5000));
 }
 
 TEST(RangeHull, MatchesBruteForce) {
