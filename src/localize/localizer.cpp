@@ -167,24 +167,21 @@ struct Localizer::Impl {
     for (int l = 0; l < res.components; ++l)
       if (span[l].i1 >= 0) labels.push_back(l);
     std::vector<detail::BoxLists> within(res.components);
-    std::vector<char> none_survive(res.components, 0), use_lists(res.components, 0);
+    std::vector<char> use_lists(res.components, 0);
     detail::parallel_for(std::size_t{0}, labels.size(), [&](std::size_t a) {
       const int l = labels[a];
       const detail::Box& b = span[l];
       // A component across θ = ±π spans the whole θ range here: every edge is about as short a list.
-      if (2 * (b.k1 - b.k0 + 1) > n) return;
-      use_lists[l] = 1;
-      none_survive[l] = !detail::box_lists(p, {b.i0 * c, (b.i1 + 1) * c, b.j0 * c, (b.j1 + 1) * c, b.k0 * c, (b.k1 + 1) * c},
-                                           within[l]);
+      // A box that its voxels survived in is not discarded (nested boxes, nested enclosures); if it
+      // were, the voxels' own searches would still decide.
+      if (2 * (b.k1 - b.k0 + 1) <= n)
+        use_lists[l] = detail::box_lists(p, {b.i0 * c, (b.i1 + 1) * c, b.j0 * c, (b.j1 + 1) * c, b.k0 * c, (b.k1 + 1) * c},
+                                         within[l]);
     });
     std::vector<char> keep(res.cloud.size(), 1);
     detail::parallel_for(std::size_t{0}, asked.size(), [&](std::size_t a) {
       if (Clock::now() > deadline) return;  // the voxels not tested stay: the cloud is still certified
       const int l = res.labels[asked[a]];
-      if (none_survive[l]) {
-        keep[asked[a]] = 0;
-        return;
-      }
       const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[asked[a]]);
       keep[asked[a]] = detail::any_survivor(p, {x.i * c, x.i * c + c, x.j * c, x.j * c + c, x.k * c, x.k * c + c},
                                             o.polish_max_boxes, use_lists[l] ? &within[l] : nullptr);
