@@ -60,10 +60,12 @@ add_library(fdml::fdml ALIAS fdml)
 # are not inlined and the tests spend most of their time in calls. That file is optimised there
 # too: every sanitizer check stays.
 # CGAL's validity check is the other way round: compiling its templates at -O1 under the
-# sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0.
+# sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0 and not
+# instrumented (it is CGAL's code alone; the fuzzers run it under ASan and UBSan), which halves
+# that compile again.
 if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
   set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS -O2)
-  set_source_files_properties(src/geometry/cgal_validity.cpp PROPERTIES COMPILE_OPTIONS -O0)
+  set_source_files_properties(src/geometry/cgal_validity.cpp PROPERTIES COMPILE_OPTIONS "-O0;-fno-sanitize=all")
 endif()
 set(FDML_HAVE_OPENCL OFF)
 if(FDML_WITH_OPENCL)
