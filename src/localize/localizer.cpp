@@ -156,16 +156,16 @@ struct Localizer::Impl {
     const int c = s * P;  // sub-voxels per voxel and axis
     // Each component's index box, classified once: its edge lists start the search of each of
     // its voxels, instead of every edge of the map.
-    std::vector<detail::Box> span(res.components, detail::Box{n, -1, n, -1, n, -1});
+    std::vector<detail::Box> span(res.components, detail::Box{n, 0, n, 0, n, 0});  // empty until a voxel joins
     for (const std::size_t v : asked) {
       const VoxelIndex x = VoxelCloud::index_of(res.cloud.keys()[v]);
       detail::Box& b = span[res.labels[v]];
-      b = {std::min(b.i0, x.i), std::max(b.i1, x.i), std::min(b.j0, x.j), std::max(b.j1, x.j), std::min(b.k0, x.k),
-           std::max(b.k1, x.k)};
+      b = {std::min(b.i0, x.i), std::max(b.i1, x.i + 1), std::min(b.j0, x.j), std::max(b.j1, x.j + 1),
+           std::min(b.k0, x.k), std::max(b.k1, x.k + 1)};
     }
     std::vector<int> labels;
     for (int l = 0; l < res.components; ++l)
-      if (span[l].i1 >= 0) labels.push_back(l);
+      if (span[l].i1 > 0) labels.push_back(l);
     std::vector<detail::BoxLists> within(res.components);
     std::vector<char> use_lists(res.components, 0);
     detail::parallel_for(std::size_t{0}, labels.size(), [&](std::size_t a) {
@@ -174,9 +174,8 @@ struct Localizer::Impl {
       // A component across θ = ±π spans the whole θ range here: every edge is about as short a list.
       // A box that its voxels survived in is not discarded (nested boxes, nested enclosures); if it
       // were, the voxels' own searches would still decide.
-      if (2 * (b.k1 - b.k0 + 1) <= n)
-        use_lists[l] = detail::box_lists(p, {b.i0 * c, (b.i1 + 1) * c, b.j0 * c, (b.j1 + 1) * c, b.k0 * c, (b.k1 + 1) * c},
-                                         within[l]);
+      if (2 * (b.k1 - b.k0) <= n)
+        use_lists[l] = detail::box_lists(p, {b.i0 * c, b.i1 * c, b.j0 * c, b.j1 * c, b.k0 * c, b.k1 * c}, within[l]);
     });
     std::vector<char> keep(res.cloud.size(), 1);
     detail::parallel_for(std::size_t{0}, asked.size(), [&](std::size_t a) {
