@@ -58,13 +58,14 @@ add_library(fdml
 add_library(fdml::fdml ALIAS fdml)
 # The sanitizer builds (scripts/sanitize) compile at -O1, where the enclosure's interval operations
 # are not inlined and the tests spend most of their time in calls. That file is optimised there
-# too: every sanitizer check stays.
+# too, with a high inline limit (the instrumented interval operations are large): every sanitizer
+# check stays. Measured under ASan, one lab test: 45 s at -O2, 34 s like this.
 # CGAL's validity check is the other way round: compiling its templates at -O1 under the
 # sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0 and not
 # instrumented (it is CGAL's code alone; the fuzzers run it under ASan and UBSan), which halves
 # that compile again.
 if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
-  set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS -O2)
+  set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS "-O3;-finline-limit=2000")
   set_source_files_properties(src/geometry/cgal_validity.cpp PROPERTIES COMPILE_OPTIONS "-O0;-fno-sanitize=all")
 endif()
 set(FDML_HAVE_OPENCL OFF)

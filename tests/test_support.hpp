@@ -16,7 +16,7 @@
 namespace fdml::test {
 
 /// FDML_TEST_SCALE (default 1): the sanitizer builds run the property tests with fewer cases and
-/// on coarser grids (scripts/sanitize sets 0.05), never with different assertions.
+/// on coarser grids (scripts/sanitize sets 0.025 under ASan, 0.05 under TSan), never with different assertions.
 inline double test_scale() {
   const char* s = std::getenv("FDML_TEST_SCALE");
   const double f = s ? std::atof(s) : 1.0;
