@@ -176,7 +176,7 @@ ChainMemo& ChainMemo::begin(std::size_t vertices, const Fan& f) {
   return *this;
 }
 
-double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan& f, ChainMemo& memo, double below) {
+double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan& f, ChainMemo& memo) {
   if (!f.narrow) return kInf;
   // Walls traced from scans are chains of edges a few centimetres long; beyond this many the
   // fan is too wide for a chain to pay.
@@ -208,17 +208,16 @@ double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan
     }
     return memo.far2_[v];
   };
-  // A vertex as far as `below` already makes the chain's bound useless.
   std::uint32_t right = e;
   for (int s = 0;; ++s, right = edges[right].prev) {
     const Side at = side(right);
-    if (s == kMaxWalk || at == Side::Behind || far2(right) >= below) return kInf;
+    if (s == kMaxWalk || at == Side::Behind) return kInf;
     if (at == Side::Right) break;
   }
   std::uint32_t left = edges[e].next;
   for (int s = 0;; ++s, left = edges[left].next) {
     const Side at = side(left);
-    if (s == kMaxWalk || at == Side::Behind || far2(left) >= below) return kInf;
+    if (s == kMaxWalk || at == Side::Behind) return kInf;
     if (at == Side::Left) break;
   }
   double most = 0;
@@ -294,7 +293,7 @@ struct Scan {
   double max_hi2 = 0, cert_hi2 = kInf;
 };
 // With `tighten`, E8 and E9 too (off, the enclosure is the plain monotone one of Theorem A). E9
-// looks only for chains below `chain_limit2`.
+// tries only the edges with lo2 ≤ `chain_limit2`.
 Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
           std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten, double chain_limit2 = kInf) {
   Scan sc;
@@ -313,14 +312,15 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
   }
   if (tighten && fan.narrow) {
     // The nearest edge's chain first: it usually bounds the others' chains away.
-    auto below = [&] { return std::min({sc.cert_hi2, chain2, chain_limit2}); };
-    auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && bounds[k].lo2 < below(); };
+    auto worth = [&](std::size_t k) {
+      return !bounds[k].certain_hit && bounds[k].lo2 < std::min(sc.cert_hi2, chain2) && bounds[k].lo2 <= chain_limit2;
+    };
     std::size_t nearest = bounds.size();
     for (std::size_t k = 0; k < bounds.size(); ++k)
       if (worth(k) && (nearest == bounds.size() || bounds[k].lo2 < bounds[nearest].lo2)) nearest = k;
-    if (nearest < bounds.size()) chain2 = chain_hit2(edges, out[nearest], fan, memo, below());
+    if (nearest < bounds.size()) chain2 = chain_hit2(edges, out[nearest], fan, memo);
     for (std::size_t k = 0; k < bounds.size(); ++k)
-      if (k != nearest && worth(k)) chain2 = std::min(chain2, chain_hit2(edges, out[k], fan, memo, below()));
+      if (k != nearest && worth(k)) chain2 = std::min(chain2, chain_hit2(edges, out[k], fan, memo));
   }
   if (tighten && apply_straddled_wall(edges, out.data(), bounds, fan)) {
     sc = Scan{};
@@ -366,10 +366,6 @@ BoxClass decide(double lo2, double hu2, const Reading& r, double r_hi2, double* 
 
 double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup(); }
 
-// Chains (E9) only exclude a box when below the reading's lower end; without a reading (0 to ∞)
-// every chain bounds h.
-double chain_limit2(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo).sup() : r.hi == kInf ? kInf : 0.0; }
-
 }  // namespace
 
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
@@ -377,7 +373,10 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bounds;
   const double r_hi2 = squared_hi(r);
-  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_limit2(r));
+  // Chains through edges beyond the reading's lower end cannot exclude the box (proofs/03 E9);
+  // without a reading (0 to ∞) every chain bounds h.
+  const double chain_limit2 = r.lo > 0 ? (Interval(r.lo) * r.lo).sup() : r.hi == kInf ? kInf : 0.0;
+  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_limit2);
   // Pruning: an edge whose nearest point is beyond hU, or beyond the reading, cannot be the one
   // hit by a consistent pose.
   double max_hi2 = sc.max_hi2;
@@ -393,7 +392,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bo, bi;
-  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, chain_limit2(r));
+  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune);
   const double r_hi2 = squared_hi(r);
   // Upper bounds come from W⁺ (the true hit is no farther than the exit from W⁺); a reading bound
   // may not prune them, since a consistent pose can see beyond the reading on W⁺.
@@ -408,7 +407,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   const double hu2 = std::min(max_hi2, so.cert_hi2);
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
-  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune, 0.0);  // W⁻'s upper bounds go unused
+  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune);
   double inner_hi2 = si.max_hi2;
   double lo2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), prune, inner_hi2);
   if (may_meet_band) {
@@ -462,7 +461,7 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
     bounds.push_back(b);
     index.push_back(e);
     if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
-    else if (b.lo2 < cert_hi2) chain2 = std::min(chain2, chain_hit2(edges, e, fan, memo, cert_hi2)), cert_hi2 = std::min(cert_hi2, chain2);
+    else if (b.lo2 < cert_hi2) chain2 = std::min(chain2, chain_hit2(edges, e, fan, memo)), cert_hi2 = std::min(cert_hi2, chain2);
   }
   if (apply_straddled_wall(edges, index.data(), bounds, fan)) {
     cert_hi2 = chain2;

@@ -59,14 +59,13 @@ class ChainMemo {
   std::uint32_t epoch_ = 0;
   double ahead_cw_ = 0, ahead_ccw_ = 0;  // upper bounds of u·p over P for the cone edges u
   Interval cross_cw_, cross_ccw_;        // cross(u, p) over P
-  friend double chain_hit2(const std::vector<EdgeData>&, std::uint32_t, const Fan&, ChainMemo&, double);
+  friend double chain_hit2(const std::vector<EdgeData>&, std::uint32_t, const Fan&, ChainMemo&);
 };
 /// A bound on h² for the poses of the fan in W, from a chain of consecutive edges through edge
 /// e: from a vertex right of every ray to one left of every ray, every vertex ahead of every
 /// position (so every ray crosses it), the squared distance to its farthest vertex; ∞ when there
-/// is none within a few edges, or none whose bound is below `below`. Proof: proofs/03-enclosure.md (E9).
-double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan& fan, ChainMemo& memo,
-                  double below = std::numeric_limits<double>::infinity());
+/// is none within a few edges. Proof: proofs/03-enclosure.md (E9).
+double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan& fan, ChainMemo& memo);
 
 /// What a box of positions cut by one wall e (the only edge that may meet P) tells about its rays
 /// from P ∩ W, all of which start on e's free side: Hit, every ray heads into e's line and crosses
