@@ -292,10 +292,9 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
 struct Scan {
   double max_hi2 = 0, cert_hi2 = kInf;
 };
-// With `tighten`, E8 and E9 too (off, the enclosure is the plain monotone one of Theorem A). E9
-// tries only the edges with lo2 ≤ `chain_limit2`.
+// With `tighten`, E8 too (off, the enclosure is the plain monotone one of Theorem A).
 Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
-          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten, double chain_limit2 = kInf) {
+          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten) {
   Scan sc;
   bounds.clear();
   out.clear();
@@ -312,9 +311,7 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
   }
   if (tighten && fan.narrow) {
     // The nearest edge's chain first: it usually bounds the others' chains away.
-    auto worth = [&](std::size_t k) {
-      return !bounds[k].certain_hit && bounds[k].lo2 < std::min(sc.cert_hi2, chain2) && bounds[k].lo2 <= chain_limit2;
-    };
+    auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && bounds[k].lo2 < std::min(sc.cert_hi2, chain2); };
     std::size_t nearest = bounds.size();
     for (std::size_t k = 0; k < bounds.size(); ++k)
       if (worth(k) && (nearest == bounds.size() || bounds[k].lo2 < bounds[nearest].lo2)) nearest = k;
@@ -372,11 +369,8 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bounds;
+  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune);
   const double r_hi2 = squared_hi(r);
-  // Chains through edges beyond the reading's lower end cannot exclude the box (proofs/03 E9);
-  // without a reading (0 to ∞) every chain bounds h.
-  const double chain_limit2 = r.lo > 0 ? (Interval(r.lo) * r.lo).sup() : r.hi == kInf ? kInf : 0.0;
-  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_limit2);
   // Pruning: an edge whose nearest point is beyond hU, or beyond the reading, cannot be the one
   // hit by a consistent pose.
   double max_hi2 = sc.max_hi2;

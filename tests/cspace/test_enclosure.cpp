@@ -26,7 +26,7 @@ struct Checker {
   const Workspace& w;
   const RayShooter& shooter;
   std::vector<detail::EdgeData> edges;
-  long boxes = 0, samples = 0, split = 0, readings_compared = 0, kept_beyond = 0;
+  long boxes = 0, samples = 0, split = 0, readings_compared = 0;
   std::vector<double> leaf_widths;
   std::map<int, Grid> grids;
 
@@ -60,8 +60,7 @@ struct Checker {
     }
     // The early stop at the nearest certain hit only skips edges that the full scan drops.
     ASSERT_EQ(accepted, accepted_sorted);
-    // classify() keeps the box for a reading when the reading meets the acceptance set, and
-    // almost only then.
+    // classify() keeps the box for a reading exactly when the reading meets the acceptance set.
     if (h.lo <= h.hi) {
       RoundingGuard guard;
       const Fan fan = detail::make_fan(t, Interval(grid.x_lo(b.i0), grid.x_hi(b.i1 + 1)),
@@ -79,10 +78,7 @@ struct Checker {
         const bool near_end = std::any_of(accepted.begin(), accepted.end(), [&](const auto& a) {
           return std::abs(a.first - reading.hi) < 1e-9 * (1 + a.first) || std::abs(a.second - reading.lo) < 1e-9 * (1 + a.second);
         });
-        // classify tries chains (E9) only through edges nearer than the reading's lower end, so it
-        // may keep a box that the acceptance set excludes, one with no consistent pose (E7 (b)).
-        if (!near_end && meets) ASSERT_TRUE(kept) << "reading [" << reading.lo << ", " << reading.hi << "]";
-        kept_beyond += !near_end && kept && !meets;
+        if (!near_end) ASSERT_EQ(kept, meets) << "reading [" << reading.lo << ", " << reading.hi << "]";
         ++readings_compared;
       }
     }
@@ -130,7 +126,7 @@ struct Checker {
 std::vector<Workspace> scenes() { return test::test_scenes(); }
 
 TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
-  long total_boxes = 0, total_samples = 0, total_split = 0, total_readings = 0, total_kept_beyond = 0;
+  long total_boxes = 0, total_samples = 0, total_split = 0;
   for (const Workspace& w : scenes()) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
@@ -159,8 +155,6 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
     total_boxes += c.boxes;
     total_samples += c.samples;
     total_split += c.split;
-    total_readings += c.readings_compared;
-    total_kept_beyond += c.kept_beyond;
     // Not trivially wide: leaf voxels at these resolutions bound h to well under the scene size.
     std::sort(c.leaf_widths.begin(), c.leaf_widths.end());
     ASSERT_FALSE(c.leaf_widths.empty());
@@ -170,9 +164,7 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
   }
   EXPECT_GE(total_boxes, test::scaled(100000));
   EXPECT_GT(total_split, total_boxes / 20) << "acceptance sets with a gap: the set is not just the hull";
-  std::printf("%ld boxes, %ld sample poses checked; %ld of %ld readings kept a box that the acceptance set excludes\n",
-              total_boxes, total_samples, total_kept_beyond, total_readings);
-  EXPECT_LE(total_kept_beyond, total_readings / 1000);
+  std::printf("%ld boxes, %ld sample poses checked\n", total_boxes, total_samples);
 }
 
 // Boxes around poses whose ray grazes a reflex vertex (reading the vertex or the wall behind),
