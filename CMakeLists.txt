@@ -59,7 +59,8 @@ add_library(fdml::fdml ALIAS fdml)
 # The sanitizer builds (scripts/sanitize) compile at -O1, where the enclosure's interval operations
 # are not inlined and the tests spend most of their time in calls. That file is optimised there
 # too, with a high inline limit (the instrumented interval operations are large): every sanitizer
-# check stays. Measured under ASan, one lab test: 45 s at -O2, 34 s like this.
+# check stays. Measured under ASan on one lab test, with an enclosure since reverted (E9): 45 s at
+# -O2, 34 s like this; not measured on the enclosure built here.
 # CGAL's validity check is the other way round: compiling its templates at -O1 under the
 # sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0 and not
 # instrumented (it is CGAL's code alone; the fuzzers run it under ASan and UBSan), which halves
