@@ -56,17 +56,20 @@ add_library(fdml
   src/io/occupancy_yaml.cpp
 )
 add_library(fdml::fdml ALIAS fdml)
-# The sanitizer builds (scripts/sanitize) compile at -O1, where the enclosure's interval operations
-# are not inlined and the tests spend most of their time in calls. That file is optimised there
-# too, with a high inline limit (the instrumented interval operations are large): every sanitizer
-# check stays. Measured under ASan on one lab test, with an enclosure since reverted (E9): 45 s at
-# -O2, 34 s like this; not measured on the enclosure built here.
+# The sanitizer builds (scripts/sanitize) compile at -O1, where the tests spend most of their time
+# in the enclosure's interval operations. That file is built for speed there: -O3 with a high inline
+# limit; CGAL_NDEBUG, which drops CGAL's own validity assertions inside every interval operation (as
+# NDEBUG does in Release); and no use-after-scope poisoning, which otherwise writes the shadow of
+# every interval local (CGAL keeps them in memory) on each call. Heap, global and stack-overflow
+# checks and UBSan stay. Measured under ASan on LabTest.ZeroReadings* pinned to one core: 37 s with
+# -O3 alone, 20 s with CGAL_NDEBUG, 5 s with both.
 # CGAL's validity check is the other way round: compiling its templates at -O1 under the
 # sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0 and not
 # instrumented (it is CGAL's code alone; the fuzzers run it under ASan and UBSan), which halves
 # that compile again.
 if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
-  set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS "-O3;-finline-limit=2000")
+  set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS
+                              "-O3;-finline-limit=2000;-fno-sanitize-address-use-after-scope" COMPILE_DEFINITIONS CGAL_NDEBUG)
   set_source_files_properties(src/geometry/cgal_validity.cpp PROPERTIES COMPILE_OPTIONS "-O0;-fno-sanitize=all")
 endif()
 set(FDML_HAVE_OPENCL OFF)

@@ -185,7 +185,9 @@ TEST(MapError, DeltaAsReadingToleranceLosesTheTruth) {
   ASSERT_NEAR(rs[0].distance, 1.5, 1e-12);
 
   LocalizeOptions o;
-  o.resolution = 400;
+  // Even n: heading 0 is a cell boundary, so no beam of the truth's cell (y from 1.52) turns down onto
+  // the stored pillar (top at y = 1.5).
+  o.resolution = 200;
   o.tolerance = delta;  // δ folded into the reading tolerance, on the stored map
   const Localizer exact(stored);
   const Result wrong = exact.localize(rs, o);
