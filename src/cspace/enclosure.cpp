@@ -67,7 +67,18 @@ std::vector<EdgeData> make_edge_data(const Workspace& w) {
     const Interval ex = Interval(e.b.x) - e.a.x, ey = Interval(e.b.y) - e.a.y;
     const Interval len = CGAL::sqrt(ex * ex + ey * ey);
     const Interval nx = -ey / len, ny = ex / len;  // left normal: free space side
-    out.push_back({e.a.x, e.a.y, e.b.x, e.b.y, nx, ny, nx * e.a.x + ny * e.a.y});
+    out.push_back({e.a.x, e.a.y, e.b.x, e.b.y, nx, ny, nx * e.a.x + ny * e.a.y, 0, 0});
+  }
+  // Workspace::edges() lists each ring's edges in order, ring after ring.
+  const auto& we = w.edges();
+  for (std::size_t first = 0; first < we.size();) {
+    std::size_t last = first;
+    while (last + 1 < we.size() && we[last + 1].ring == we[first].ring) ++last;
+    for (std::size_t k = first; k <= last; ++k) {
+      out[k].prev = static_cast<std::uint32_t>(k == first ? last : k - 1);
+      out[k].next = static_cast<std::uint32_t>(k == last ? first : k + 1);
+    }
+    first = last + 1;
   }
   return out;
 }
@@ -152,6 +163,71 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
   return true;
 }
 
+ChainMemo& ChainMemo::begin(std::size_t vertices, const Fan& f) {
+  if (side_.size() < vertices) side_.resize(vertices), far2_.resize(vertices), stamp_.resize(vertices, 0);
+  if (++epoch_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), epoch_ = 1;
+  if (f.narrow) {
+    // u·(v − p) = u·v − u·p and cross(u, v − p) = cross(u, v) − cross(u, p): the P parts once per fan.
+    ahead_cw_ = (Interval(f.cw.x) * f.px + Interval(f.cw.y) * f.py).sup();
+    ahead_ccw_ = (Interval(f.ccw.x) * f.px + Interval(f.ccw.y) * f.py).sup();
+    cross_cw_ = Interval(f.cw.x) * f.py - Interval(f.cw.y) * f.px;
+    cross_ccw_ = Interval(f.ccw.x) * f.py - Interval(f.ccw.y) * f.px;
+  }
+  return *this;
+}
+
+double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan& f, ChainMemo& memo, double below) {
+  if (!f.narrow) return kInf;
+  // Walls traced from scans are chains of edges a few centimetres long; beyond this many the
+  // fan is too wide for a chain to pay.
+  constexpr int kMaxWalk = 24;
+  using Side = ChainMemo::Side;
+  // Vertex v is edge v's first end point.
+  auto side = [&](std::uint32_t v) {
+    if (memo.stamp_[v] == memo.epoch_) return memo.side_[v];
+    memo.stamp_[v] = memo.epoch_;
+    const double x = edges[v].ax, y = edges[v].ay;
+    Side s;
+    if ((Interval(f.cw.x) * x + Interval(f.cw.y) * y).inf() <= memo.ahead_cw_ ||
+        (Interval(f.ccw.x) * x + Interval(f.ccw.y) * y).inf() <= memo.ahead_ccw_) {
+      s = Side::Behind;
+    } else {
+      // cross(u, v − p) > 0: v on the left of the cone edge u from p.
+      const Interval lw = Interval(f.cw.x) * y - Interval(f.cw.y) * x, lc = Interval(f.ccw.x) * y - Interval(f.ccw.y) * x;
+      s = lw.sup() < memo.cross_cw_.inf() && lc.sup() < memo.cross_ccw_.inf()   ? Side::Right
+          : lw.inf() > memo.cross_cw_.sup() && lc.inf() > memo.cross_ccw_.sup() ? Side::Left
+                                                                                : Side::Between;
+      memo.far2_[v] = -1;  // computed when a chain needs it
+    }
+    return memo.side_[v] = s;
+  };
+  auto far2 = [&](std::uint32_t v) {
+    if (memo.far2_[v] < 0) {
+      const double sx = spread(f.px, Interval(edges[v].ax)), sy = spread(f.py, Interval(edges[v].ay));
+      memo.far2_[v] = (Interval(sx) * sx + Interval(sy) * sy).sup();
+    }
+    return memo.far2_[v];
+  };
+  // A vertex as far as `below` already makes the chain's bound useless.
+  std::uint32_t right = e;
+  for (int s = 0;; ++s, right = edges[right].prev) {
+    const Side at = side(right);
+    if (s == kMaxWalk || at == Side::Behind || far2(right) >= below) return kInf;
+    if (at == Side::Right) break;
+  }
+  std::uint32_t left = edges[e].next;
+  for (int s = 0;; ++s, left = edges[left].next) {
+    const Side at = side(left);
+    if (s == kMaxWalk || at == Side::Behind || far2(left) >= below) return kInf;
+    if (at == Side::Left) break;
+  }
+  double most = 0;
+  for (std::uint32_t v = right;; v = edges[v].next) {
+    most = std::max(most, far2(v));
+    if (v == left) return most;
+  }
+}
+
 Straddle straddled_wall(const EdgeData& e, const Fan& f) {
   if (!f.narrow) return Straddle::None;
   const Interval nx = e.nx, ny = e.ny;
@@ -217,12 +293,16 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
 struct Scan {
   double max_hi2 = 0, cert_hi2 = kInf;
 };
-// With `tighten`, E8 too (off, the enclosure is the plain monotone one of Theorem A).
+// With `tighten`, E8 and E9 too (off, the enclosure is the plain monotone one of Theorem A). E9
+// looks only for chains below `chain_limit2`.
 Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
-          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten) {
+          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten, double chain_limit2 = kInf) {
   Scan sc;
   bounds.clear();
   out.clear();
+  double chain2 = kInf;
+  thread_local ChainMemo memo;
+  if (tighten && fan.narrow) memo.begin(edges.size(), fan);
   for (std::size_t k = 0; k < n_in; ++k) {
     EdgeBound b;
     if (!bound_edge(edges[in[k]], fan, b)) continue;
@@ -231,6 +311,17 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
     sc.max_hi2 = std::max(sc.max_hi2, b.hi2);
     if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
   }
+  if (tighten && fan.narrow) {
+    // The nearest edge's chain first: it usually bounds the others' chains away.
+    auto below = [&] { return std::min({sc.cert_hi2, chain2, chain_limit2}); };
+    auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && bounds[k].lo2 < below(); };
+    std::size_t nearest = bounds.size();
+    for (std::size_t k = 0; k < bounds.size(); ++k)
+      if (worth(k) && (nearest == bounds.size() || bounds[k].lo2 < bounds[nearest].lo2)) nearest = k;
+    if (nearest < bounds.size()) chain2 = chain_hit2(edges, out[nearest], fan, memo, below());
+    for (std::size_t k = 0; k < bounds.size(); ++k)
+      if (k != nearest && worth(k)) chain2 = std::min(chain2, chain_hit2(edges, out[k], fan, memo, below()));
+  }
   if (tighten && apply_straddled_wall(edges, out.data(), bounds, fan)) {
     sc = Scan{};
     for (const EdgeBound& b : bounds) {
@@ -238,6 +329,7 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
       if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
     }
   }
+  sc.cert_hi2 = std::min(sc.cert_hi2, chain2);
   return sc;
 }
 
@@ -274,14 +366,18 @@ BoxClass decide(double lo2, double hu2, const Reading& r, double r_hi2, double* 
 
 double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup(); }
 
+// Chains (E9) only exclude a box when below the reading's lower end; without a reading (0 to ∞)
+// every chain bounds h.
+double chain_limit2(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo).sup() : r.hi == kInf ? kInf : 0.0; }
+
 }  // namespace
 
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bounds;
-  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune);
   const double r_hi2 = squared_hi(r);
+  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_limit2(r));
   // Pruning: an edge whose nearest point is beyond hU, or beyond the reading, cannot be the one
   // hit by a consistent pose.
   double max_hi2 = sc.max_hi2;
@@ -297,7 +393,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bo, bi;
-  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune);
+  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, chain_limit2(r));
   const double r_hi2 = squared_hi(r);
   // Upper bounds come from W⁺ (the true hit is no farther than the exit from W⁺); a reading bound
   // may not prune them, since a consistent pose can see beyond the reading on W⁺.
@@ -312,7 +408,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   const double hu2 = std::min(max_hi2, so.cert_hi2);
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
-  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune);
+  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune, 0.0);  // W⁻'s upper bounds go unused
   double inner_hi2 = si.max_hi2;
   double lo2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), prune, inner_hi2);
   if (may_meet_band) {
@@ -351,7 +447,9 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
   thread_local std::vector<std::uint32_t> index;
   bounds.clear();
   index.clear();
-  double cert_hi2 = kInf;
+  double cert_hi2 = kInf, chain2 = kInf;
+  thread_local ChainMemo memo;
+  memo.begin(edges.size(), fan);
   for (std::size_t t = 0; t < edges.size(); ++t) {
     const std::uint32_t e = by_distance ? by_distance->order[t] : static_cast<std::uint32_t>(t);
     if (by_distance && by_distance->lb2[e] > cert_hi2) {
@@ -364,9 +462,10 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
     bounds.push_back(b);
     index.push_back(e);
     if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
+    else if (b.lo2 < cert_hi2) chain2 = std::min(chain2, chain_hit2(edges, e, fan, memo, cert_hi2)), cert_hi2 = std::min(cert_hi2, chain2);
   }
   if (apply_straddled_wall(edges, index.data(), bounds, fan)) {
-    cert_hi2 = kInf;
+    cert_hi2 = chain2;
     for (const EdgeBound& b : bounds)
       if (b.certain_hit) cert_hi2 = std::min(cert_hi2, b.hi2);
   }

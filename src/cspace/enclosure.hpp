@@ -15,6 +15,7 @@ namespace fdml::detail {
 struct EdgeData {
   double ax, ay, bx, by;
   Interval nx, ny, c;
+  std::uint32_t prev, next;  ///< the edges before and after it on its ring
 };
 
 /// Precomputes EdgeData; must run under a RoundingGuard.
@@ -44,6 +45,29 @@ struct EdgeBound {
 /// Proof: proofs/03-enclosure.md (E1, E2, E3, E4, E5, E8).
 bool bound_edge(const EdgeData& e, const Fan& fan, EdgeBound& out, const EdgeData* wall = nullptr);
 
+/// Each vertex's tests for chain_hit2 against one fan, computed once: begin() it with the fan
+/// before the first call.
+class ChainMemo {
+ public:
+  ChainMemo& begin(std::size_t vertices, const Fan& fan);
+
+ private:
+  enum class Side : std::uint8_t { Right, Left, Between, Behind };
+  std::vector<Side> side_;
+  std::vector<double> far2_;
+  std::vector<std::uint32_t> stamp_;
+  std::uint32_t epoch_ = 0;
+  double ahead_cw_ = 0, ahead_ccw_ = 0;  // upper bounds of u·p over P for the cone edges u
+  Interval cross_cw_, cross_ccw_;        // cross(u, p) over P
+  friend double chain_hit2(const std::vector<EdgeData>&, std::uint32_t, const Fan&, ChainMemo&, double);
+};
+/// A bound on h² for the poses of the fan in W, from a chain of consecutive edges through edge
+/// e: from a vertex right of every ray to one left of every ray, every vertex ahead of every
+/// position (so every ray crosses it), the squared distance to its farthest vertex; ∞ when there
+/// is none within a few edges, or none whose bound is below `below`. Proof: proofs/03-enclosure.md (E9).
+double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan& fan, ChainMemo& memo,
+                  double below = std::numeric_limits<double>::infinity());
+
 /// What a box of positions cut by one wall e (the only edge that may meet P) tells about its rays
 /// from P ∩ W, all of which start on e's free side: Hit, every ray heads into e's line and crosses
 /// it within e (a certain hit); Away, no ray heads into the line (every first hit is on its free
@@ -60,8 +84,9 @@ enum class BoxClass : std::uint8_t { Excluded, Undecided };
 
 /// Classifies the fan against one reading. `in` is the inherited list of candidate edges; the
 /// surviving list is written to `out` (may alias nothing). With prune, edges farther than
-/// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading), and a box
-/// cut by one wall is tightened (E8); without, the enclosure is the plain monotone one.
+/// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading), a box
+/// cut by one wall is tightened (E8) and chains of short edges bound hU (E9); without, the
+/// enclosure is the plain monotone one.
 /// `h_lo`, `h_hi` receive the enclosure of h over the fan (over the kept edges).
 /// Proof: proofs/03-enclosure.md (E, soundness) and proofs/03-enclosure.md (E6, pruning).
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
@@ -94,7 +119,7 @@ struct EdgeOrder {
 void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, const Interval& py, EdgeOrder& out);
 
 /// The readings that poses of the fan may produce, as sorted disjoint intervals: each reachable
-/// edge contributes [lo, min(hi, nearest certain hit)], its own bounds. classify() keeps the fan
+/// edge contributes [lo, min(hi, nearest certain hit or chain, E9)], its own bounds. classify() keeps the fan
 /// for a reading interval R exactly when R meets this set, so it predicts the classification of
 /// a reading not yet taken. Empty when no edge is reachable. With `by_distance` (of a box that
 /// holds the fan's positions) the scan skips, and in the sorted part stops at, edges beyond the

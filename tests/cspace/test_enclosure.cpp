@@ -26,7 +26,7 @@ struct Checker {
   const Workspace& w;
   const RayShooter& shooter;
   std::vector<detail::EdgeData> edges;
-  long boxes = 0, samples = 0, split = 0, readings_compared = 0;
+  long boxes = 0, samples = 0, split = 0, readings_compared = 0, kept_beyond = 0;
   std::vector<double> leaf_widths;
   std::map<int, Grid> grids;
 
@@ -60,7 +60,8 @@ struct Checker {
     }
     // The early stop at the nearest certain hit only skips edges that the full scan drops.
     ASSERT_EQ(accepted, accepted_sorted);
-    // classify() keeps the box for a reading exactly when the reading meets the acceptance set.
+    // classify() keeps the box for a reading when the reading meets the acceptance set, and
+    // almost only then.
     if (h.lo <= h.hi) {
       RoundingGuard guard;
       const Fan fan = detail::make_fan(t, Interval(grid.x_lo(b.i0), grid.x_hi(b.i1 + 1)),
@@ -78,7 +79,10 @@ struct Checker {
         const bool near_end = std::any_of(accepted.begin(), accepted.end(), [&](const auto& a) {
           return std::abs(a.first - reading.hi) < 1e-9 * (1 + a.first) || std::abs(a.second - reading.lo) < 1e-9 * (1 + a.second);
         });
-        if (!near_end) ASSERT_EQ(kept, meets) << "reading [" << reading.lo << ", " << reading.hi << "]";
+        // classify tries chains (E9) only through edges nearer than the reading's lower end, so it
+        // may keep a box that the acceptance set excludes, one with no consistent pose (E7 (b)).
+        if (!near_end && meets) ASSERT_TRUE(kept) << "reading [" << reading.lo << ", " << reading.hi << "]";
+        kept_beyond += !near_end && kept && !meets;
         ++readings_compared;
       }
     }
@@ -126,7 +130,7 @@ struct Checker {
 std::vector<Workspace> scenes() { return test::test_scenes(); }
 
 TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
-  long total_boxes = 0, total_samples = 0, total_split = 0;
+  long total_boxes = 0, total_samples = 0, total_split = 0, total_readings = 0, total_kept_beyond = 0;
   for (const Workspace& w : scenes()) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
@@ -155,6 +159,8 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
     total_boxes += c.boxes;
     total_samples += c.samples;
     total_split += c.split;
+    total_readings += c.readings_compared;
+    total_kept_beyond += c.kept_beyond;
     // Not trivially wide: leaf voxels at these resolutions bound h to well under the scene size.
     std::sort(c.leaf_widths.begin(), c.leaf_widths.end());
     ASSERT_FALSE(c.leaf_widths.empty());
@@ -164,7 +170,9 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
   }
   EXPECT_GE(total_boxes, test::scaled(100000));
   EXPECT_GT(total_split, total_boxes / 20) << "acceptance sets with a gap: the set is not just the hull";
-  std::printf("%ld boxes, %ld sample poses checked\n", total_boxes, total_samples);
+  std::printf("%ld boxes, %ld sample poses checked; %ld of %ld readings kept a box that the acceptance set excludes\n",
+              total_boxes, total_samples, total_kept_beyond, total_readings);
+  EXPECT_LE(total_kept_beyond, total_readings / 1000);
 }
 
 // Boxes around poses whose ray grazes a reflex vertex (reading the vertex or the wall behind),
@@ -288,6 +296,111 @@ TEST(Enclosure, BoxesCutByOneWall) {
   std::printf("%ld boxes cut by one wall: %ld certain hits on it, %ld with every ray heading away\n", boxes, hits, aways);
   EXPECT_GT(hits, boxes / 10);
   EXPECT_GT(aways, boxes / 10);
+}
+
+// A ring with every edge cut into pieces of at most `piece` metres, as a traced scan is.
+Ring subdivided(const Ring& r, double piece) {
+  Ring out;
+  for (std::size_t v = 0; v < r.size(); ++v) {
+    const Point2 a = r[v], b = r[(v + 1) % r.size()];
+    const int parts = std::max(1, static_cast<int>(std::ceil(std::hypot(b.x - a.x, b.y - a.y) / piece)));
+    for (int s = 0; s < parts; ++s) out.push_back({a.x + (b.x - a.x) * s / parts, a.y + (b.y - a.y) * s / parts});
+  }
+  return out;
+}
+
+// Chains of short edges (proofs/03 E9): in a room whose walls and pillar are traced in 5 cm edges,
+// and on the lab's scan, every chain bound holds at sample poses of its voxel, the enclosure uses
+// the least of them, and rays at the pillar are bounded by the pillar, not by the wall behind it.
+TEST(Enclosure, ChainsOfShortEdges) {
+  // A notch 0.4 m wide and 0.5 m deep in the top wall, and a cup (a U-shaped pillar open to the
+  // south, its cavity 0.4 m wide centred at (1, 2)). From inside the cavity, looking out past its
+  // inner wall, the ring from that wall around the cup's outside runs from the sensor's right to
+  // its left behind it: a chain but for its vertices behind the sensor (the "ahead" test).
+  const Workspace room = Workspace::from_rings(
+      {subdivided({{0, 0}, {6, 0}, {6, 4}, {3.2, 4}, {3.2, 4.5}, {2.8, 4.5}, {2.8, 4}, {0, 4}}, 0.05),
+       subdivided({{2.8, 1.8}, {2.8, 2.2}, {3.2, 2.2}, {3.2, 1.8}}, 0.05),
+       subdivided({{0.7, 1.8}, {0.7, 2.3}, {1.3, 2.3}, {1.3, 1.8}, {1.2, 1.8}, {1.2, 2.2}, {0.8, 2.2}, {0.8, 1.8}}, 0.05)});
+  const Workspace lab = read_poly(test::map_path("lab_lidar.poly"));
+  long fans = 0, chained = 0, only_chains = 0, samples = 0, pillar = 0;
+  for (const Workspace* w : {&room, &lab}) {
+    const RayShooter shooter(*w);
+    std::vector<detail::EdgeData> edges;
+    {
+      RoundingGuard g;
+      edges = detail::make_edge_data(*w);
+    }
+    std::map<int, Grid> grids;
+    Rng rng(w == &room ? 21 : 22);
+    for (int trial = 0; trial < test::scaled(1500, 100); ++trial) {
+      const int n = std::array{128, 256, 512, 1024}[rng.next() % 4];
+      const Grid& grid = grids.try_emplace(n, w->bbox(), n).first->second;
+      // Aim at a random vertex, at the pillar's centre, out of the notch, or out of the cup past
+      // one of its inner walls.
+      const int kind = w == &room ? trial % 6 : 5;
+      const bool at_pillar = kind < 2, in_notch = kind == 2, in_cup = kind == 3 || kind == 4;
+      const Point2 p = in_notch ? Point2{rng.uniform(2.81, 3.19), rng.uniform(4.01, 4.49)}
+                       : in_cup ? Point2{rng.uniform(0.81, 1.19), rng.uniform(1.81, 2.19)}
+                                : test::random_point_in(*w, rng);
+      const Point2 v = at_pillar  ? Point2{3.0, 2.0}
+                       : in_notch ? Point2{p.x + rng.uniform(-0.5, 0.5), 0.0}
+                       : in_cup   ? Point2{kind == 3 ? 0.8 : 1.2, 1.8}
+                                  : w->edges()[rng.next() % w->edges().size()].a;
+      const double turn = rng.uniform(-3, 3);
+      const double phi = std::atan2(v.y - p.y, v.x - p.x) + rng.uniform(-0.02, 0.02);
+      const Pose<double> q{p.x, p.y, wrap_angle(phi - turn)};
+      const Motion<double> g{0, 0, turn};
+      const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
+      const HeadingTable t = make_heading_table(n, 0, 0, turn, 0.0);
+      double least = std::numeric_limits<double>::infinity();
+      bool certain = false;
+      detail::HBounds h;
+      Fan fan;
+      {
+        RoundingGuard guard;
+        fan = detail::make_fan(t, Interval(grid.x_lo(i), grid.x_hi(i + 1)), Interval(grid.y_lo(j), grid.y_hi(j + 1)), k, k, 0.0);
+        detail::ChainMemo memo;
+        memo.begin(edges.size(), fan);
+        for (std::uint32_t e = 0; e < edges.size(); ++e) {
+          detail::EdgeBound b;
+          if (!detail::bound_edge(edges[e], fan, b)) continue;
+          certain = certain || b.certain_hit;
+          if (!b.certain_hit) least = std::min(least, detail::chain_hit2(edges, e, fan, memo));
+        }
+        h = detail::enclose(edges, fan);
+        if (std::isfinite(least)) ASSERT_LE(h.hi, CGAL::sqrt(Interval(least)).sup()) << "the enclosure ignores a chain";
+      }
+      ++fans;
+      if (!std::isfinite(least)) continue;
+      ++chained;
+      only_chains += !certain;
+      const double bound = std::sqrt(least);
+      const double x0 = grid.x_at(i), x1 = grid.x_at(i + 1), y0 = grid.y_at(j), y1 = grid.y_at(j + 1);
+      const double t0 = grid.theta_at(k), t1 = grid.theta_at(k + 1);
+      for (int s = 0; s < 64; ++s) {
+        auto coord = [&](double lo, double hi) {
+          const double u = rng.uniform();
+          return u < 0.15 ? lo : u > 0.85 ? std::nextafter(hi, lo) : rng.uniform(lo, hi);
+        };
+        const Pose<double> r{coord(x0, x1), coord(y0, y1), coord(t0, t1)};
+        if (w->locate({r.x, r.y}) != Location::Inside) continue;
+        const Pose<double> sensor = compose(r, g);
+        const double hv = shooter.h(sensor.x, sensor.y, sensor.theta);
+        ++samples;
+        ASSERT_LE(hv, bound * (1 + 1e-12) + 1e-12) << "a chain bound below h: pose " << r.x << " " << r.y << " " << r.theta
+                                                   << " n " << n;
+      }
+      // The pillar's near face is at most 0.4 m + a voxel from its centre; the wall behind is 2.8 m on.
+      if (at_pillar && std::hypot(3.0 - p.x, 2.0 - p.y) > 0.5) {
+        ++pillar;
+        EXPECT_LT(h.hi, std::hypot(3.0 - p.x, 2.0 - p.y) + 0.3) << "n " << n << " at " << p.x << " " << p.y;
+      }
+    }
+  }
+  std::printf("%ld fans, %ld with a chain (%ld with no single edge certainly hit), %ld sample poses, %ld at the pillar\n",
+              fans, chained, only_chains, samples, pillar);
+  EXPECT_GT(only_chains, fans / 2);
+  EXPECT_GT(pillar, test::scaled(1500, 100) / 5);
 }
 
 }  // namespace
