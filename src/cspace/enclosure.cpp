@@ -293,27 +293,34 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
 struct Scan {
   double max_hi2 = 0, cert_hi2 = kInf;
 };
-// With `tighten`, E8 and E9 too (off, the enclosure is the plain monotone one of Theorem A). E9
-// looks only for chains below `chain_limit2`.
+// What the caller of scan() does with E9's chains: it needs only those below `limit2`, and none
+// when the box is excluded without them (every upper bound below `excluded_below2`, or every
+// lower bound above `excluded_above2`).
+struct ChainUse {
+  double limit2 = kInf, excluded_below2 = 0, excluded_above2 = kInf;
+};
+// With `tighten`, E8 and E9 too (off, the enclosure is the plain monotone one of Theorem A).
 Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
-          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten, double chain_limit2 = kInf) {
+          std::vector<EdgeBound>& bounds, const Fan& fan, bool tighten, const ChainUse& use = {}) {
   Scan sc;
   bounds.clear();
   out.clear();
-  double chain2 = kInf;
-  thread_local ChainMemo memo;
-  if (tighten && fan.narrow) memo.begin(edges.size(), fan);
+  double chain2 = kInf, min_lo2 = kInf;
   for (std::size_t k = 0; k < n_in; ++k) {
     EdgeBound b;
     if (!bound_edge(edges[in[k]], fan, b)) continue;
     out.push_back(in[k]);
     bounds.push_back(b);
     sc.max_hi2 = std::max(sc.max_hi2, b.hi2);
+    min_lo2 = std::min(min_lo2, b.lo2);
     if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
   }
-  if (tighten && fan.narrow) {
-    // The nearest edge's chain first: it usually bounds the others' chains away.
-    auto below = [&] { return std::min({sc.cert_hi2, chain2, chain_limit2}); };
+  if (tighten && fan.narrow && sc.max_hi2 >= use.excluded_below2 && min_lo2 <= use.excluded_above2) {
+    thread_local ChainMemo memo;
+    memo.begin(edges.size(), fan);
+    // A chain no lower than every edge's upper bound tightens nothing. The nearest edge's chain
+    // first: it usually bounds the others' chains away.
+    auto below = [&] { return std::min({sc.cert_hi2, chain2, use.limit2, sc.max_hi2}); };
     auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && bounds[k].lo2 < below(); };
     std::size_t nearest = bounds.size();
     for (std::size_t k = 0; k < bounds.size(); ++k)
@@ -370,6 +377,11 @@ double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.h
 // every chain bounds h.
 double chain_limit2(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo).sup() : r.hi == kInf ? kInf : 0.0; }
 
+// classify() excludes the box, whatever the chains, when decide() would without them.
+ChainUse chain_use(const Reading& r, double r_hi2) {
+  return {chain_limit2(r), r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0, r_hi2};
+}
+
 }  // namespace
 
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
@@ -377,7 +389,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bounds;
   const double r_hi2 = squared_hi(r);
-  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_limit2(r));
+  const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_use(r, r_hi2));
   // Pruning: an edge whose nearest point is beyond hU, or beyond the reading, cannot be the one
   // hit by a consistent pose.
   double max_hi2 = sc.max_hi2;
@@ -393,7 +405,7 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo, double* h_hi) {
   thread_local std::vector<EdgeBound> bo, bi;
-  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, chain_limit2(r));
+  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, {.limit2 = chain_limit2(r)});
   const double r_hi2 = squared_hi(r);
   // Upper bounds come from W⁺ (the true hit is no farther than the exit from W⁺); a reading bound
   // may not prune them, since a consistent pose can see beyond the reading on W⁺.
@@ -408,7 +420,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   const double hu2 = std::min(max_hi2, so.cert_hi2);
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
-  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune, 0.0);  // W⁻'s upper bounds go unused
+  const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune, {.limit2 = 0});  // W⁻'s upper bounds go unused
   double inner_hi2 = si.max_hi2;
   double lo2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), prune, inner_hi2);
   if (may_meet_band) {
