@@ -61,8 +61,8 @@ add_library(fdml::fdml ALIAS fdml)
 # limit; CGAL_NDEBUG, which drops CGAL's own validity assertions inside every interval operation (as
 # NDEBUG does in Release); and no use-after-scope poisoning, which otherwise writes the shadow of
 # every interval local (CGAL keeps them in memory) on each call. Heap, global and stack-overflow
-# checks and UBSan stay. Measured under ASan on LabTest.ZeroReadings* pinned to one core: 37 s with
-# -O3 alone, 20 s with CGAL_NDEBUG, 5 s with both.
+# checks and UBSan stay. Measured under ASan on LabTest.ZeroReadings* pinned to one core, before E9
+# was restored: 37 s with -O3 alone, 20 s with CGAL_NDEBUG, 5 s with both (9 s with E9).
 # CGAL's validity check is the other way round: compiling its templates at -O1 under the
 # sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0 and not
 # instrumented (it is CGAL's code alone; the fuzzers run it under ASan and UBSan), which halves
