@@ -363,15 +363,17 @@ double keep_within(std::vector<std::uint32_t>& out, std::vector<EdgeBound>& boun
   return lo2;
 }
 
+// The reading's ends squared, rounded outward (0 without a lower end).
+double squared_lo(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0; }
+double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup(); }
+
 BoxClass decide(double lo2, double hu2, const Reading& r, double r_hi2, double* h_lo, double* h_hi) {
   if (h_lo) *h_lo = CGAL::sqrt(Interval(lo2)).inf();
   if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
   if (lo2 > r_hi2) return BoxClass::Excluded;
-  if (r.lo > 0 && hu2 < (Interval(r.lo) * r.lo).inf()) return BoxClass::Excluded;
+  if (hu2 < squared_lo(r)) return BoxClass::Excluded;
   return BoxClass::Undecided;
 }
-
-double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup(); }
 
 // Chains (E9) only exclude a box when below the reading's lower end; without a reading (0 to ∞)
 // every chain bounds h.
@@ -379,7 +381,7 @@ double chain_limit2(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo
 
 // classify() excludes the box, whatever the chains, when decide() would without them.
 ChainUse chain_use(const Reading& r, double r_hi2) {
-  return {chain_limit2(r), r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0, r_hi2};
+  return {chain_limit2(r), squared_lo(r), r_hi2};
 }
 
 }  // namespace
