@@ -194,6 +194,38 @@ struct Localizer::Impl {
     res.labels = res.cloud.components(res.components);
   }
 
+  // A pose whose position or one of whose sensor positions is outside W reads nothing: its loss
+  // (rays shot from outside) means nothing, so it cannot be an estimate.
+  bool feasible(const Pose<double>& q, const std::vector<Measurement>& rs) const {
+    if (w.locate({q.x, q.y}) == Location::Outside) return false;
+    for (const Measurement& m : rs) {
+      const Pose<double> s = compose(q, m.motion);
+      if (w.locate({s.x, s.y}) == Location::Outside) return false;
+    }
+    return true;
+  }
+
+  // How far the pose's position and sensor positions lie outside W, summed (0: feasible).
+  double outside_by(const Pose<double>& q, const std::vector<Measurement>& rs) const {
+    auto gap = [&](Point2 p) {
+      if (w.locate(p) != Location::Outside) return 0.0;
+      double d2 = INFINITY;
+      for (const Edge& e : w.edges()) {
+        const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y, len2 = ex * ex + ey * ey;
+        const double t = len2 > 0 ? std::clamp(((p.x - e.a.x) * ex + (p.y - e.a.y) * ey) / len2, 0.0, 1.0) : 0.0;
+        const double dx = e.a.x + t * ex - p.x, dy = e.a.y + t * ey - p.y;
+        d2 = std::min(d2, dx * dx + dy * dy);
+      }
+      return std::sqrt(d2) + 1e-300;  // never 0 for a point outside
+    };
+    double out = gap({q.x, q.y});
+    for (const Measurement& m : rs) {
+      const Pose<double> s = compose(q, m.motion);
+      out += gap({s.x, s.y});
+    }
+    return out;
+  }
+
   double reading_of(const Pose<double>& q, const Motion<double>& g) const {
     const Pose<double> s = compose(q, g);
     return shooter.shoot({s.x, s.y}, s.theta).distance;
@@ -474,20 +506,66 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   for (std::size_t v = 0; v < res.cloud.size(); ++v) members[label[v]].push_back(static_cast<std::uint32_t>(v));
   const std::size_t per_component =
       std::max<std::size_t>(8, 20000 / std::max<std::size_t>(1, static_cast<std::size_t>(res.components)));
+  // Compass search inside a component's box: each axis a step either way, steps halved when no
+  // move is `better`, until `done`.
+  auto compass_search = [](Pose<double> q, const std::array<double, 6>& box, std::array<double, 3> step,
+                           int iterations, auto&& better, auto&& done) {
+    for (int it = 0; it < iterations && !done(); ++it) {
+      bool improved = false;
+      for (int axis = 0; axis < 3; ++axis)
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+          Pose<double> t = q;
+          double* v = axis == 0 ? &t.x : axis == 1 ? &t.y : &t.theta;
+          *v += sgn * step[axis];
+          if (t.x < box[0] || t.x > box[1] || t.y < box[2] || t.y > box[3]) continue;
+          const double dth = angle_difference(t.theta, box[4]);
+          if ((dth < 0 ? dth + 2 * std::numbers::pi : dth) > box[5] - box[4]) continue;
+          t.theta = wrap_angle(t.theta);
+          if (better(t)) {
+            q = t;
+            improved = true;
+          }
+        }
+      if (!improved)
+        for (double& s : step) s *= 0.5;
+    }
+    return q;
+  };
+  // A thin component along a wall may have no feasible voxel centre: a search in its box on the
+  // distance outside W finds a pose in a sliver that samples miss; failing that, the centre.
+  auto feasible_in_box = [&](const Pose<double>& from, const std::array<double, 6>& box) {
+    double out = impl_->outside_by(from, rs);
+    const Pose<double> q = compass_search(
+        from, box, {0.25 * (box[1] - box[0]), 0.25 * (box[3] - box[2]), 0.25 * (box[5] - box[4])}, 64,
+        [&](const Pose<double>& t) {
+          const double o = impl_->outside_by(t, rs);
+          return o < out ? (out = o, true) : false;
+        },
+        [&] { return out == 0; });
+    return out > 0 ? from : q;
+  };
+  // Feasibility is asked only of a pose that would improve the estimate.
+  auto improves = [&](const Pose<double>& q, double& best) {
+    const double l = impl_->loss(q, rs);
+    if (!(l < best) || !impl_->feasible(q, rs)) return false;
+    best = l;
+    return true;
+  };
   detail::parallel_for(0, res.components, [&](int c) {
     Estimate& e = res.estimates[c];
-    e.loss = impl_->loss(e.pose, rs);
+    const Pose<double> centre = e.pose;
+    e.loss = INFINITY;
+    improves(centre, e.loss);
     const auto& mem = members[c];
-    const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
-    for (std::size_t t = 0; t < mem.size(); t += stride) {
+    auto voxel_point = [&](std::size_t t, double u, double v, double w) {
       const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
-      const Pose<double> q{gd->grid.x_at(idx.i + 0.5), gd->grid.y_at(idx.j + 0.5), gd->grid.theta_at(idx.k + 0.5)};
-      const double l = impl_->loss(q, rs);
-      if (l < e.loss) {
-        e.loss = l;
-        e.pose = q;
-      }
-    }
+      return Pose<double>{gd->grid.x_at(idx.i + u), gd->grid.y_at(idx.j + v), gd->grid.theta_at(idx.k + w)};
+    };
+    const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
+    for (std::size_t t = 0; t < mem.size(); t += stride)
+      if (const Pose<double> q = voxel_point(t, 0.5, 0.5, 0.5); improves(q, e.loss)) e.pose = q;
+    if (std::isinf(e.loss)) e.pose = feasible_in_box(centre, e.box);
+    e.loss = impl_->loss(e.pose, rs);
   });
   // Local least squares (pattern search inside the component's box) for the best candidates.
   std::vector<int> order(res.components);
@@ -496,31 +574,9 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const int nref = std::min<int>(o.refine_estimates, res.components);
   detail::parallel_for(0, nref, [&](int r) {
     Estimate& e = res.estimates[order[r]];
-    double step[3] = {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct};  // half a voxel
-    Pose<double> q = e.pose;
     double l = e.loss;
-    for (int it = 0; it < 24; ++it) {
-      bool improved = false;
-      for (int axis = 0; axis < 3; ++axis)
-        for (int sgn = -1; sgn <= 1; sgn += 2) {
-          Pose<double> t = q;
-          double* v = axis == 0 ? &t.x : axis == 1 ? &t.y : &t.theta;
-          *v += sgn * step[axis];
-          if (t.x < e.box[0] || t.x > e.box[1] || t.y < e.box[2] || t.y > e.box[3]) continue;
-          const double dth = angle_difference(t.theta, e.box[4]);
-          if ((dth < 0 ? dth + 2 * std::numbers::pi : dth) > e.box[5] - e.box[4]) continue;
-          t.theta = wrap_angle(t.theta);
-          const double lt = impl_->loss(t, rs);
-          if (lt < l) {
-            l = lt;
-            q = t;
-            improved = true;
-          }
-        }
-      if (!improved)
-        for (double& s : step) s *= 0.5;
-    }
-    e.pose = q;
+    e.pose = compass_search(e.pose, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
+                            [&](const Pose<double>& t) { return improves(t, l); }, [] { return false; });
     e.loss = l;
   });
   std::stable_sort(res.estimates.begin(), res.estimates.end(),

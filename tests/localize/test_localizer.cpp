@@ -268,6 +268,62 @@ TEST_F(LabTest, ResultsAreIdenticalAcrossThreadCounts) {
   }
 }
 
+// Two readings leave many components, some of them slivers along walls whose voxel centres lie
+// outside W. An estimate must be a pose whose position and sensor positions are in W, unless its
+// component holds no such pose (the cloud is a superset: a sensor cell may meet W while the
+// sensor of no pose in W does); a dense sample of the component's voxels checks that claim.
+TEST(Localizer, EstimatesArePosesInTheMap) {
+  Rng rng{29};
+  std::size_t estimates = 0, without_feasible_pose = 0;
+  for (const Workspace& w : test::test_scenes()) {
+    const RayShooter s(w);
+    const Localizer L(w);
+    const double step = 0.02 * std::min(w.bbox().width(), w.bbox().height());
+    const std::vector<Motion<double>> gs{{0, 0, 0}, {step, 0, std::numbers::pi / 3}};
+    auto feasible = [&](const Pose<double>& q) {
+      if (w.locate({q.x, q.y}) == Location::Outside) return false;
+      for (const Motion<double>& g : gs)
+        if (const Pose<double> p = compose(q, g); w.locate({p.x, p.y}) == Location::Outside) return false;
+      return true;
+    };
+    LocalizeOptions o;
+    o.resolution = 64;
+    for (int t = 0; t < test::scaled(6, 2); ++t) {
+      Pose<double> q;
+      do {
+        const Point2 p = test::random_point_in(w, rng);
+        q = {p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+      } while (!feasible(q));
+      const std::vector<Measurement> ms = readings(s, q, gs);
+      const Result r = L.localize(ms, o);
+      ASSERT_TRUE(truth_in(r, w, q));
+      for (const Estimate& e : r.estimates) {
+        ++estimates;
+        EXPECT_NEAR(e.loss, L.loss(e.pose, ms), 1e-12 * (1 + e.loss));
+        if (feasible(e.pose)) continue;
+        ++without_feasible_pose;
+        constexpr int kSamples = 12;
+        for (std::size_t v = 0; v < r.cloud.size(); ++v) {
+          if (r.labels[v] != e.component) continue;
+          const VoxelIndex x = VoxelCloud::index_of(r.cloud.keys()[v]);
+          const std::array<double, 6> vb = voxel_bounds(w.bbox(), r.resolution, x.i, x.j, x.k);
+          for (int a = 0; a < kSamples; ++a)
+            for (int b = 0; b < kSamples; ++b)
+              for (int c = 0; c < kSamples; ++c) {
+                auto at = [&](int lo, int i) { return vb[lo] + (i + 0.5) / kSamples * (vb[lo + 1] - vb[lo]); };
+                const Pose<double> p{at(0, a), at(2, b), at(4, c)};
+                ASSERT_FALSE(feasible(p)) << "the estimate (" << e.pose.x << ", " << e.pose.y << ", " << e.pose.theta
+                                          << ") is outside W, yet its component holds (" << p.x << ", " << p.y
+                                          << ", " << p.theta << ")";
+              }
+        }
+      }
+    }
+  }
+  EXPECT_GT(estimates, 100u) << "too few components to test";
+  EXPECT_LT(without_feasible_pose * 20, estimates) << "most components should hold a pose in W";
+}
+
 TEST(Localizer, SquareRoomIsAmbiguous) {
   const Workspace w = read_poly(test::map_path("square_room_2m.poly"));
   const RayShooter s(w);
