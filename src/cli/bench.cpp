@@ -439,7 +439,7 @@ int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, 
 }  // namespace
 
 int run_bench(int, const std::vector<std::string>& args) {
-  CLI::App app{"fdml bench"};
+  CLI::App app{"Table I reproduction (both modes), --speed, --active", "fdml bench"};
   std::string scenes = "square-room,lab,floor-plan,random", resolutions = "50,75,100,125,150,175,200",
               modes = "certified,heuristic", csv, plots;
   int trials = 100, k = 6, dense_n = 0;

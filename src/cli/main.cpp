@@ -337,8 +337,9 @@ int main(int argc, char** argv) {
   conv->add_option("--map-seed", conv_seed, "occupancy grids: x,y of a free point");
 
   // bench
-  auto* bench = app.add_subcommand("bench", "speed benchmark of the certified localizer");
+  auto* bench = app.add_subcommand("bench", "Table I reproduction, --speed, --active (fdml bench --help)");
   bench->allow_extras();
+  bench->set_help_flag();  // --help reaches run_bench, which lists bench's own options
 
   try {
     app.parse(argc, argv);

@@ -181,6 +181,11 @@ TEST(Cli, BadInputGetsOneLineNamingTheFileAndProblem) {
   expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --frobnicate"), "--frobnicate");
   expect_one_line_error(run_cli("bench --frobnicate"), "--frobnicate");
   EXPECT_EQ(run_cli("localize --help").code, 0);
+  // Every subcommand's help lists its own options (bench parses its own).
+  const CliRun bench_help = run_cli("bench --help");
+  EXPECT_EQ(bench_help.code, 0);
+  EXPECT_NE(bench_help.out.find("--resolutions"), std::string::npos) << bench_help.out;
+  EXPECT_NE(bench_help.out.find("--active"), std::string::npos) << bench_help.out;
 }
 
 // --motions takes any motions, e.g. a suggestion, in suggest's syntax; a move that would carry the
