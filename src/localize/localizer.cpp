@@ -55,6 +55,8 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 constexpr double kBytesPerVoxel = 48;
 // Sub-voxel grids of LocalizeOptions::polish stay at most this fine (heading tables of this size).
 constexpr int kMaxPolishCells = 8192;
+// Their masks stay at most this fine: (2049)² prefix sums, 16 MiB.
+constexpr int kMaxPolishMaskCells = 2048;
 
 struct GridData {
   Grid grid;
@@ -80,7 +82,7 @@ struct Localizer::Impl {
   std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
-  mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // no masks: polish reads coarser ones
+  mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // no masks: polish reads coarser ones (kMaxPolishMaskCells)
   // Heading tables by (n, dx, dy, dθ, δθ): a robot (and suggest_next) asks for the same motions
   // again and again, and a table costs O(n) rigorous evaluations.
   mutable std::map<std::array<double, 5>, std::shared_ptr<const HeadingTable>> tables;
@@ -151,8 +153,13 @@ struct Localizer::Impl {
     if (asked.empty()) return;
     LocalizeOptions finer = o;
     finer.resolution = gd.grid.n() * P;
-    const auto grid = polish_grid_for(finer.resolution);
-    const detail::Problem p = problem(rs, finer, gd, grid.get());
+    // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
+    // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
+    int Q = P;
+    while (Q > 1 && (gd.grid.n() * Q > kMaxPolishMaskCells || P % Q != 0)) --Q;
+    const auto masks = Q > 1 ? grid_for(gd.grid.n() * Q) : nullptr;
+    const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
+    const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());
     const int c = s * P;  // sub-voxels per voxel and axis
     // Each component's index box, classified once: its edge lists start the search of each of
     // its voxels, instead of every edge of the map.
