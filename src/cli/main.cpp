@@ -331,7 +331,7 @@ int main(int argc, char** argv) {
   auto* conv = app.add_subcommand("convert", "convert a map (.poly, .wkt, .yaml) to .poly or .wkt");
   std::string conv_in, conv_out, conv_seed;
   double conv_tol = 0;
-  conv->add_option("map", conv_in, "input map file or bundled scene name")->required();
+  conv->add_option("map,--map", conv_in, "input map file or bundled scene name (positional or --map, as elsewhere)")->required();
   conv->add_option("--out", conv_out, "output FILE.poly or FILE.wkt; a map interval writes FILE.inner.EXT and FILE.outer.EXT")->required();
   conv->add_option("--map-tolerance", conv_tol, "offset the walls by this much (m) both ways");
   conv->add_option("--map-seed", conv_seed, "occupancy grids: x,y of a free point");

@@ -278,6 +278,10 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   const CliRun a = run_cli("localize --map lab_lidar --measurements " + mf + " --resolution 64 --json --no-timings");
   const CliRun b = run_cli("localize --map " + wkt + " --measurements " + mf + " --resolution 64 --json --no-timings");
   EXPECT_EQ(a.out, b.out);
+  // --map, as every other subcommand takes it, names the same input.
+  const std::string wkt2 = ::testing::TempDir() + "/fdml_lab_named.wkt";
+  ASSERT_EQ(run_cli("convert --map lab_lidar --out " + wkt2).code, 0);
+  EXPECT_EQ(run_cli("localize --map " + wkt2 + " --measurements " + mf + " --resolution 64 --json --no-timings").out, a.out);
   expect_one_line_error(run_cli("convert lab_lidar --out x.svg"), "unknown map format '.svg'");
   expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --map-tolerance -1"), "map tolerance");
   expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --map-seed 1,2"), "seed");
