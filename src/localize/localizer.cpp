@@ -6,8 +6,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <climits>
+#include <cmath>
+#include <cstdio>
 #include <map>
 #include <mutex>
 #include <numbers>
@@ -57,6 +58,24 @@ constexpr double kBytesPerVoxel = 48;
 constexpr int kMaxPolishCells = 8192;
 // Their masks stay at most this fine: (2049)² prefix sums, 16 MiB.
 constexpr int kMaxPolishMaskCells = 2048;
+
+// Sub-voxels per voxel and axis that polish uses on a grid of `cells` cells.
+int polish_factor(int cells, int polish) { return std::min(polish, std::max(1, kMaxPolishCells / cells)); }
+
+// The largest Q dividing P with cells·Q ≤ kMaxPolishMaskCells whose masks (`masks` of them) take
+// at most an eighth of the memory budget: polish's masks have cells·Q cells. They only speed it up.
+int polish_mask_factor(int cells, int P, const LocalizeOptions& o, int masks) {
+  const double budget = o.memory_budget_mib * 1024 * 1024 / 8;
+  int Q = P;
+  while (Q > 1 && (cells * Q > kMaxPolishMaskCells || P % Q != 0 || masks * CellMask::bytes_needed(cells * Q) > budget)) --Q;
+  return Q;
+}
+
+std::string format_ms(double ms) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", ms);
+  return buf;
+}
 
 struct GridData {
   Grid grid;
@@ -143,7 +162,7 @@ struct Localizer::Impl {
   void polish(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd,
               std::chrono::steady_clock::time_point deadline) const {
     const int n = res.resolution, s = gd.grid.n() / n;
-    const int P = std::min(o.polish, std::max(1, kMaxPolishCells / gd.grid.n()));
+    const int P = polish_factor(gd.grid.n(), o.polish);
     if (P <= 1 || res.cloud.empty()) return;
     std::vector<std::size_t> size(res.components, 0);
     for (const int l : res.labels) ++size[l];
@@ -155,8 +174,7 @@ struct Localizer::Impl {
     finer.resolution = gd.grid.n() * P;
     // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
     // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
-    int Q = P;
-    while (Q > 1 && (gd.grid.n() * Q > kMaxPolishMaskCells || P % Q != 0)) --Q;
+    const int Q = polish_mask_factor(gd.grid.n(), P, o, map.exact() ? 1 : 2);
     const auto masks = Q > 1 ? grid_for(gd.grid.n() * Q) : nullptr;
     const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
     const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());
@@ -366,10 +384,13 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   validate(rs, o);
   const int n = o.resolution;
   const double budget = o.memory_budget_mib * 1024 * 1024;
+  const int cells = n * o.subdivision;
+  const int masks = impl_->map.exact() ? 1 : 2;
+  const int P = o.polish > 1 ? polish_factor(cells, o.polish) : 1, Q = polish_mask_factor(cells, P, o, masks);
   const double fixed = o.mode == Mode::Heuristic
                            ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
-                           : (impl_->map.exact() ? 1 : 2) * CellMask::bytes_needed(n * o.subdivision) +
-                                 64.0 * n * o.subdivision * rs.size() * (std::log2(n * o.subdivision) + 4);
+                           : masks * (CellMask::bytes_needed(cells) + (Q > 1 ? CellMask::bytes_needed(cells * Q) : 0)) +
+                                 64.0 * cells * rs.size() * (std::log2(cells) + 4);
   if (fixed > budget)
     throw ResourceLimit("resolution " + std::to_string(n) + " needs " + std::to_string(static_cast<long>(fixed / 1048576)) +
                         " MiB for its tables, over the memory budget of " +
@@ -405,7 +426,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     res.boxes_classified = hs.corners;
     res.timing.classify_ms = ms_since(t1);
     over_budget = hs.budget_exceeded;
-    why = "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded";
+    why = "time budget of " + format_ms(o.time_budget_ms) + " ms exceeded";
   } else {
     // The grid of s·n nests in the grid of n: fine cell s·i + a lies in coarse cell i.
     const int s = o.subdivision;
@@ -432,7 +453,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     res.boxes_classified = st.boxes;
     res.timing.classify_ms = ms_since(t1);
     over_budget = st.budget_exceeded;
-    why = Clock::now() > lim.deadline ? "time budget of " + std::to_string(o.time_budget_ms) + " ms exceeded"
+    why = Clock::now() > lim.deadline ? "time budget of " + format_ms(o.time_budget_ms) + " ms exceeded"
                                       : "memory budget exceeded: the cloud would exceed " +
                                             std::to_string(lim.max_voxels) + " voxels";
   }
