@@ -183,4 +183,13 @@ HeadingTable make_heading_table(int n, double dx, double dy, double dtheta, doub
   return t;
 }
 
+HeadingTable combine_heading_tables(const HeadingTable& directions, const HeadingTable& offsets) {
+  FDML_ASSERT(directions.n == offsets.n);
+  HeadingTable t = directions;
+  t.has_offset = offsets.has_offset;
+  t.offset_x = offsets.offset_x;
+  t.offset_y = offsets.offset_y;
+  return t;
+}
+
 }  // namespace fdml

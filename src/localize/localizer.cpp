@@ -113,7 +113,12 @@ struct Localizer::Impl {
       std::lock_guard lock(cache_mutex);
       if (const auto it = tables.find(key); it != tables.end()) return it->second;
     }
-    auto t = std::make_shared<const HeadingTable>(make_heading_table(n, g.dx, g.dy, g.dtheta, dtheta_tol));
+    // A turn and a move: their parts are tables of their own (of the turn, and of the move with
+    // no turn), built once for all the motions that share them.
+    auto t = g.dtheta != 0 && (g.dx != 0 || g.dy != 0)
+                 ? std::make_shared<const HeadingTable>(combine_heading_tables(
+                       *table_for(n, {0, 0, g.dtheta}, dtheta_tol), *table_for(n, {g.dx, g.dy, 0}, 0)))
+                 : std::make_shared<const HeadingTable>(make_heading_table(n, g.dx, g.dy, g.dtheta, dtheta_tol));
     std::lock_guard lock(cache_mutex);
     if (tables.size() >= kMaxTables) tables.clear();
     tables.emplace(key, t);

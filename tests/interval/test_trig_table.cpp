@@ -125,6 +125,34 @@ TEST(RangeHull, MatchesBruteForce) {
 // For ≥ 100,000 random boxes of heading cells, every heading of the box (sampled in 256-bit
 // arithmetic, end points included) lies strictly inside Cone(cw[k0], ccw[k1]), and the rotated
 // offset R(θ)(dx, dy) lies inside the tabulated hull.
+// The localizer builds a turn-and-move table from its two parts; it must be the same table.
+TEST(HeadingTable, CombinedFromItsPartsEqualsTheDirectTable) {
+  Rng rng(41);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int n = 4 + static_cast<int>(rng.uniform(0, 300));
+    const double dx = rng.uniform(-1, 1), dy = trial % 3 == 0 ? 0.0 : rng.uniform(-1, 1);
+    const double dtheta = rng.uniform(-std::numbers::pi, std::numbers::pi), tol = trial % 2 ? 0.0 : rng.uniform(0, 0.1);
+    const HeadingTable direct = make_heading_table(n, dx, dy, dtheta, tol);
+    const HeadingTable combined =
+        combine_heading_tables(make_heading_table(n, 0, 0, dtheta, tol), make_heading_table(n, dx, dy, 0, 0));
+    ASSERT_EQ(combined.n, direct.n);
+    EXPECT_EQ(combined.cell_angle, direct.cell_angle);
+    ASSERT_TRUE(combined.has_offset);
+    for (int k = 0; k < n; ++k) {
+      ASSERT_EQ(combined.cw[k].x, direct.cw[k].x) << k;
+      ASSERT_EQ(combined.cw[k].y, direct.cw[k].y) << k;
+      ASSERT_EQ(combined.ccw[k].x, direct.ccw[k].x) << k;
+      ASSERT_EQ(combined.ccw[k].y, direct.ccw[k].y) << k;
+    }
+    for (int t = 0; t < 50; ++t) {
+      int a = std::min(n - 1, static_cast<int>(rng.uniform(0, n))), b = std::min(n - 1, static_cast<int>(rng.uniform(0, n)));
+      if (a > b) std::swap(a, b);
+      ASSERT_EQ(combined.offset_x.query(a, b), direct.offset_x.query(a, b));
+      ASSERT_EQ(combined.offset_y.query(a, b), direct.offset_y.query(a, b));
+    }
+  }
+}
+
 TEST(HeadingTable, EnclosesEveryHeadingAndOffsetOfRandomBoxes) {
   Rng rng(5);
   int boxes = 0;

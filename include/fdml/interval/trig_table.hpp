@@ -42,4 +42,10 @@ struct HeadingTable {
 /// Proof: proofs/02-heading-tables.md (T1, T2).
 HeadingTable make_heading_table(int n, double dx, double dy, double dtheta, double dtheta_tol);
 
+/// The table of (dx, dy, dθ) from the cone directions of a table for (·, ·, dθ) and the offsets of
+/// one for (dx, dy, ·): the directions do not depend on the translation, nor the offsets on the
+/// turn, so motions that share either share its MPFI work. Equal, field by field, to
+/// make_heading_table(n, dx, dy, dθ, δθ). \pre both tables have the same n.
+HeadingTable combine_heading_tables(const HeadingTable& directions, const HeadingTable& offsets);
+
 }  // namespace fdml
