@@ -101,7 +101,7 @@ struct Localizer::Impl {
   std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
-  mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // no masks: polish reads coarser ones (kMaxPolishMaskCells)
+  mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // sub-voxel grids finer than polish's masks (kMaxPolishMaskCells)
   // Heading tables by (n, dx, dy, dθ, δθ): a robot (and suggest_next) asks for the same motions
   // again and again, and a table costs O(n) rigorous evaluations.
   mutable std::map<std::array<double, 5>, std::shared_ptr<const HeadingTable>> tables;
@@ -590,17 +590,16 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     e.loss = INFINITY;
     improves(centre, e.loss);
     const auto& mem = members[c];
-    auto voxel_point = [&](std::size_t t, double u, double v, double w) {
-      const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
-      return Pose<double>{gd->grid.x_at(idx.i + u), gd->grid.y_at(idx.j + v), gd->grid.theta_at(idx.k + w)};
-    };
     const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
-    for (std::size_t t = 0; t < mem.size(); t += stride)
-      if (const Pose<double> q = voxel_point(t, 0.5, 0.5, 0.5); improves(q, e.loss)) e.pose = q;
+    for (std::size_t t = 0; t < mem.size(); t += stride) {
+      const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
+      const Pose<double> q{gd->grid.x_at(idx.i + 0.5), gd->grid.y_at(idx.j + 0.5), gd->grid.theta_at(idx.k + 0.5)};
+      if (improves(q, e.loss)) e.pose = q;
+    }
     if (std::isinf(e.loss)) e.pose = feasible_in_box(centre, e.box);
     e.loss = impl_->loss(e.pose, rs);
   });
-  // Local least squares (pattern search inside the component's box) for the best candidates.
+  // Local least squares (compass search inside the component's box) for the best candidates.
   std::vector<int> order(res.components);
   for (int c = 0; c < res.components; ++c) order[c] = c;
   std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
