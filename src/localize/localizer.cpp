@@ -596,8 +596,10 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
       const Pose<double> q{gd->grid.x_at(idx.i + 0.5), gd->grid.y_at(idx.j + 0.5), gd->grid.theta_at(idx.k + 0.5)};
       if (improves(q, e.loss)) e.pose = q;
     }
-    if (std::isinf(e.loss)) e.pose = feasible_in_box(centre, e.box);
-    e.loss = impl_->loss(e.pose, rs);
+    if (std::isinf(e.loss)) {
+      e.pose = feasible_in_box(centre, e.box);
+      e.loss = impl_->loss(e.pose, rs);
+    }
   });
   // Local least squares (compass search inside the component's box) for the best candidates.
   std::vector<int> order(res.components);

@@ -122,9 +122,6 @@ TEST(RangeHull, MatchesBruteForce) {
   }
 }
 
-// For ≥ 100,000 random boxes of heading cells, every heading of the box (sampled in 256-bit
-// arithmetic, end points included) lies strictly inside Cone(cw[k0], ccw[k1]), and the rotated
-// offset R(θ)(dx, dy) lies inside the tabulated hull.
 // The localizer builds a turn-and-move table from its two parts; it must be the same table.
 TEST(HeadingTable, CombinedFromItsPartsEqualsTheDirectTable) {
   Rng rng(41);
@@ -153,6 +150,9 @@ TEST(HeadingTable, CombinedFromItsPartsEqualsTheDirectTable) {
   }
 }
 
+// For ≥ 100,000 random boxes of heading cells, every heading of the box (sampled in 256-bit
+// arithmetic, end points included) lies strictly inside Cone(cw[k0], ccw[k1]), and the rotated
+// offset R(θ)(dx, dy) lies inside the tabulated hull.
 TEST(HeadingTable, EnclosesEveryHeadingAndOffsetOfRandomBoxes) {
   Rng rng(5);
   int boxes = 0;
