@@ -62,17 +62,27 @@ int Grid::cell_theta(double theta) const {
   return cell_index((theta + std::numbers::pi) / (2 * std::numbers::pi) * n_, n_);
 }
 
-std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid) {
-  const int n = grid.n();
-  std::vector<std::uint8_t> m(static_cast<std::size_t>(n) * n, 0);
+CellWindow CellMask::clamped(CellWindow win, int n) {
+  win.i0 = std::clamp(win.i0, 0, n);
+  win.i1 = std::clamp(win.i1, win.i0, n);
+  win.j0 = std::clamp(win.j0, 0, n);
+  win.j1 = std::clamp(win.j1, win.j0, n);
+  return win;
+}
+
+std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid, const CellWindow& win) {
+  const int wx = win.i1 - win.i0;
+  std::vector<std::uint8_t> m(static_cast<std::size_t>(wx) * (win.j1 - win.j0), 0);
+  auto at = [&](int i, int j) -> std::uint8_t& { return m[static_cast<std::size_t>(j - win.j0) * wx + (i - win.i0)]; };
   const BBox2& b = grid.box();
+  const int n = grid.n();
   const double cw = b.width() / n, ch = b.height() / n;
   // 1. Cells a boundary edge may touch: rasterise each edge column by column, with a margin of a
   //    thousandth of a cell that dwarfs the rounding of these doubles.
   const double mx = 1e-3 * cw, my = 1e-3 * ch;
   for (const Edge& e : w.edges()) {
     const double xa = std::min(e.a.x, e.b.x), xb = std::max(e.a.x, e.b.x);
-    const int i0 = grid.cell_x(xa - mx), i1 = grid.cell_x(xb + mx);
+    const int i0 = std::max(grid.cell_x(xa - mx), win.i0), i1 = std::min(grid.cell_x(xb + mx), win.i1 - 1);
     for (int i = i0; i <= i1; ++i) {
       const double cx0 = std::max(xa, b.xmin + i * cw - mx), cx1 = std::min(xb, b.xmin + (i + 1) * cw + mx);
       double ya, yb;
@@ -85,14 +95,14 @@ std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid)
         ya = std::max(std::min(y0, y1), std::min(e.a.y, e.b.y));
         yb = std::min(std::max(y0, y1), std::max(e.a.y, e.b.y));
       }
-      const int j0 = grid.cell_y(ya - my), j1 = grid.cell_y(yb + my);
-      for (int j = j0; j <= j1; ++j) m[static_cast<std::size_t>(j) * n + i] = 2;
+      const int j0 = std::max(grid.cell_y(ya - my), win.j0), j1 = std::min(grid.cell_y(yb + my), win.j1 - 1);
+      for (int j = j0; j <= j1; ++j) at(i, j) = 2;
     }
   }
   // 2. Untouched cells lie wholly inside or wholly outside: decide by the parity of boundary
   //    crossings left of the cell centre on its row.
   std::vector<double> xs;
-  for (int j = 0; j < n; ++j) {
+  for (int j = win.j0; j < win.j1; ++j) {
     const double yc = b.ymin + (j + 0.5) * ch;
     xs.clear();
     for (const Edge& e : w.edges())
@@ -100,33 +110,38 @@ std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid)
         xs.push_back(e.a.x + (yc - e.a.y) * (e.b.x - e.a.x) / (e.b.y - e.a.y));
     std::sort(xs.begin(), xs.end());
     std::size_t p = 0;
-    for (int i = 0; i < n; ++i) {
+    for (int i = win.i0; i < win.i1; ++i) {
       const double xc = b.xmin + (i + 0.5) * cw;
       while (p < xs.size() && xs[p] < xc) ++p;
-      auto& cell = m[static_cast<std::size_t>(j) * n + i];
+      auto& cell = at(i, j);
       if (cell == 0 && (p % 2 == 1)) cell = 1;
     }
   }
   return m;
 }
 
-CellMask::CellMask(const Workspace& w, const Grid& grid) : n_(grid.n()) { build_sums(states(w, grid)); }
+CellMask::CellMask(const Workspace& w, const Grid& grid) : CellMask(w, grid, all(grid)) {}
 
-CellMask::CellMask(const Workspace& inner, const Workspace& outer, const Grid& grid) : n_(grid.n()) {
-  const std::vector<std::uint8_t> si = states(inner, grid), so = states(outer, grid);
+CellMask::CellMask(const Workspace& w, const Grid& grid, CellWindow window)
+    : CellMask(grid.n(), clamped(window, grid.n()), states(w, grid, clamped(window, grid.n()))) {}
+
+std::pair<CellMask, CellMask> CellMask::outer_and_band(const Workspace& inner, const Workspace& outer,
+                                                       const Grid& grid, CellWindow window) {
+  window = clamped(window, grid.n());
+  const std::vector<std::uint8_t> si = states(inner, grid, window), so = states(outer, grid, window);
   std::vector<std::uint8_t> band(si.size());
   for (std::size_t c = 0; c < band.size(); ++c) band[c] = si[c] == 2 || so[c] == 2 || (so[c] == 1 && si[c] == 0);
-  build_sums(band);
+  return {CellMask(grid.n(), window, so), CellMask(grid.n(), window, band)};
 }
 
-void CellMask::build_sums(const std::vector<std::uint8_t>& m) {
-  const int n = n_;
-  sum_.assign(static_cast<std::size_t>(n + 1) * (n + 1), 0);
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i)
-      sum_[static_cast<std::size_t>(j + 1) * (n + 1) + i + 1] =
-          (m[static_cast<std::size_t>(j) * n + i] != 0) + sum_[static_cast<std::size_t>(j) * (n + 1) + i + 1] +
-          sum_[static_cast<std::size_t>(j + 1) * (n + 1) + i] - sum_[static_cast<std::size_t>(j) * (n + 1) + i];
+CellMask::CellMask(int n, CellWindow window, const std::vector<std::uint8_t>& m) : n_(n), window_(window) {
+  const int wx = window.i1 - window.i0, wy = window.j1 - window.j0;
+  const std::size_t s = wx + 1;
+  sum_.assign(s * (wy + 1), 0);
+  for (int j = 0; j < wy; ++j)
+    for (int i = 0; i < wx; ++i)
+      sum_[(j + 1) * s + i + 1] = (m[static_cast<std::size_t>(j) * wx + i] != 0) + sum_[j * s + i + 1] +
+                                  sum_[(j + 1) * s + i] - sum_[j * s + i];
 }
 
 bool CellMask::any(int i0, int i1, int j0, int j1) const {
@@ -135,7 +150,13 @@ bool CellMask::any(int i0, int i1, int j0, int j1) const {
   i1 = std::min(i1, n_ - 1);
   j1 = std::min(j1, n_ - 1);
   if (i0 > i1 || j0 > j1) return false;
-  const std::size_t s = n_ + 1;
+  const CellWindow& w = window_;
+  if (i0 < w.i0 || i1 >= w.i1 || j0 < w.j0 || j1 >= w.j1) return true;  // partly unknown
+  const std::size_t s = w.i1 - w.i0 + 1;
+  i0 -= w.i0;
+  i1 -= w.i0;
+  j0 -= w.j0;
+  j1 -= w.j0;
   const std::uint32_t v = sum_[(j1 + 1) * s + i1 + 1] - sum_[j0 * s + i1 + 1] - sum_[(j1 + 1) * s + i0] + sum_[j0 * s + i0];
   return v != 0;
 }

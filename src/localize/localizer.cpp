@@ -151,9 +151,45 @@ struct Localizer::Impl {
   std::shared_ptr<const GridData> grid_for(int n) const {
     return cached(grids, n, [&] {
       Grid g(map.outer().bbox(), n);
-      return std::make_shared<const GridData>(
-          GridData{g, CellMask(map.outer(), g), map.exact() ? CellMask() : CellMask(map.inner(), map.outer(), g)});
+      const CellWindow all = CellMask::all(g);
+      return masks_over(std::move(g), all);
     });
+  }
+
+  std::shared_ptr<const GridData> masks_over(Grid g, CellWindow window) const {
+    auto [mask, band] = map.exact() ? std::pair{CellMask(map.outer(), g, window), CellMask()}
+                                    : CellMask::outer_and_band(map.inner(), map.outer(), g, window);
+    return std::make_shared<const GridData>(GridData{std::move(g), std::move(mask), std::move(band)});
+  }
+
+  // Polish's masks of N cells per axis: the cached ones of the whole grid if there are, else those
+  // of the cells that a sensor of a pose in `spans` (index boxes of n voxels per axis) may reach
+  // under the readings' motions. A one-shot query with a few small components need not pay for a
+  // mask of the whole map; cells outside the window count as marked.
+  std::shared_ptr<const GridData> polish_masks(int N, int n, const std::vector<detail::Box>& spans,
+                                               const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
+    {
+      std::lock_guard lock(cache_mutex);
+      if (const auto it = grids.find(N); it != grids.end()) return it->second;
+    }
+    double reach = 0;
+    for (const Measurement& m : rs) reach = std::max(reach, std::hypot(m.motion.dx, m.motion.dy));
+    // Enclosures of the sensor offset over a voxel's headings may overshoot it by about its
+    // angular width: 8/n > 2π/n.
+    reach = reach * (1 + 8.0 / n) + o.motion_tolerance_xy;
+    const BBox2& b = map.outer().bbox();
+    const int rx = static_cast<int>(std::min(std::ceil(reach / (b.width() / N)), double(N))) + 2;
+    const int ry = static_cast<int>(std::min(std::ceil(reach / (b.height() / N)), double(N))) + 2;
+    const int c = N / n;
+    CellWindow win{N, 0, N, 0};
+    for (const detail::Box& s : spans)
+      if (s.i1 > 0) {
+        win = {std::min(win.i0, s.i0 * c - rx), std::max(win.i1, s.i1 * c + rx), std::min(win.j0, s.j0 * c - ry),
+               std::max(win.j1, s.j1 * c + ry)};
+      }
+    win = {std::max(win.i0, 0), std::min(win.i1, N), std::max(win.j0, 0), std::min(win.j1, N)};
+    if (4.0 * std::max(win.i1 - win.i0, 0) * std::max(win.j1 - win.j0, 0) >= double(N) * N) return grid_for(N);
+    return masks_over(*polish_grid_for(N), win);
   }
 
   // A grid's exact boundaries cost O(n) rational operations: built once per resolution.
@@ -175,15 +211,6 @@ struct Localizer::Impl {
     for (std::size_t v = 0; v < res.cloud.size(); ++v)
       if (size[res.labels[v]] <= o.polish_max_voxels) asked.push_back(v);
     if (asked.empty()) return;
-    LocalizeOptions finer = o;
-    finer.resolution = gd.grid.n() * P;
-    // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
-    // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
-    const int Q = polish_mask_factor(gd.grid.n(), P, o, map.exact() ? 1 : 2);
-    const auto masks = Q > 1 ? grid_for(gd.grid.n() * Q) : nullptr;
-    const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
-    const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());
-    const int c = s * P;  // sub-voxels per voxel and axis
     // Each component's index box, classified once: its edge lists start the search of each of
     // its voxels, instead of every edge of the map.
     std::vector<detail::Box> span(res.components, detail::Box{n, 0, n, 0, n, 0});  // empty until a voxel joins
@@ -193,6 +220,15 @@ struct Localizer::Impl {
       b = {std::min(b.i0, x.i), std::max(b.i1, x.i + 1), std::min(b.j0, x.j), std::max(b.j1, x.j + 1),
            std::min(b.k0, x.k), std::max(b.k1, x.k + 1)};
     }
+    LocalizeOptions finer = o;
+    finer.resolution = gd.grid.n() * P;
+    // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
+    // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
+    const int Q = polish_mask_factor(gd.grid.n(), P, o, map.exact() ? 1 : 2);
+    const auto masks = Q > 1 ? polish_masks(gd.grid.n() * Q, n, span, rs, o) : nullptr;
+    const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
+    const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());
+    const int c = s * P;  // sub-voxels per voxel and axis
     std::vector<int> labels;
     for (int l = 0; l < res.components; ++l)
       if (span[l].i1 > 0) labels.push_back(l);

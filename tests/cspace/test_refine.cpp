@@ -237,6 +237,95 @@ TEST(Refine, PolishCapOnlyKeepsMoreVoxels) {
   EXPECT_GE(trials, 6);
 }
 
+// A mask is conservative (every cell holding a point of W is marked), and a mask over a window
+// answers as the whole mask does for ranges inside the window and "marked" for any other.
+TEST(CellMask, MarksEveryCellOfWAndAWindowAnswersAsTheWholeMask) {
+  Rng rng(31);
+  std::size_t inside = 0, outside = 0;
+  for (const Workspace& w : test::test_scenes()) {
+    for (const int n : {1, 37, 64}) {
+      const Grid g(w.bbox(), n);
+      const CellMask whole(w, g);
+      for (int t = 0; t < 200; ++t) {
+        const Point2 p = test::random_point_in(w, rng);
+        ASSERT_TRUE(whole.cell(g.cell_x(p.x), g.cell_y(p.y))) << w.name() << " n=" << n;
+      }
+      for (const Edge& e : w.edges()) ASSERT_TRUE(whole.cell(g.cell_x(e.a.x), g.cell_y(e.a.y))) << w.name();
+      const auto [whole_outer, whole_band] = CellMask::outer_and_band(w, w, g, CellMask::all(g));
+      for (int t = 0; t < 20; ++t) {
+        auto pick = [&](int lo, int hi) { return lo + static_cast<int>(rng.uniform() * (hi - lo + 1)); };
+        const int i0 = pick(-2, n), j0 = pick(-2, n);
+        const CellWindow win{i0, pick(i0, n + 2), j0, pick(j0, n + 2)};
+        const CellMask part(w, g, win);
+        const auto [part_outer, part_band] = CellMask::outer_and_band(w, w, g, win);
+        for (int r = 0; r < 200; ++r) {
+          const int a0 = pick(-1, n), b0 = pick(-1, n), a1 = pick(a0 - 1, n), b1 = pick(b0 - 1, n);
+          const int c0 = std::max(a0, 0), c1 = std::min(a1, n - 1), d0 = std::max(b0, 0), d1 = std::min(b1, n - 1);
+          const bool empty = c0 > c1 || d0 > d1;
+          const bool within = c0 >= win.i0 && c1 < win.i1 && d0 >= win.j0 && d1 < win.j1;
+          (within || empty ? inside : outside) += 1;
+          const bool expect = !empty && (!within || whole.any(a0, a1, b0, b1));
+          ASSERT_EQ(part.any(a0, a1, b0, b1), expect) << w.name() << " n=" << n;
+          ASSERT_EQ(part_outer.any(a0, a1, b0, b1), expect) << w.name() << " n=" << n;
+          ASSERT_EQ(part_band.any(a0, a1, b0, b1), !empty && (!within || whole_band.any(a0, a1, b0, b1)));
+        }
+      }
+    }
+  }
+  EXPECT_GT(inside, 1000u);
+  EXPECT_GT(outside, 1000u);
+}
+
+// A one-shot query polishes with masks over the cells its small components' sensors may reach; a
+// Localizer that already holds the whole grid's masks uses those. The window loses nothing: both
+// give the same cloud, long moves included.
+TEST(Refine, PolishOverAWindowKeepsWhatTheWholeMasksKeep) {
+  const std::vector<Workspace> ws = lab_floor_plan_and_holes(24);
+  Rng rng(7);
+  std::size_t voxels = 0, queries = 0;
+  for (const Workspace& w : ws) {
+    const RayShooter shooter(w);
+    const double span = std::max(w.bbox().width(), w.bbox().height());
+    LocalizeOptions o;
+    o.resolution = test::resolution(64, 32);
+    o.tolerance = 0.01 * span;
+    const Localizer warm(w);
+    {
+      // One reading: its cloud covers the map, so polish builds and keeps the whole grid's masks.
+      LocalizeOptions all = o;
+      all.polish_max_voxels = SIZE_MAX;
+      all.polish_max_boxes = 0;
+      Measurement m;
+      m.distance = 0.2 * span;
+      warm.localize({m}, all);
+    }
+    for (int t = 0; t < test::scaled(9, 4); ++t) {
+      const Point2 at = test::random_point_in(w, rng);
+      const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+      const double step = (t % 3 == 0 ? 0.3 : 0.03) * span;
+      std::vector<Motion<double>> gs{{0, 0, 0}};
+      for (int i = 1; i < 4; ++i) gs.push_back({rng.uniform(-step, step), rng.uniform(-step, step), i * 1.3});
+      std::vector<Measurement> ms;
+      for (const Motion<double>& g : gs) {
+        const Pose<double> s = compose(q, g);
+        if (w.locate({s.x, s.y}) != Location::Inside) continue;
+        Measurement m;
+        m.motion = g;
+        m.distance = shooter.h(s.x, s.y, s.theta);
+        ms.push_back(m);
+      }
+      if (ms.size() < 2) continue;
+      const Localizer fresh(w);
+      const Result a = fresh.localize(ms, o), b = warm.localize(ms, o);
+      ASSERT_EQ(a.cloud.keys(), b.cloud.keys()) << w.name() << " query " << t;
+      voxels += a.cloud.size();
+      ++queries;
+    }
+  }
+  EXPECT_GE(queries, 9u);
+  EXPECT_GT(voxels, 0u);
+}
+
 TEST(Refine, OutputIsDeterministicAcrossRuns) {
   const Localizer L(read_poly(test::map_path("checkpoint.poly")));
   std::vector<Measurement> ms;

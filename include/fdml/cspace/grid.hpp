@@ -2,6 +2,7 @@
 /// \file
 /// The n × n × n grid over bbox(W) × [−π, π) (DESIGN §1) and the mask of cells that may meet W.
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "fdml/geometry/types.hpp"
@@ -42,8 +43,14 @@ class Grid {
   std::vector<double> xlo_, xhi_, ylo_, yhi_;
 };
 
+/// The xy-cells [i0, i1) × [j0, j1) of a grid.
+struct CellWindow {
+  int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
+};
+
 /// n × n mask of the xy-cells that may meet W, with 2D prefix sums for O(1) range queries.
-/// Conservative: a cell marked 0 certainly does not meet the closed workspace.
+/// Conservative: a cell marked 0 certainly does not meet the closed workspace. A mask may be
+/// built over a window only: the cells outside it count as marked.
 /// Proof: proofs/04-completeness.md (C, step 1).
 class CellMask {
  public:
@@ -51,10 +58,16 @@ class CellMask {
   CellMask() = default;
   /// O(n² + n·E). \pre grid.n() ≥ 1
   CellMask(const Workspace& w, const Grid& grid);
-  /// The cells that may meet outer \ interior(inner), for a map interval inner ⊆ outer: those
-  /// either boundary may touch, and those inside outer but outside inner. O(n² + n·E).
-  CellMask(const Workspace& inner, const Workspace& outer, const Grid& grid);
-  /// Whether some cell in [i0, i1] × [j0, j1] (inclusive, clamped) may meet W.
+  /// Over `window` (clamped to the grid) only: O(a·b + b·E) for a window of a × b cells.
+  CellMask(const Workspace& w, const Grid& grid, CellWindow window);
+  /// The mask of `outer`, and the mask of the cells that may meet outer \ interior(inner), for a
+  /// map interval inner ⊆ outer (those either boundary may touch, and those inside outer but
+  /// outside inner), over `window`. The cost of two masks.
+  static std::pair<CellMask, CellMask> outer_and_band(const Workspace& inner, const Workspace& outer,
+                                                      const Grid& grid, CellWindow window);
+  /// The whole grid as a window.
+  static CellWindow all(const Grid& grid) { return {0, grid.n(), 0, grid.n()}; }
+  /// Whether some cell in [i0, i1] × [j0, j1] (inclusive, clamped) may meet W. O(1).
   bool any(int i0, int i1, int j0, int j1) const;
   /// Whether cell (i, j) may meet W. O(1).
   bool cell(int i, int j) const { return any(i, i, j, j); }
@@ -64,12 +77,14 @@ class CellMask {
   static double bytes_needed(int n) { return (n + 1.0) * (n + 1.0) * sizeof(std::uint32_t) + 2.0 * n * n; }
 
  private:
-  // Per cell: 0 outside, 1 inside, 2 possibly touched by the boundary.
-  static std::vector<std::uint8_t> states(const Workspace& w, const Grid& grid);
-  void build_sums(const std::vector<std::uint8_t>& marked);
+  CellMask(int n, CellWindow window, const std::vector<std::uint8_t>& marked);
+  // Per cell of the window: 0 outside, 1 inside, 2 possibly touched by the boundary.
+  static std::vector<std::uint8_t> states(const Workspace& w, const Grid& grid, const CellWindow& window);
+  static CellWindow clamped(CellWindow window, int n);
 
   int n_ = 0;
-  std::vector<std::uint32_t> sum_;  // (n+1)² prefix sums
+  CellWindow window_;
+  std::vector<std::uint32_t> sum_;  // prefix sums over the window, (width + 1) × (height + 1)
 };
 
 }  // namespace fdml
