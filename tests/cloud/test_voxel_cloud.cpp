@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <queue>
 #include <set>
 
@@ -54,14 +55,41 @@ TEST(VoxelCloud, KeysRoundTrip) {
 
 TEST(VoxelCloud, ComponentsMatchBruteForceWithThetaWrap) {
   Rng rng(1);
-  for (int trial = 0; trial < 60; ++trial) {
-    const int n = 3 + trial % 8;
+  for (int trial = 0; trial < 80; ++trial) {
+    const int n = trial < 10 ? 1 + trial % 2 : 3 + trial % 8;
     const VoxelCloud c = random_cloud(rng, n, rng.uniform(0.01, 0.2));
     int count = 0;
     const std::vector<int> label = c.components(count);
     std::vector<int> ref;
     ASSERT_EQ(count, brute_components(c, ref)) << "n = " << n;
     // Same partition (labels may be numbered differently; ours are by smallest key, as are ref's).
+    EXPECT_EQ(label, ref);
+  }
+}
+
+// Clouds like localize's: thin random walks that touch, cross θ = ±π and end at the grid's sides.
+TEST(VoxelCloud, ComponentsOfThinWalksMatchBruteForce) {
+  Rng rng(3);
+  for (int trial = 0; trial < 30; ++trial) {
+    const int n = 16 + trial * 4;
+    std::vector<std::uint64_t> keys;
+    for (int w = 0; w < 1 + trial % 6; ++w) {
+      int i = static_cast<int>(rng.uniform() * n), j = static_cast<int>(rng.uniform() * n), k = static_cast<int>(rng.uniform() * n);
+      for (int step = 0; step < 150; ++step) {
+        keys.push_back(VoxelCloud::key_of(i, j, k));
+        auto move = [&] { return static_cast<int>(rng.uniform() * 3) - 1 + (rng.uniform() < 0.05 ? 2 : 0); };
+        i = std::clamp(i + move(), 0, n - 1);
+        j = std::clamp(j + move(), 0, n - 1);
+        k = (k + move() + n) % n;
+      }
+    }
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    const VoxelCloud c(n, keys);
+    int count = 0;
+    const std::vector<int> label = c.components(count);
+    std::vector<int> ref;
+    ASSERT_EQ(count, brute_components(c, ref)) << "n = " << n;
     EXPECT_EQ(label, ref);
   }
 }

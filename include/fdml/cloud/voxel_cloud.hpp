@@ -43,8 +43,8 @@ class VoxelCloud {
   /// 26-neighbour dilation (θ wraps; x and y clamp at the grid), O(27 N log N).
   VoxelCloud dilate() const;
   /// Connected components in the 26-neighbourhood with θ cells 0 and n−1 adjacent. Iterative
-  /// (union–find), O(27 N log N). Returns one label per key, labels 0..count−1 in order of
-  /// their smallest key.
+  /// (union–find over merged (i, j) columns), O(N log N). Returns one label per key, labels
+  /// 0..count−1 in order of their smallest key.
   std::vector<int> components(int& count) const;
 
  private:
