@@ -283,6 +283,7 @@ TEST(Refine, PolishOverAWindowKeepsWhatTheWholeMasksKeep) {
   const std::vector<Workspace> ws = lab_floor_plan_and_holes(24);
   Rng rng(7);
   std::size_t voxels = 0, queries = 0;
+  const int trials = test::scaled(9, 4);
   for (const Workspace& w : ws) {
     const RayShooter shooter(w);
     const double span = std::max(w.bbox().width(), w.bbox().height());
@@ -299,7 +300,7 @@ TEST(Refine, PolishOverAWindowKeepsWhatTheWholeMasksKeep) {
       m.distance = 0.2 * span;
       warm.localize({m}, all);
     }
-    for (int t = 0; t < test::scaled(9, 4); ++t) {
+    for (int t = 0; t < trials; ++t) {
       const Point2 at = test::random_point_in(w, rng);
       const Pose<double> q{at.x, at.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
       const double step = (t % 3 == 0 ? 0.3 : 0.03) * span;
@@ -322,7 +323,7 @@ TEST(Refine, PolishOverAWindowKeepsWhatTheWholeMasksKeep) {
       ++queries;
     }
   }
-  EXPECT_GE(queries, 9u);
+  EXPECT_GE(queries, static_cast<std::size_t>(trials));  // of 3 · trials
   EXPECT_GT(voxels, 0u);
 }
 
