@@ -141,6 +141,7 @@ std::vector<Motion<double>> parse_motions(const std::string& text, const std::st
     const Pose<double> g = parse_pose(one, what);
     out.push_back({g.x, g.y, g.theta});
   }
+  if (out.empty()) throw InvalidMeasurement(what + ": expected at least one motion dx,dy,dtheta, found '" + text + "'");
   return out;
 }
 
@@ -274,8 +275,8 @@ int main(int argc, char** argv) {
   auto* k_opt = sim->add_option("--k", k, "number of readings");
   auto* step_opt = sim->add_option("--step", step, "rotation between readings (rad)");
   std::string sim_motions;
-  sim->add_option("--motions", sim_motions, "motions 'dx,dy,dtheta;...' instead of --k turns by --step (e.g. a suggestion)")
-      ->excludes(k_opt)
+  auto* motions_opt = sim->add_option("--motions", sim_motions, "motions 'dx,dy,dtheta;...' instead of --k turns by --step (e.g. a suggestion)");
+  motions_opt->excludes(k_opt)
       ->excludes(step_opt);
   sim->add_option("--noise", noise, "readings get uniform noise in [-noise, noise]");
   sim->add_option("--tolerance", tolerance, "tolerance written to the file (default: the noise bound)");
@@ -319,7 +320,7 @@ int main(int argc, char** argv) {
   sug->add_option("--map", sug_map, "map file or bundled scene name")->required();
   sug->add_option("--measurements", sug_meas, "measurement JSON (the readings so far)")->required();
   sug->add_option("--resolution", sug_n, "grid cells per axis");
-  sug->add_option("--candidates", sug_cands, "motions 'dx,dy,dtheta;dx,dy,dtheta;...' (default: turns by k*pi/12, moves of +-0.1, +-0.25 m)");
+  auto* cands_opt = sug->add_option("--candidates", sug_cands, "motions 'dx,dy,dtheta;dx,dy,dtheta;...' (default: turns by k*pi/12, moves of +-0.1, +-0.25 m)");
   sug->add_option("--top", sug_top, "how many ranked motions to print");
   sug->add_option("--subdivide", sug_sub, "localize with sub-voxels, as fdml localize --subdivide");
   sug->add_option("--polish", sug_polish, "as fdml localize --polish");
@@ -381,7 +382,7 @@ int main(int argc, char** argv) {
       const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed);
       if (!*pose_opt && !*seed_opt) throw InvalidMeasurement("simulate: give --pose x,y,theta or --seed S");
       const double eps = tolerance >= 0 ? tolerance : noise;
-      const MeasurementSet s = sim_motions.empty() ? simulate_readings(w, truth, k, step, noise, eps, seed)
+      const MeasurementSet s = motions_opt->count() == 0 ? simulate_readings(w, truth, k, step, noise, eps, seed)
                                                    : simulate_readings(w, truth, parse_motions(sim_motions, "--motions"), noise, eps, seed);
       std::cout << to_json(s);
       return 0;
@@ -441,7 +442,7 @@ int main(int argc, char** argv) {
         std::cout << nlohmann::json{{"status", to_string(r.status)}, {"suggestions", nlohmann::json::array()}}.dump() << "\n";
         return 0;
       }
-      const std::vector<Motion<double>> cands = sug_cands.empty() ? default_candidates() : parse_motions(sug_cands, "--candidates");
+      const std::vector<Motion<double>> cands = cands_opt->count() == 0 ? default_candidates() : parse_motions(sug_cands, "--candidates");
       SuggestOptions so;
       so.tolerance = set.tolerance;
       so.measured = set.measurements;

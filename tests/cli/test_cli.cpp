@@ -202,6 +202,7 @@ TEST(Cli, SimulateAfterMotions) {
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0;-0.6,0,0'"),
                         "motions[1]: the move of 0.600000 m meets a wall after 0.500000 m");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0'"), "--motions");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions ''"), "at least one motion");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0' --k 3"), "excludes");
   std::string many;
   for (int i = 0; i < 33; ++i) many += "0,0," + std::to_string(0.1 * i) + ";";
@@ -310,6 +311,8 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
   ASSERT_EQ(two.code, 0) << two.err;
   EXPECT_LE(nlohmann::json::parse(two.out)["suggestions"].size(), 2u);
   expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0'"), "expected x,y,theta");
+  // Given but empty is not "the default candidates".
+  expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates ''"), "at least one motion");
   expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --max-hypotheses 0"), "max_hypotheses");
   const CliRun few = run_cli("suggest --map lab_lidar --measurements " + mf + " --resolution 96 --max-hypotheses 20");
   ASSERT_EQ(few.code, 0) << few.err;
