@@ -231,7 +231,7 @@ int main(int argc, char** argv) {
   CLI::App app{"fdml: certified robot localization from a few distance measurements"};
   app.require_subcommand(1);
   int threads = 0;
-  app.add_option("--threads", threads, "worker threads (0 = all cores)");
+  app.add_option("--threads", threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 65536));
 
   // localize
   auto* loc = app.add_subcommand("localize", "find every pose consistent with the readings");
@@ -279,7 +279,7 @@ int main(int argc, char** argv) {
   motions_opt->excludes(k_opt)
       ->excludes(step_opt);
   sim->add_option("--noise", noise, "readings get uniform noise in [-noise, noise]");
-  sim->add_option("--tolerance", tolerance, "tolerance written to the file (default: the noise bound)");
+  auto* tolerance_opt = sim->add_option("--tolerance", tolerance, "tolerance written to the file (default: the noise bound)");
 
   // demo
   auto* demo = app.add_subcommand("demo", "simulate and localize on the bundled lab scene");
@@ -381,9 +381,11 @@ int main(int argc, char** argv) {
       Workspace w = load_map_cli(sim_map, 0, "").nominal();
       const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed);
       if (!*pose_opt && !*seed_opt) throw InvalidMeasurement("simulate: give --pose x,y,theta or --seed S");
-      const double eps = tolerance >= 0 ? tolerance : noise;
+      if (*tolerance_opt && !(tolerance >= 0 && std::isfinite(tolerance)))
+        throw InvalidMeasurement("--tolerance: must be finite and >= 0, found " + std::to_string(tolerance));
+      const double eps = *tolerance_opt ? tolerance : noise;
       const MeasurementSet s = motions_opt->count() == 0 ? simulate_readings(w, truth, k, step, noise, eps, seed)
-                                                   : simulate_readings(w, truth, parse_motions(sim_motions, "--motions"), noise, eps, seed);
+                                                         : simulate_readings(w, truth, parse_motions(sim_motions, "--motions"), noise, eps, seed);
       std::cout << to_json(s);
       return 0;
     }

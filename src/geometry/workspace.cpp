@@ -128,7 +128,7 @@ void check_crossings(const std::vector<Edge>& edges, const std::vector<int>& rin
 }
 
 constexpr double kMaxCoordinate = 1e150;
-constexpr std::size_t kCgalCheckMaxVertices = 20000;
+constexpr std::size_t kCgalCheckMaxVertices = 4000;
 // Beyond this, CGAL's filtered predicates may overflow into an internal assertion whose unwinding
 // leaks the sweep's memory (found by fuzzing); our exact checks decide such maps alone.
 constexpr double kCgalCheckMaxCoordinate = 1e30;

@@ -203,6 +203,10 @@ TEST(Cli, SimulateAfterMotions) {
                         "motions[1]: the move of 0.600000 m meets a wall after 0.500000 m");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0'"), "--motions");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions ''"), "at least one motion");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --tolerance nan"), "--tolerance");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --tolerance -0.1"), "--tolerance");
+  expect_one_line_error(run_cli("--threads -1 simulate --map square-room --pose 0.5,1,0"), "--threads");
+  expect_one_line_error(run_cli("generate-scene --seed 1 --holes 1000"), "holes must be in [0, 100]");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '0,0,0' --k 3"), "excludes");
   std::string many;
   for (int i = 0; i < 33; ++i) many += "0,0," + std::to_string(0.1 * i) + ";";

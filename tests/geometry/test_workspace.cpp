@@ -2,6 +2,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <utility>
+#include <vector>
 
 #include "fdml/error.hpp"
 #include "fdml/geometry/workspace.hpp"
@@ -139,6 +142,31 @@ TEST(SceneGenerator, SeededAndValid) {
     EXPECT_EQ(w.rings()[0].size(), 70u);
     EXPECT_EQ(generate_scene(seed, o).rings()[0], w.rings()[0]) << "not deterministic";
     EXPECT_LT(w.bbox().width(), 3.01);
+  }
+}
+
+// Dense holes: each hole is placed only where it is valid (the whole scene is validated again),
+// and a request that cannot be met fails with a message instead of searching for minutes.
+TEST(SceneGenerator, ManyHolesAreValidAndImpossibleRequestsFail) {
+  SceneOptions o;
+  o.holes = 25;
+  const Workspace w = generate_scene(4, o);
+  ASSERT_EQ(w.rings().size(), 26u);
+  EXPECT_NO_THROW(Workspace::from_rings(w.rings()));
+  o.hole_radius = 0.6;
+  o.holes = 12;
+  EXPECT_THROW(generate_scene(4, o), InvalidWorkspace);
+  for (const auto& [field, value] : std::vector<std::pair<int SceneOptions::*, int>>{
+           {&SceneOptions::vertices, 2}, {&SceneOptions::vertices, kMaxSceneVertices + 1},
+           {&SceneOptions::holes, -1}, {&SceneOptions::holes, kMaxSceneHoles + 1}, {&SceneOptions::hole_vertices, 2}}) {
+    SceneOptions bad;
+    bad.*field = value;
+    EXPECT_THROW(generate_scene(1, bad), InvalidWorkspace) << value;
+  }
+  for (const double radius : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    SceneOptions bad;
+    bad.mean_radius = radius;
+    EXPECT_THROW(generate_scene(1, bad), InvalidWorkspace) << radius;
   }
 }
 

@@ -17,9 +17,13 @@ struct SceneOptions {
   double hole_radius = 0.12;  ///< mean radius of a hole, in the units of mean_radius
 };
 
+inline constexpr int kMaxSceneVertices = 10000;  ///< per ring
+inline constexpr int kMaxSceneHoles = 100;  ///< about 50 of the default size fit
+
 /// A random simple polygon, star-shaped about the origin (sorted random angles, random radii),
 /// with `holes` random holes placed by rejection so that the result is valid. Deterministic for
-/// a given seed. \throws InvalidWorkspace if no valid placement is found after many attempts.
+/// a given seed. \throws InvalidWorkspace for options out of range, or if no valid placement is
+/// found after many attempts.
 Workspace generate_scene(std::uint64_t seed, const SceneOptions& options = {});
 
 /// Small deterministic PRNG (splitmix64) so that seeded scenes and poses do not depend on the
