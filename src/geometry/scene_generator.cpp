@@ -34,14 +34,6 @@ double distance_to_ring(Point2 p, const Ring& r) {
   return d;
 }
 
-bool inside_ring(Point2 p, const Ring& r) {  // crossing parity; callers keep p away from the ring
-  bool in = false;
-  for (std::size_t i = 0, j = r.size() - 1; i < r.size(); j = i++)
-    if ((r[i].y > p.y) != (r[j].y > p.y) && p.x < r[j].x + (p.y - r[j].y) * (r[i].x - r[j].x) / (r[i].y - r[j].y))
-      in = !in;
-  return in;
-}
-
 // A hole drawn about centre c contains c and the disc of radius `inner` about it, and lies in the
 // disc of radius `outer`.
 struct Disc {
@@ -60,11 +52,10 @@ enum class Fit { Valid, Invalid, Unknown };
 // What the discs alone settle about adding hole h, with a margin far above the rounding of these
 // doubles; Workspace::from_rings decides the rest. Dense holes would otherwise cost a full
 // validation of every ring per try.
-Fit fits(const Disc& h, const Ring& outer_ring, const std::vector<Disc>& placed, double scale) {
+Fit fits(const Disc& h, const Workspace& outer, const std::vector<Disc>& placed, double scale) {
   const double margin = 1e-9 * scale;
-  const double to_outer = distance_to_ring(h.c, outer_ring);
-  if (to_outer > margin && !inside_ring(h.c, outer_ring)) return Fit::Invalid;
-  bool clear = to_outer > h.outer + margin && inside_ring(h.c, outer_ring);
+  if (outer.locate(h.c) != Location::Inside) return Fit::Invalid;  // the hole holds c
+  bool clear = distance_to_ring(h.c, outer.rings().front()) > h.outer + margin;
   for (const Disc& d : placed) {
     const double gap = std::hypot(h.c.x - d.c.x, h.c.y - d.c.y);
     if (gap < h.inner - margin || gap < d.inner - margin) return Fit::Invalid;  // one holds the other's centre
@@ -104,7 +95,7 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& opt) {
         const double r = opt.hole_radius * opt.mean_radius * rng.uniform(0.6, 1.4);
         Ring hole = star_polygon(rng, opt.hole_vertices, r, 0.3, c);
         const Disc d = disc_of(hole, c);
-        const Fit fit = fits(d, rings.front(), placed, opt.mean_radius);
+        const Fit fit = fits(d, outer, placed, opt.mean_radius);
         if (fit == Fit::Invalid) continue;
         if (fit == Fit::Unknown) {
           // Validity is a condition on each ring and each pair of rings: only the outer ring and
