@@ -17,6 +17,13 @@ constexpr double kEps = std::numeric_limits<double>::epsilon();
 // product and the final subtraction rounds once); 8 leaves a wide margin over the 3–4 needed.
 constexpr double kCrossErr = 8 * kEps;
 
+// |u|: a square root where the squares can neither overflow nor underflow (the unit directions of
+// shoot(origin, theta)), std::hypot otherwise; both within an ulp or two.
+double norm(Point2 u) {
+  const double m = std::max(std::abs(u.x), std::abs(u.y));
+  return m > 1e-150 && m < 1e150 ? std::sqrt(u.x * u.x + u.y * u.y) : std::hypot(u.x, u.y);
+}
+
 enum class Test { Miss, Hit, Uncertain };
 
 struct Candidate {
@@ -98,7 +105,7 @@ struct RayShooter::Impl {
     t = tn / den;
     terr = std::abs(t) * (etn / std::max(std::abs(tn), std::numeric_limits<double>::min()) +
                           eden / den + 2 * kEps) +
-           std::numeric_limits<double>::denorm_min();
+           std::numeric_limits<double>::min();  // smallest normal: a subnormal operand costs a microcode assist per ray
     if (tn > etn && sn > esn && den - sn > esn + eden) return Test::Hit;
     return Test::Uncertain;
   }
@@ -115,7 +122,7 @@ struct RayShooter::Impl {
         best_t = t;
       }
     }
-    if (best.hit) best.distance = best_t.get_d() * std::hypot(u.x, u.y);
+    if (best.hit) best.distance = best_t.get_d() * norm(u);
     return best;
   }
 };
@@ -254,13 +261,14 @@ RayHit RayShooter::shoot(Point2 o, Point2 u) const {
     for (std::size_t k = 0; k < nc && !tie; ++k)
       tie = cs[k].edge != best_edge && cs[k].t_lo <= best_hi;
     if (!tie) {
-      // The edge is certain; its double t may not be (a nearly parallel edge): then redo t exactly.
-      if (best_hi - best_t > 64 * kEps * best_t) {
+      // The edge is certain; its double t may not be (a nearly parallel edge): when its bound
+      // exceeds RayHit's 1e-13 (400 ε), t is redone exactly.
+      if (best_hi - best_t > 400 * kEps * best_t) {
         mpq_class t;
         FDML_ASSERT(exact_hit(o, u, m.edges[best_edge].a, m.edges[best_edge].b, t));
         best_t = t.get_d();
       }
-      return {true, best_t * std::hypot(u.x, u.y), best_edge};
+      return {true, best_t * norm(u), best_edge};
     }
   }
   std::vector<Candidate> keep;
