@@ -1,12 +1,15 @@
 #include "cspace/enclosure.hpp"
 
 #include <algorithm>
+#include <cfenv>
 #include <cmath>
+#include <numbers>
 
 namespace fdml::detail {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPi = std::numbers::pi, kTwoPi = 2 * std::numbers::pi;
 
 Interval hull(const Interval& a, const Interval& b) {
   return {std::min(a.inf(), b.inf()), std::max(a.sup(), b.sup())};
@@ -56,6 +59,53 @@ Interval left_of(const EdgeData& w, double x, double y) {
 // The closed left side of the line through w's end points.
 bool clip_left_of(const EdgeData& w, double ax, double ay, double bx, double by, double& s0, double& s1) {
   return clip_affine(left_of(w, ax, ay), left_of(w, bx, by), s0, s1);
+}
+
+// Round-to-nearest for the scope, whatever the caller's mode (a RoundingGuard's upward one).
+class NearestRounding {
+ public:
+  NearestRounding() : round_(std::fegetround()) { std::fesetround(FE_TONEAREST); }
+  ~NearestRounding() { std::fesetround(round_); }
+  NearestRounding(const NearestRounding&) = delete;
+  NearestRounding& operator=(const NearestRounding&) = delete;
+
+ private:
+  int round_;
+};
+
+// An arc [from, from + width] of headings (radians) that holds the direction from every point
+// within r of c to every point of e; width 2π (any heading) when that disc comes near e.
+// Doubles, not intervals: each rounding is bounded by `err` and the arc is widened by more.
+// Proof: proofs/03-enclosure.md (E10).
+std::pair<double, double> direction_arc(double cx, double cy, double r, const EdgeData& e) {
+  constexpr std::pair<double, double> any{0.0, kTwoPi};
+  const double scale = std::max({std::abs(e.ax), std::abs(e.ay), std::abs(e.bx), std::abs(e.by), std::abs(cx), std::abs(cy)});
+  const double err = 8 * std::numeric_limits<double>::epsilon() * scale;  // of each difference below
+  const double ax = e.ax - cx, ay = e.ay - cy, bx = e.bx - cx, by = e.by - cy;
+  // Every point of e is at least d from c: the gap to e's bounding box.
+  const double gx = std::max({0.0, std::min(ax, bx), -std::max(ax, bx)});
+  const double gy = std::max({0.0, std::min(ay, by), -std::max(ay, by)});
+  const double d = std::hypot(gx, gy) * (1 - 1e-12) - 2 * err;
+  const double reach = r * (1 + 1e-12) + 2 * err;
+  if (!(d > 2 * reach)) return any;
+  const double alpha_a = std::atan2(ay, ax), alpha_b = std::atan2(by, bx);
+  // Seen from c, off e's line by at least d > 0, e spans the shorter arc between its ends.
+  double sweep = alpha_b - alpha_a;
+  if (sweep > kPi) sweep -= kTwoPi;
+  if (sweep < -kPi) sweep += kTwoPi;
+  const double from = sweep >= 0 ? alpha_a : alpha_b, width = std::abs(sweep);
+  // From p within r of c, the direction to a point X of e turns by at most asin(r / |X − c|).
+  const double widen = std::asin(reach / d) + 4 * err / d + 1e-9;
+  if (width > kPi - 1e-6 || width + 2 * widen >= kTwoPi) return any;
+  return {from - widen, width + 2 * widen};
+}
+
+// Whether the arcs [a, a + wa] and [b, b + wb] share a direction (widths in [0, 2π]).
+bool arcs_meet(double a, double wa, double b, double wb) {
+  if (wa >= kTwoPi || wb >= kTwoPi) return true;
+  double d = b - a;
+  d -= kTwoPi * std::floor(d / kTwoPi);
+  return d <= wa || d >= kTwoPi - wb;
 }
 
 }  // namespace
@@ -440,6 +490,9 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
 void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, const Interval& py, EdgeOrder& out) {
   out.order.resize(edges.size());
   out.lb2.resize(edges.size());
+  out.faces.resize(edges.size());
+  out.arc_from.resize(edges.size());
+  out.arc_width.resize(edges.size());
   for (std::uint32_t e = 0; e < edges.size(); ++e) {
     const EdgeData& d = edges[e];
     const double gx = gap(px, Interval(std::min(d.ax, d.bx), std::max(d.ax, d.bx)));
@@ -447,6 +500,18 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
     // Shrunk: the clipped pieces bound_edge measures may poke out of the edge's box by roundings.
     out.lb2[e] = (Interval(gx) * gx + Interval(gy) * gy).inf() * (1 - 1e-9);
     out.order[e] = e;
+    // bound_edge's back-face test over the box: over a smaller box the side is no larger.
+    out.faces[e] = (d.nx * px + d.ny * py - d.c).sup() >= 0;
+  }
+  {
+    NearestRounding nearest;  // libm's atan2 and asin are asked in their own rounding mode
+    const double cx = 0.5 * (px.inf() + px.sup()), cy = 0.5 * (py.inf() + py.sup());
+    const double r = 0.5 * std::hypot(px.sup() - px.inf(), py.sup() - py.inf());  // every point of the box is this near c
+    for (std::uint32_t e = 0; e < edges.size(); ++e) {
+      const auto [from, width] = direction_arc(cx, cy, r, edges[e]);
+      out.arc_from[e] = from;
+      out.arc_width[e] = width;
+    }
   }
   // Only the nearest few are sorted: a scan mostly meets its certain hit among them.
   constexpr std::size_t kSorted = 48;
@@ -464,12 +529,24 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
   double cert_hi2 = kInf, chain2 = kInf;
   thread_local ChainMemo memo;
   memo.begin(edges.size(), fan);
+  // A narrow fan's headings as an arc, to skip the edges that lie in no direction of it.
+  double cone_from = 0, cone_width = kTwoPi;
+  if (by_distance && fan.narrow) {
+    NearestRounding nearest;
+    cone_from = std::atan2(fan.cw.y, fan.cw.x);
+    cone_width = std::atan2(fan.ccw.y, fan.ccw.x) - cone_from;
+    if (cone_width < 0) cone_width += kTwoPi;
+  }
   for (std::size_t t = 0; t < edges.size(); ++t) {
     const std::uint32_t e = by_distance ? by_distance->order[t] : static_cast<std::uint32_t>(t);
-    if (by_distance && by_distance->lb2[e] > cert_hi2) {
-      // Beyond the nearest certain hit: never hit first, and in the sorted part nor is any after it.
-      if (t < by_distance->sorted) break;
-      continue;
+    if (by_distance) {
+      if (by_distance->lb2[e] > cert_hi2) {
+        // Beyond the nearest certain hit: never hit first, and in the sorted part nor is any after it.
+        if (t < by_distance->sorted) break;
+        continue;
+      }
+      if (!by_distance->faces[e] || !arcs_meet(cone_from, cone_width, by_distance->arc_from[e], by_distance->arc_width[e]))
+        continue;
     }
     EdgeBound b;
     if (!bound_edge(edges[e], fan, b)) continue;

@@ -109,10 +109,15 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
 
 /// Edges by a lower bound of their squared distance from a box of sensor positions: `lb2` by
 /// edge index; `order` holds the `sorted` nearest first, in order, then the rest (each no nearer).
+/// Per edge, too, whether its free side may hold a position of the box, and an arc of headings
+/// [arc_from, arc_from + arc_width] (radians) that holds every direction from the box to the edge
+/// (arc_width ≥ 2π: any direction).
 struct EdgeOrder {
   std::vector<std::uint32_t> order;
   std::vector<double> lb2;
   std::size_t sorted = 0;
+  std::vector<char> faces;
+  std::vector<double> arc_from, arc_width;
 };
 
 /// The EdgeOrder of the box [px] × [py]. O(E) plus sorting the nearest few.
@@ -123,7 +128,8 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
 /// for a reading interval R exactly when R meets this set, so it predicts the classification of
 /// a reading not yet taken. Empty when no edge is reachable. With `by_distance` (of a box that
 /// holds the fan's positions) the scan skips, and in the sorted part stops at, edges beyond the
-/// nearest certain hit. Proof: proofs/03-enclosure.md (E7).
+/// nearest certain hit, and skips edges that face away from the box or lie outside a narrow fan's
+/// cone of headings from every point of it. Proof: proofs/03-enclosure.md (E7, E10).
 void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<std::pair<double, double>>& out,
                 const EdgeOrder* by_distance = nullptr);
 

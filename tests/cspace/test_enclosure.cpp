@@ -175,6 +175,92 @@ TEST(Enclosure, ContainsHAtSamplePosesOfRandomBoxes) {
   EXPECT_LE(total_kept_beyond, total_readings / 1000);
 }
 
+// The sorted scan skips edges that face away from a box Q ⊇ P or lie outside the narrow fan's
+// cone from every point of Q (proofs/03 E10). Each arc holds every direction from Q to its edge
+// (sampled, end points and near edges included), and with Q larger than P the acceptance set is
+// the full scan's: a skipped edge was one that no ray of the fan reaches. Maps far from the
+// origin and shrunk ones are included, where the roundings of the arcs' doubles are largest.
+TEST(Enclosure, DirectionArcsHoldEveryDirectionAndSkipOnlyUnreachableEdges) {
+  std::vector<Workspace> maps = scenes();
+  for (const auto& [shift, scale] : {std::pair{3.0e6, 1.0}, std::pair{-7.5e5, 0.01}}) {
+    std::vector<Ring> rings;
+    for (const Ring& r : maps[1].rings()) {
+      Ring moved;
+      for (const Point2& p : r) moved.push_back({shift + scale * p.x, -0.5 * shift + scale * p.y});
+      rings.push_back(moved);
+    }
+    maps.push_back(Workspace::from_rings(rings));
+  }
+  long fans = 0, arcs_checked = 0, skipped = 0;
+  for (const Workspace& w : maps) {
+    std::vector<detail::EdgeData> edges;
+    {
+      RoundingGuard guard;
+      edges = detail::make_edge_data(w);
+    }
+    Rng rng(21);
+    // Grids and heading tables cost O(n) exact or rigorous operations each: a few, built once.
+    const std::array<int, 4> resolutions{64, 128, 512, 2048};
+    const double reach = 0.3 * w.bbox().width();
+    const std::array<Motion<double>, 3> motions{Motion<double>{0, 0, 1.3}, Motion<double>{reach, 0, -2.2},
+                                                Motion<double>{-0.4 * reach, 0.7 * reach, 0.4}};
+    std::vector<Grid> grids;
+    std::vector<HeadingTable> tables;
+    for (const int n : resolutions) {
+      grids.emplace_back(w.bbox(), n);
+      for (const Motion<double>& g : motions) tables.push_back(make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0));
+    }
+    for (int trial = 0; trial < test::scaled(1500, 60); ++trial) {
+      const std::size_t ni = rng.next() % resolutions.size();
+      const int n = resolutions[ni];
+      const Grid& grid = grids[ni];
+      const HeadingTable& t = tables[ni * motions.size() + rng.next() % motions.size()];
+      const int i = static_cast<int>(rng.next() % n), j = static_cast<int>(rng.next() % n), k = static_cast<int>(rng.next() % n);
+      std::vector<std::pair<double, double>> full, sorted;
+      detail::EdgeOrder order;
+      Interval qx, qy;
+      {
+        RoundingGuard guard;
+        const detail::Fan fan = detail::make_fan(t, Interval(grid.x_lo(i), grid.x_hi(i + 1)), Interval(grid.y_lo(j), grid.y_hi(j + 1)), k, k, 0.0);
+        // Q: P, or P grown on each side by up to twice its size (the hull of several fans).
+        const double wx = fan.px.sup() - fan.px.inf(), wy = fan.py.sup() - fan.py.inf();
+        const double grow = rng.uniform() < 0.3 ? 0.0 : 2.0;
+        qx = Interval(fan.px.inf() - grow * rng.uniform() * wx, fan.px.sup() + grow * rng.uniform() * wx);
+        qy = Interval(fan.py.inf() - grow * rng.uniform() * wy, fan.py.sup() + grow * rng.uniform() * wy);
+        detail::acceptance(edges, fan, full);
+        detail::edges_by_distance(edges, qx, qy, order);
+        detail::acceptance(edges, fan, sorted, &order);
+        if (fan.narrow) ++fans;
+      }
+      ASSERT_EQ(full, sorted) << w.name() << " n " << n << " voxel " << i << " " << j << " " << k;
+      // Directions from points of Q (corners too) to points of the edge (end points too).
+      for (int s = 0; s < 24; ++s) {
+        const std::uint32_t e = static_cast<std::uint32_t>(rng.next() % edges.size());
+        if (order.arc_width[e] >= 2 * std::numbers::pi) continue;
+        ++arcs_checked;
+        skipped += !order.faces[e];
+        auto pick = [&](double lo, double hi) {
+          const double u = rng.uniform();
+          return u < 0.2 ? lo : u > 0.8 ? hi : rng.uniform(lo, hi);
+        };
+        for (int d = 0; d < 16; ++d) {
+          const double px = pick(qx.inf(), qx.sup()), py = pick(qy.inf(), qy.sup()), f = pick(0, 1);
+          const detail::EdgeData& ed = edges[e];
+          const double x = ed.ax + f * (ed.bx - ed.ax), y = ed.ay + f * (ed.by - ed.ay);
+          double off = std::atan2(y - py, x - px) - order.arc_from[e];
+          off -= 2 * std::numbers::pi * std::floor(off / (2 * std::numbers::pi));
+          // The sample point itself is rounded to doubles: a ulp of slack over its distance.
+          const double slack = 4e-16 * (std::abs(x) + std::abs(y) + 1) / std::max(std::hypot(x - px, y - py), 1e-300);
+          ASSERT_TRUE(off <= order.arc_width[e] + slack || off >= 2 * std::numbers::pi - slack)
+              << w.name() << " edge " << e << " direction outside its arc by " << off - order.arc_width[e];
+        }
+      }
+    }
+  }
+  std::printf("%ld narrow fans; %ld arcs sampled (%ld of their edges facing away)\n", fans, arcs_checked, skipped);
+  EXPECT_GT(arcs_checked, test::scaled(20000, 800));
+}
+
 // Boxes around poses whose ray grazes a reflex vertex (reading the vertex or the wall behind),
 // and around rays along an edge; the exact grazing pose is among the checked poses.
 TEST(Enclosure, ContainsHAcrossDiscontinuities) {
