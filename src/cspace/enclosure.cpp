@@ -1,15 +1,13 @@
 #include "cspace/enclosure.hpp"
 
 #include <algorithm>
-#include <cfenv>
 #include <cmath>
-#include <numbers>
 
 namespace fdml::detail {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kPi = std::numbers::pi, kTwoPi = 2 * std::numbers::pi;
+constexpr double kTurn = 4;  // a full turn in diamond angles (direction_arc)
 
 Interval hull(const Interval& a, const Interval& b) {
   return {std::min(a.inf(), b.inf()), std::max(a.sup(), b.sup())};
@@ -61,51 +59,55 @@ bool clip_left_of(const EdgeData& w, double ax, double ay, double bx, double by,
   return clip_affine(left_of(w, ax, ay), left_of(w, bx, by), s0, s1);
 }
 
-// Round-to-nearest for the scope, whatever the caller's mode (a RoundingGuard's upward one).
-class NearestRounding {
- public:
-  NearestRounding() : round_(std::fegetround()) { std::fesetround(FE_TONEAREST); }
-  ~NearestRounding() { std::fesetround(round_); }
-  NearestRounding(const NearestRounding&) = delete;
-  NearestRounding& operator=(const NearestRounding&) = delete;
+// A monotone stand-in for the angle of (x, y) ≠ 0, in [0, 4): the position along the diamond
+// |x| + |y| = 1, counter-clockwise from (1, 0). Over an arc it grows by at most the arc's angle
+// (dp/dφ = 1/(|cos φ| + |sin φ|)² ∈ [1/2, 1]), and opposite directions differ by 2. Divisions
+// only: no libm call, whatever the rounding mode.
+double diamond(double x, double y) {
+  const double s = std::abs(x) + std::abs(y);
+  if (y >= 0) return x >= 0 ? y / s : 1 - x / s;
+  return x < 0 ? 2 - y / s : 3 + x / s;
+}
 
- private:
-  int round_;
-};
-
-// An arc [from, from + width] of headings (radians) that holds the direction from every point
-// within r of c to every point of e; width 2π (any heading) when that disc comes near e.
-// Doubles, not intervals: each rounding is bounded by `err` and the arc is widened by more.
+// An arc [from, from + width] of diamond angles that holds the direction from every point within
+// r of c to every point of e; width 4 (any direction) when that disc comes near e. Doubles, not
+// intervals: each rounding is bounded by `err` and the arc is widened by more.
 // Proof: proofs/03-enclosure.md (E10).
 std::pair<double, double> direction_arc(double cx, double cy, double r, const EdgeData& e) {
-  constexpr std::pair<double, double> any{0.0, kTwoPi};
+  constexpr std::pair<double, double> any{0.0, kTurn};
   const double scale = std::max({std::abs(e.ax), std::abs(e.ay), std::abs(e.bx), std::abs(e.by), std::abs(cx), std::abs(cy)});
   const double err = 8 * std::numeric_limits<double>::epsilon() * scale;  // of each difference below
   const double ax = e.ax - cx, ay = e.ay - cy, bx = e.bx - cx, by = e.by - cy;
   // Every point of e is at least d from c: the gap to e's bounding box.
   const double gx = std::max({0.0, std::min(ax, bx), -std::max(ax, bx)});
   const double gy = std::max({0.0, std::min(ay, by), -std::max(ay, by)});
-  const double d = std::hypot(gx, gy) * (1 - 1e-12) - 2 * err;
+  const double g = std::max(gx, gy) < 1e150 ? std::sqrt(gx * gx + gy * gy) : std::hypot(gx, gy);
+  const double d = g * (1 - 1e-12) - 2 * err;
   const double reach = r * (1 + 1e-12) + 2 * err;
   if (!(d > 2 * reach)) return any;
-  const double alpha_a = std::atan2(ay, ax), alpha_b = std::atan2(by, bx);
+  const double pa = diamond(ax, ay), pb = diamond(bx, by);
   // Seen from c, off e's line by at least d > 0, e spans the shorter arc between its ends.
-  double sweep = alpha_b - alpha_a;
-  if (sweep > kPi) sweep -= kTwoPi;
-  if (sweep < -kPi) sweep += kTwoPi;
-  const double from = sweep >= 0 ? alpha_a : alpha_b, width = std::abs(sweep);
-  // From p within r of c, the direction to a point X of e turns by at most asin(r / |X − c|).
-  const double widen = std::asin(reach / d) + 4 * err / d + 1e-9;
-  if (width > kPi - 1e-6 || width + 2 * widen >= kTwoPi) return any;
+  double sweep = pb - pa;
+  if (sweep > 2) sweep -= kTurn;
+  if (sweep < -2) sweep += kTurn;
+  const double from = sweep >= 0 ? pa : pb, width = std::abs(sweep);
+  // From p within r of c, the direction to a point X of e turns by at most
+  // asin(r / |X − c|) ≤ 1.05 r / d radians (r / d < 1/2), and the diamond angle by no more.
+  const double widen = 1.05 * reach / d + 4 * err / d + 1e-9;
+  if (width > 2 - 1e-6 || width + 2 * widen >= kTurn) return any;
   return {from - widen, width + 2 * widen};
 }
 
-// Whether the arcs [a, a + wa] and [b, b + wb] share a direction (widths in [0, 2π]).
+// Whether the diamond arcs [a, a + wa] and [b, b + wb] share a direction (a, b in (−2, 6),
+// widths in [0, 4]).
 bool arcs_meet(double a, double wa, double b, double wb) {
-  if (wa >= kTwoPi || wb >= kTwoPi) return true;
+  if (wa >= kTurn || wb >= kTurn) return true;
   double d = b - a;
-  d -= kTwoPi * std::floor(d / kTwoPi);
-  return d <= wa || d >= kTwoPi - wb;
+  if (d < 0) d += kTurn;
+  if (d < 0) d += kTurn;
+  if (d >= kTurn) d -= kTurn;
+  if (d >= kTurn) d -= kTurn;
+  return d <= wa || d >= kTurn - wb;
 }
 
 }  // namespace
@@ -503,15 +505,12 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
     // bound_edge's back-face test over the box: over a smaller box the side is no larger.
     out.faces[e] = (d.nx * px + d.ny * py - d.c).sup() >= 0;
   }
-  {
-    NearestRounding nearest;  // libm's atan2 and asin are asked in their own rounding mode
-    const double cx = 0.5 * (px.inf() + px.sup()), cy = 0.5 * (py.inf() + py.sup());
-    const double r = 0.5 * std::hypot(px.sup() - px.inf(), py.sup() - py.inf());  // every point of the box is this near c
-    for (std::uint32_t e = 0; e < edges.size(); ++e) {
-      const auto [from, width] = direction_arc(cx, cy, r, edges[e]);
-      out.arc_from[e] = from;
-      out.arc_width[e] = width;
-    }
+  const double cx = 0.5 * (px.inf() + px.sup()), cy = 0.5 * (py.inf() + py.sup());
+  const double r = 0.5 * std::hypot(px.sup() - px.inf(), py.sup() - py.inf());  // every point of the box is this near c
+  for (std::uint32_t e = 0; e < edges.size(); ++e) {
+    const auto [from, width] = direction_arc(cx, cy, r, edges[e]);
+    out.arc_from[e] = from;
+    out.arc_width[e] = width;
   }
   // Only the nearest few are sorted: a scan mostly meets its certain hit among them.
   constexpr std::size_t kSorted = 48;
@@ -530,12 +529,11 @@ void acceptance(const std::vector<EdgeData>& edges, const Fan& fan, std::vector<
   thread_local ChainMemo memo;
   memo.begin(edges.size(), fan);
   // A narrow fan's headings as an arc, to skip the edges that lie in no direction of it.
-  double cone_from = 0, cone_width = kTwoPi;
+  double cone_from = 0, cone_width = kTurn;
   if (by_distance && fan.narrow) {
-    NearestRounding nearest;
-    cone_from = std::atan2(fan.cw.y, fan.cw.x);
-    cone_width = std::atan2(fan.ccw.y, fan.ccw.x) - cone_from;
-    if (cone_width < 0) cone_width += kTwoPi;
+    cone_from = diamond(fan.cw.x, fan.cw.y);
+    cone_width = diamond(fan.ccw.x, fan.ccw.y) - cone_from;
+    if (cone_width < 0) cone_width += kTurn;
   }
   for (std::size_t t = 0; t < edges.size(); ++t) {
     const std::uint32_t e = by_distance ? by_distance->order[t] : static_cast<std::uint32_t>(t);

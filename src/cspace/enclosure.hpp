@@ -110,8 +110,9 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
 /// Edges by a lower bound of their squared distance from a box of sensor positions: `lb2` by
 /// edge index; `order` holds the `sorted` nearest first, in order, then the rest (each no nearer).
 /// Per edge, too, whether its free side may hold a position of the box, and an arc of headings
-/// [arc_from, arc_from + arc_width] (radians) that holds every direction from the box to the edge
-/// (arc_width ≥ 2π: any direction).
+/// [arc_from, arc_from + arc_width] that holds every direction from the box to the edge, in
+/// diamond angles: (x, y) ↦ its position in [0, 4) along |x| + |y| = 1, counter-clockwise from
+/// (1, 0) (arc_width ≥ 4: any direction).
 struct EdgeOrder {
   std::vector<std::uint32_t> order;
   std::vector<double> lb2;

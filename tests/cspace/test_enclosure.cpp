@@ -236,7 +236,7 @@ TEST(Enclosure, DirectionArcsHoldEveryDirectionAndSkipOnlyUnreachableEdges) {
       // Directions from points of Q (corners too) to points of the edge (end points too).
       for (int s = 0; s < 24; ++s) {
         const std::uint32_t e = static_cast<std::uint32_t>(rng.next() % edges.size());
-        if (order.arc_width[e] >= 2 * std::numbers::pi) continue;
+        if (order.arc_width[e] >= 4) continue;
         ++arcs_checked;
         skipped += !order.faces[e];
         auto pick = [&](double lo, double hi) {
@@ -247,11 +247,14 @@ TEST(Enclosure, DirectionArcsHoldEveryDirectionAndSkipOnlyUnreachableEdges) {
           const double px = pick(qx.inf(), qx.sup()), py = pick(qy.inf(), qy.sup()), f = pick(0, 1);
           const detail::EdgeData& ed = edges[e];
           const double x = ed.ax + f * (ed.bx - ed.ax), y = ed.ay + f * (ed.by - ed.ay);
-          double off = std::atan2(y - py, x - px) - order.arc_from[e];
-          off -= 2 * std::numbers::pi * std::floor(off / (2 * std::numbers::pi));
+          // Diamond angle from the true angle: 4·(the share of the turn's diamond perimeter).
+          const double phi = std::atan2(y - py, x - px), c = std::cos(phi), sn = std::sin(phi);
+          const double along = sn >= 0 ? (c >= 0 ? sn / (c + sn) : 1 - c / (sn - c)) : (c < 0 ? 2 - sn / (-c - sn) : 3 + c / (c - sn));
+          double off = along - order.arc_from[e];
+          off -= 4 * std::floor(off / 4);
           // The sample point itself is rounded to doubles: a ulp of slack over its distance.
-          const double slack = 4e-16 * (std::abs(x) + std::abs(y) + 1) / std::max(std::hypot(x - px, y - py), 1e-300);
-          ASSERT_TRUE(off <= order.arc_width[e] + slack || off >= 2 * std::numbers::pi - slack)
+          const double slack = 1e-15 + 4e-16 * (std::abs(x) + std::abs(y) + 1) / std::max(std::hypot(x - px, y - py), 1e-300);
+          ASSERT_TRUE(off <= order.arc_width[e] + slack || off >= 4 - slack)
               << w.name() << " edge " << e << " direction outside its arc by " << off - order.arc_width[e];
         }
       }
