@@ -2,6 +2,7 @@
 // active loop meets (two and three readings of random poses, n = 128). One iteration asks every
 // stored answer once; items are suggestions.
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 
 #include <numbers>
 
@@ -10,6 +11,12 @@
 #include "fdml/localize/localizer.hpp"
 
 namespace {
+
+double process_cpu_ms() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return 1e3 * static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-3 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 
 struct Case {
   fdml::Result result;
@@ -45,10 +52,14 @@ void BM_Suggest(benchmark::State& state, const char* file) {
     return L.suggest_next(c.result, candidates, so);
   };
   ask(cases.front());  // the first suggestion on a map builds its candidates' heading tables
+  const double cpu0 = process_cpu_ms();
   for (auto _ : state)
     for (const Case& c : cases) benchmark::DoNotOptimize(ask(c));
-  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(cases.size()));
+  const double suggestions = static_cast<double>(state.iterations()) * static_cast<double>(cases.size());
+  state.SetItemsProcessed(static_cast<std::int64_t>(suggestions));
   state.counters["suggestions"] = static_cast<double>(cases.size());
+  // CPU time of all threads: steadier than wall time on a shared machine.
+  state.counters["cpu_ms_per_suggestion"] = (process_cpu_ms() - cpu0) / suggestions;
 }
 
 BENCHMARK_CAPTURE(BM_Suggest, lab_lidar, "lab_lidar.poly")->Unit(benchmark::kMillisecond)->UseRealTime();
