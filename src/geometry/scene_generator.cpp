@@ -51,17 +51,21 @@ enum class Fit { Valid, Invalid, Unknown };
 
 // What the discs alone settle about adding hole h, with a margin far above the rounding of these
 // doubles; Workspace::from_rings decides the rest. Dense holes would otherwise cost a full
-// validation of every ring per try.
-Fit fits(const Disc& h, const Workspace& outer, const std::vector<Disc>& placed, double scale) {
+// validation of every ring per try. `near` receives the placed holes whose discs come within the
+// margin of h's: the only ones that can cross or hold it.
+Fit fits(const Disc& h, const Workspace& outer, const std::vector<Disc>& placed, double scale,
+         std::vector<std::size_t>& near) {
   const double margin = 1e-9 * scale;
+  near.clear();
   if (outer.locate(h.c) != Location::Inside) return Fit::Invalid;  // the hole holds c
-  bool clear = distance_to_ring(h.c, outer.rings().front()) > h.outer + margin;
-  for (const Disc& d : placed) {
+  const bool clear_of_outer = distance_to_ring(h.c, outer.rings().front()) > h.outer + margin;
+  for (std::size_t j = 0; j < placed.size(); ++j) {
+    const Disc& d = placed[j];
     const double gap = std::hypot(h.c.x - d.c.x, h.c.y - d.c.y);
     if (gap < h.inner - margin || gap < d.inner - margin) return Fit::Invalid;  // one holds the other's centre
-    if (gap <= h.outer + d.outer + margin) clear = false;
+    if (gap <= h.outer + d.outer + margin) near.push_back(j);
   }
-  return clear ? Fit::Valid : Fit::Unknown;
+  return clear_of_outer && near.empty() ? Fit::Valid : Fit::Unknown;
 }
 
 }  // namespace
@@ -88,6 +92,7 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& opt) {
     try {
       Workspace outer = Workspace::from_rings(rings);
       std::vector<Disc> placed;
+      std::vector<std::size_t> near_holes;
       for (int tries = 0; static_cast<int>(placed.size()) < opt.holes && tries < 200 * (opt.holes + 1) && tries_left > 0;
            ++tries, --tries_left) {
         const BBox2 b = outer.bbox();
@@ -95,15 +100,13 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& opt) {
         const double r = opt.hole_radius * opt.mean_radius * rng.uniform(0.6, 1.4);
         Ring hole = star_polygon(rng, opt.hole_vertices, r, 0.3, c);
         const Disc d = disc_of(hole, c);
-        const Fit fit = fits(d, outer, placed, opt.mean_radius);
+        const Fit fit = fits(d, outer, placed, opt.mean_radius, near_holes);
         if (fit == Fit::Invalid) continue;
         if (fit == Fit::Unknown) {
           // Validity is a condition on each ring and each pair of rings: only the outer ring and
           // the holes whose discs meet this one's can object to it.
           std::vector<Ring> near{rings.front()};
-          for (std::size_t j = 0; j < placed.size(); ++j)
-            if (std::hypot(d.c.x - placed[j].c.x, d.c.y - placed[j].c.y) <= 1.01 * (d.outer + placed[j].outer))
-              near.push_back(rings[j + 1]);
+          for (const std::size_t j : near_holes) near.push_back(rings[j + 1]);
           near.push_back(hole);
           try {
             Workspace::from_rings(std::move(near));
