@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 namespace fdml::detail {
 namespace {
@@ -495,6 +496,8 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
   out.faces.resize(edges.size());
   out.arc_from.resize(edges.size());
   out.arc_width.resize(edges.size());
+  const double cx = 0.5 * (px.inf() + px.sup()), cy = 0.5 * (py.inf() + py.sup());
+  const double r = 0.5 * std::hypot(px.sup() - px.inf(), py.sup() - py.inf());  // every point of the box is this near c
   for (std::uint32_t e = 0; e < edges.size(); ++e) {
     const EdgeData& d = edges[e];
     const double gx = gap(px, Interval(std::min(d.ax, d.bx), std::max(d.ax, d.bx)));
@@ -504,13 +507,7 @@ void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, c
     out.order[e] = e;
     // bound_edge's back-face test over the box: over a smaller box the side is no larger.
     out.faces[e] = (d.nx * px + d.ny * py - d.c).sup() >= 0;
-  }
-  const double cx = 0.5 * (px.inf() + px.sup()), cy = 0.5 * (py.inf() + py.sup());
-  const double r = 0.5 * std::hypot(px.sup() - px.inf(), py.sup() - py.inf());  // every point of the box is this near c
-  for (std::uint32_t e = 0; e < edges.size(); ++e) {
-    const auto [from, width] = direction_arc(cx, cy, r, edges[e]);
-    out.arc_from[e] = from;
-    out.arc_width[e] = width;
+    std::tie(out.arc_from[e], out.arc_width[e]) = direction_arc(cx, cy, r, d);
   }
   // Only the nearest few are sorted: a scan mostly meets its certain hit among them.
   constexpr std::size_t kSorted = 48;
