@@ -132,7 +132,7 @@ endif()
 
 find_package(benchmark QUIET)
 if(benchmark_FOUND)
-  add_executable(fdml_benchmarks bench/bench_ray_shooter.cpp bench/bench_suggest.cpp)
+  add_executable(fdml_benchmarks bench/bench_ray_shooter.cpp bench/bench_suggest.cpp bench/bench_heading_table.cpp)
   target_link_libraries(fdml_benchmarks PRIVATE fdml::fdml benchmark::benchmark)
   target_compile_definitions(fdml_benchmarks PRIVATE FDML_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 endif()

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "cli/common.hpp"
+#include "cli/stats.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/scene_generator.hpp"
@@ -24,19 +25,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = std::numbers::pi;
-
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5));
-  return v[i];
-}
-
-double mean(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return v.empty() ? std::nan("") : s / v.size();
-}
 
 long peak_rss_kib() {
   std::ifstream f("/proc/self/status");
