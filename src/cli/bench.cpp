@@ -434,9 +434,11 @@ int run_bench(int, const std::vector<std::string>& args) {
   std::uint64_t seed = 1;
   bool quick = false, speed = false;
   std::string map = "lab";
-  app.add_option("--scenes", scenes, "comma-separated: square-room, lab, floor-plan, random, or map files");
-  app.add_option("--resolutions", resolutions, "comma-separated n values");
-  app.add_option("--trials", trials, "trials per cell");
+  // --active and --speed have defaults of their own for the options not given (given ones are
+  // taken as they are, also when equal to the Table I defaults).
+  const CLI::Option* scenes_given = app.add_option("--scenes", scenes, "comma-separated: square-room, lab, floor-plan, random, or map files");
+  const CLI::Option* resolutions_given = app.add_option("--resolutions", resolutions, "comma-separated n values");
+  const CLI::Option* trials_given = app.add_option("--trials", trials, "trials per cell")->check(CLI::Range(1, 1000000));
   app.add_option("--k", k, "readings per trial");
   app.add_option("--modes", modes, "certified,heuristic");
   app.add_option("--seed", seed, "seed of poses and random scenes");
@@ -445,7 +447,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_flag("--quick", quick, "a small grid (n = 50, 100; 3 trials) for CI");
   app.add_flag("--speed", speed, "query-time benchmark of the certified mode instead");
   app.add_option("--map", map, "--speed: the scene");
-  app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)");
+  const CLI::Option* poses_given =
+      app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)")->check(CLI::Range(1, 1000000));
   app.add_option("--dense", dense_n, "--speed: also time the dense classification at this n");
   bool active = false;
   int max_readings = 8;
@@ -470,9 +473,9 @@ int run_bench(int, const std::vector<std::string>& args) {
     write_plots(plots.empty() ? "." : plots, read_points(replot));
     return 0;
   }
+  const bool default_res = resolutions_given->count() == 0;
+  const bool default_trials = trials_given->count() == 0 && poses_given->count() == 0;
   if (active) {
-    const bool default_scenes = scenes == "square-room,lab,floor-plan,random";
-    const bool default_res = resolutions == "50,75,100,125,150,175,200";
     ActiveSetup setup;
     setup.localize.resolution = default_res ? 128 : std::stoi(resolutions);
     setup.localize.subdivision = subdivision;
@@ -482,13 +485,11 @@ int run_bench(int, const std::vector<std::string>& args) {
     else if (candidates != "default")
       throw InvalidMeasurement("bench --candidates: expected default or wide, found '" + candidates + "'");
     setup.candidates_name = candidates;
-    return run_active(default_scenes ? "floor-plan,lab,square-room,hall" : scenes, setup, trials == 100 ? 30 : trials, seed,
-                      oracle, csv);
+    return run_active(scenes_given->count() == 0 ? "floor-plan,lab,square-room,hall" : scenes, setup,
+                      default_trials ? 30 : trials, seed, oracle, csv);
   }
-  if (speed) {
-    const bool default_res = resolutions == "50,75,100,125,150,175,200";
-    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, trials == 100 ? 20 : trials, k, dense_n, polish, csv);
-  }
+  if (speed)
+    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish, csv);
   if (quick) {
     resolutions = "50,100";
     trials = 3;

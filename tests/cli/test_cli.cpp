@@ -332,6 +332,26 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
   EXPECT_NE(jn.value("message", "").find("no candidate"), std::string::npos);
 }
 
+// --active and --speed choose their own counts only when none is given: an explicit --trials or
+// --poses is taken as it is, also when it equals the Table I default of 100.
+TEST(Cli, BenchTakesTheTrialsAsGiven) {
+  auto header = [](const std::string& args) {
+    const CliRun r = run_cli("bench " + args);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return r.out.substr(0, r.out.find('\n'));
+  };
+  const std::string active = "--active --scenes square-room --resolutions 16 --max-readings 2";
+  EXPECT_NE(header(active + " --trials 100").find(" 100 trials per scene"), std::string::npos);
+  EXPECT_NE(header(active).find(" 30 trials per scene"), std::string::npos);
+  EXPECT_NE(header(active + " --trials 7").find(" 7 trials per scene"), std::string::npos);
+  const std::string speed = "--speed --map square-room --resolutions 16";
+  EXPECT_NE(header(speed + " --poses 100").find(" 100 poses"), std::string::npos);
+  EXPECT_NE(header(speed + " --trials 100").find(" 100 poses"), std::string::npos);
+  EXPECT_NE(header(speed).find(" 20 poses"), std::string::npos);
+  expect_one_line_error(run_cli("bench --active --trials 0"), "--trials");
+  expect_one_line_error(run_cli("bench --speed --poses -3"), "--poses");
+}
+
 // The closed loop of `fdml bench --active`: every policy keeps the truth at every step, and the
 // oracle's bound holds: no policy ends `unique` with 3 readings in more runs than the bound line
 // says some candidate could (all policies share the first two readings).
