@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -42,6 +43,23 @@ std::vector<std::string> split(const std::string& s) {
   std::stringstream in(s);
   for (std::string t; std::getline(in, t, ',');)
     if (!t.empty()) out.push_back(t);
+  return out;
+}
+
+// A whole field as a number, or an error naming where it came from.
+template <class T>
+T parse_number(const std::string& text, const std::string& where) {
+  T v{};
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (ec != std::errc() || end != text.data() + text.size())
+    throw InvalidMeasurement(where + ": expected a number, found '" + text + "'");
+  return v;
+}
+
+std::vector<int> parse_resolutions(const std::string& list) {
+  std::vector<int> out;
+  for (const std::string& n : split(list)) out.push_back(parse_number<int>(n, "bench --resolutions"));
+  if (out.empty()) throw InvalidMeasurement("bench --resolutions: no value in '" + list + "'");
   return out;
 }
 
@@ -207,16 +225,19 @@ std::vector<Point> read_points(const std::string& csv) {
   std::string line;
   std::getline(in, line);  // header
   std::vector<Point> out;
-  while (std::getline(in, line)) {
+  for (int number = 2; std::getline(in, line); ++number) {
+    const std::string where = csv + ":" + std::to_string(number);
     const std::vector<std::string> f = split(line);
-    if (f.size() < 14) throw IoError(csv + ": expected 14 columns in '" + line + "'");
-    out.push_back({f[0], f[1], std::stoi(f[2]), std::stod(f[6]), std::stod(f[10]), std::stod(f[4]), std::stod(f[5])});
+    if (f.size() < 14) throw IoError(where + ": expected 14 columns in '" + line + "'");
+    auto real = [&](int i) { return parse_number<double>(f[i], where); };
+    out.push_back({f[0], f[1], parse_number<int>(f[2], where), real(6), real(10), real(4), real(5)});
   }
   return out;
 }
 
 int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n, int polish,
               const std::string& csv) {
+  const std::vector<int> ns = parse_resolutions(resolutions);
   Workspace w = load_workspace(map);
   std::vector<MeasurementSet> sets;
   for (int s = 0; s < poses; ++s)
@@ -232,8 +253,7 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
     out.open(csv);
     out << "scene,n,median_ms,p90_ms,max_ms,median_boxes,median_voxels,truth_rate,peak_rss_mib\n";
   }
-  for (const std::string& ns : split(resolutions)) {
-    const int n = std::stoi(ns);
+  for (const int n : ns) {
     std::vector<double> t, boxes, voxels;
     int truth_in = 0;
     LocalizeOptions o;
@@ -477,7 +497,9 @@ int run_bench(int, const std::vector<std::string>& args) {
   const bool default_trials = trials_given->count() == 0 && poses_given->count() == 0;
   if (active) {
     ActiveSetup setup;
-    setup.localize.resolution = default_res ? 128 : std::stoi(resolutions);
+    if (!default_res && parse_resolutions(resolutions).size() != 1)
+      throw InvalidMeasurement("bench --active --resolutions: one n, found '" + resolutions + "'");
+    setup.localize.resolution = default_res ? 128 : parse_resolutions(resolutions).front();
     setup.localize.subdivision = subdivision;
     setup.localize.polish = polish;
     setup.max_readings = max_readings;
@@ -494,15 +516,15 @@ int run_bench(int, const std::vector<std::string>& args) {
     resolutions = "50,100";
     trials = 3;
   }
-  const std::vector<std::string> scene_list = split(scenes), mode_list = split(modes), res_list = split(resolutions);
+  const std::vector<std::string> scene_list = split(scenes), mode_list = split(modes);
+  const std::vector<int> res_list = parse_resolutions(resolutions);
   std::vector<Cell> cells;
   Progress progress(static_cast<long>(scene_list.size()) * res_list.size() * mode_list.size() * trials);
   for (const std::string& scene : scene_list) {
     const bool random = scene == "random";
     std::unique_ptr<Localizer> fixed;
     if (!random) fixed = std::make_unique<Localizer>(load_workspace(scene));
-    for (const std::string& rs : res_list) {
-      const int n = std::stoi(rs);
+    for (const int n : res_list) {
       for (const std::string& mode : mode_list) {
         Cell c;
         c.scene = scene;
@@ -538,7 +560,7 @@ int run_bench(int, const std::vector<std::string>& args) {
             c.w_success += best < 2 * ub(n);
             c.l_success += lerr < 2 * ub(n);
           }
-          progress.step(scene + " n=" + rs + " " + mode);
+          progress.step(scene + " n=" + std::to_string(n) + " " + mode);
         }
         c.peak_kib = peak_rss_kib();
         cells.push_back(std::move(c));

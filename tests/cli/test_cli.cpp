@@ -334,7 +334,7 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
 
 // --active and --speed choose their own counts only when none is given: an explicit --trials or
 // --poses is taken as it is, also when it equals the Table I default of 100.
-TEST(Cli, BenchTakesTheTrialsAsGiven) {
+TEST(Cli, BenchTakesItsCountsAndResolutionsAsGiven) {
   auto header = [](const std::string& args) {
     const CliRun r = run_cli("bench " + args);
     EXPECT_EQ(r.code, 0) << r.err;
@@ -350,6 +350,15 @@ TEST(Cli, BenchTakesTheTrialsAsGiven) {
   EXPECT_NE(header(speed).find(" 20 poses"), std::string::npos);
   expect_one_line_error(run_cli("bench --active --trials 0"), "--trials");
   expect_one_line_error(run_cli("bench --speed --poses -3"), "--poses");
+  // Lists of n are read whole, before anything runs; --active takes one n.
+  const CliRun bad_n = run_cli("bench --speed --map square-room --resolutions 16,abc");
+  expect_one_line_error(bad_n, "bench --resolutions: expected a number, found 'abc'");
+  EXPECT_EQ(bad_n.out, "");
+  expect_one_line_error(run_cli("bench --resolutions 50,1e2 --scenes square-room"), "found '1e2'");
+  expect_one_line_error(run_cli("bench --active --resolutions 64,128"), "one n, found '64,128'");
+  expect_one_line_error(run_cli("bench --resolutions ,"), "no value");
+  const std::string csv = write_temp("bad_points.csv", "header\nsquare-room,certified,50,3,x,1,1,1,1,0,1,1,1,1\n");
+  expect_one_line_error(run_cli("bench --replot " + csv + " --plots " + csv + ".d"), csv + ":2: expected a number, found 'x'");
 }
 
 // The closed loop of `fdml bench --active`: every policy keeps the truth at every step, and the
