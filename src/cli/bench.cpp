@@ -473,7 +473,7 @@ int run_bench(int, const std::vector<std::string>& args) {
   bool active = false;
   int max_readings = 8;
   app.add_flag("--active", active, "closed-loop active localization vs the fixed pi/4 schedule");
-  app.add_option("--max-readings", max_readings, "--active: give up after this many readings");
+  app.add_option("--max-readings", max_readings, "--active: give up after this many readings")->check(CLI::Range(2, 32));
   bool oracle = false;
   int subdivision = 1, polish = LocalizeOptions{}.polish;
   app.add_option("--subdivide", subdivision, "--active: localize with sub-voxels (LocalizeOptions::subdivision)");

@@ -356,6 +356,7 @@ TEST(Cli, BenchTakesItsCountsAndResolutionsAsGiven) {
   EXPECT_EQ(bad_n.out, "");
   expect_one_line_error(run_cli("bench --resolutions 50,1e2 --scenes square-room"), "found '1e2'");
   expect_one_line_error(run_cli("bench --active --resolutions 64,128"), "one n, found '64,128'");
+  expect_one_line_error(run_cli("bench --active --max-readings 1"), "--max-readings");
   expect_one_line_error(run_cli("bench --resolutions ,"), "no value");
   const std::string csv = write_temp("bad_points.csv", "header\nsquare-room,certified,50,3,x,1,1,1,1,0,1,1,1,1\n");
   expect_one_line_error(run_cli("bench --replot " + csv + " --plots " + csv + ".d"), csv + ":2: expected a number, found 'x'");
