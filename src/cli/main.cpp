@@ -321,7 +321,7 @@ int main(int argc, char** argv) {
   sug->add_option("--measurements", sug_meas, "measurement JSON (the readings so far)")->required();
   sug->add_option("--resolution", sug_n, "grid cells per axis");
   auto* cands_opt = sug->add_option("--candidates", sug_cands, "motions 'dx,dy,dtheta;dx,dy,dtheta;...' (default: turns by k*pi/12, moves of +-0.1, +-0.25 m)");
-  sug->add_option("--top", sug_top, "how many ranked motions to print");
+  sug->add_option("--top", sug_top, "how many ranked motions to print")->check(CLI::Range(1, 1000000));
   sug->add_option("--subdivide", sug_sub, "localize with sub-voxels, as fdml localize --subdivide");
   sug->add_option("--polish", sug_polish, "as fdml localize --polish");
   sug->add_option("--max-hypotheses", sug_hyp, "voxel centres shared by the components as hypotheses of the truth");

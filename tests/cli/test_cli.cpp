@@ -310,6 +310,7 @@ TEST(Cli, SuggestRanksMotionsAsJson) {
     last = s["expected_components"];
     EXPECT_EQ(s["predicted"].size(), j["considered"].size());
   }
+  expect_one_line_error(run_cli("suggest --map lab_lidar --measurements " + mf + " --top 0"), "--top");
   EXPECT_TRUE(j["separable"].get<bool>());
   const CliRun two = run_cli("suggest --map lab_lidar --measurements " + mf + " --candidates '0,0,0.5;0.1,0,1.0'");
   ASSERT_EQ(two.code, 0) << two.err;
