@@ -359,6 +359,9 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
       o.motion_tolerance_theta < 0)
     throw InvalidMeasurement("motion tolerance: must be finite and ≥ 0");
   if (o.max_outliers < 0) throw InvalidMeasurement("max_outliers: must be ≥ 0");
+  // Infinity is allowed: no limit.
+  if (!(o.time_budget_ms > 0)) throw InvalidMeasurement("time budget: must be > 0 ms");
+  if (!(o.memory_budget_mib > 0)) throw InvalidMeasurement("memory budget: must be > 0 MiB");
   for (std::size_t i = 0; i < rs.size(); ++i) {
     const Measurement& m = rs[i];
     const std::string where = "measurements[" + std::to_string(i) + "]";
@@ -441,7 +444,9 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   res.resolution = n;
   res.readings = static_cast<int>(rs.size());
   const auto gd = impl_->grid_for(n);
-  const auto deadline = t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000));
+  // Budgets beyond a century are no limit (and would overflow the clock's count).
+  const auto deadline = o.time_budget_ms < 3e12 ? t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000))
+                                                : Clock::time_point::max();
   bool over_budget = false;
   std::string why;
   if (o.mode == Mode::Heuristic) {

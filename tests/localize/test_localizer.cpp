@@ -134,6 +134,21 @@ TEST_F(LabTest, BadQueriesAreRejected) {
   o.resolution = 64;
   o.mode = Mode::Heuristic;
   EXPECT_THROW(L.localize(ms, o), InvalidMeasurement);
+  o.mode = Mode::Certified;
+  o.subdivision = 1;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const double t : {0.0, -5.0, nan}) {
+    o.time_budget_ms = t;
+    EXPECT_THROW(L.localize(ms, o), InvalidMeasurement) << t;
+  }
+  o.time_budget_ms = INFINITY;  // no limit, also where the clock's count would overflow
+  EXPECT_NE(L.localize(ms, o).status, Status::BudgetExceeded);
+  o.time_budget_ms = 1e300;
+  EXPECT_NE(L.localize(ms, o).status, Status::BudgetExceeded);
+  for (const double m : {0.0, -1.0, nan}) {
+    o.memory_budget_mib = m;
+    EXPECT_THROW(L.localize(ms, o), InvalidMeasurement) << m;
+  }
 }
 
 TEST_F(LabTest, RelativeToleranceIsCertified) {
