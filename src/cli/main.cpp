@@ -109,6 +109,7 @@ MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, 
 MeasurementSet simulate_readings(const Workspace& w, const Pose<double>& truth, int k, double step, double noise,
                                  double tolerance, std::uint64_t noise_seed) {
   if (k < 1 || k > 32) throw InvalidMeasurement("k: must be in [1, 32]");
+  if (!std::isfinite(step)) throw InvalidMeasurement("step: must be finite");
   std::vector<Motion<double>> motions;
   for (int i = 0; i < k; ++i) motions.push_back({0, 0, wrap_angle(i * step)});
   return simulate_readings(w, truth, motions, noise, tolerance, noise_seed);

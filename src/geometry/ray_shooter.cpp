@@ -178,6 +178,8 @@ RayHit RayShooter::shoot(Point2 origin, double theta) const {
 RayHit RayShooter::shoot(Point2 o, Point2 u) const {
   const Impl& m = *impl_;
   FDML_ASSERT(u.x != 0 || u.y != 0);
+  // A NaN direction would step through no cell and never leave the traversal.
+  FDML_ASSERT(std::isfinite(o.x) && std::isfinite(o.y) && std::isfinite(u.x) && std::isfinite(u.y));
   // Clip the ray to the grid box (slab method).
   double t0 = 0, t1 = std::numeric_limits<double>::infinity();
   const double lo[2] = {m.box.xmin, m.box.ymin}, hi[2] = {m.box.xmax, m.box.ymax};
@@ -278,6 +280,7 @@ RayHit RayShooter::shoot(Point2 o, Point2 u) const {
 }
 
 RayHit RayShooter::shoot_exact_brute_force(Point2 o, Point2 u) const {
+  FDML_ASSERT(std::isfinite(o.x) && std::isfinite(o.y) && std::isfinite(u.x) && std::isfinite(u.y));
   std::vector<Candidate> all;
   for (int e = 0; e < static_cast<int>(impl_->edges.size()); ++e) all.push_back({e, 0, 0});
   return impl_->exact_among(o, u, all.data(), all.size());

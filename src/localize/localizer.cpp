@@ -410,7 +410,8 @@ const MapInterval& Localizer::map() const { return impl_->map; }
 
 double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {
   const Pose<double> s = compose(q, g);
-  if (impl_->w.locate({s.x, s.y}) == Location::Outside) return std::numeric_limits<double>::quiet_NaN();
+  if (!std::isfinite(s.x) || !std::isfinite(s.y) || !std::isfinite(s.theta) || impl_->w.locate({s.x, s.y}) == Location::Outside)
+    return std::numeric_limits<double>::quiet_NaN();
   return impl_->reading_of(q, g);
 }
 

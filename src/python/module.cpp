@@ -158,6 +158,8 @@ PYBIND11_MODULE(fdml, m) {
       })
       .def("contains", [](const fdml::Workspace& w, double x, double y) { return w.locate({x, y}) != fdml::Location::Outside; })
       .def("h", [](const fdml::Workspace& w, double x, double y, double theta) {
+        if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(theta))
+          throw py::value_error("h: x, y and theta must be finite");
         return fdml::RayShooter(w).h(x, y, theta);
       }, "Ray length h(x, y, theta) (builds a ray-shooting index per call; use Localizer.predict for many)");
 
@@ -272,7 +274,7 @@ PYBIND11_MODULE(fdml, m) {
       .def("predict", [](const fdml::Localizer& L, double x, double y, double theta, double dx, double dy, double dtheta) {
         return L.predicted_reading({x, y, theta}, {dx, dy, dtheta});
       }, py::arg("x"), py::arg("y"), py::arg("theta"), py::arg("dx") = 0.0, py::arg("dy") = 0.0, py::arg("dtheta") = 0.0,
-      "h((x, y, theta) ⊕ (dx, dy, dtheta)); NaN outside the workspace");
+      "h((x, y, theta) ⊕ (dx, dy, dtheta)); NaN outside the workspace or for a pose that is not finite");
 
   m.def("localize", [](const fdml::Workspace& w, const py::object& measurements, int resolution, const std::string& mode,
                        double tolerance) {

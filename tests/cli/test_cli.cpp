@@ -212,6 +212,8 @@ TEST(Cli, SimulateAfterMotions) {
   for (int i = 0; i < 33; ++i) many += "0,0," + std::to_string(0.1 * i) + ";";
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --motions '" + many + "'"), "1 to 32 readings, found 33");
   expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --k 33"), "k: must be in [1, 32]");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --step nan"), "step: must be finite");
+  expect_one_line_error(run_cli("simulate --map square-room --pose 0.5,1,0 --step inf"), "step: must be finite");
 }
 
 TEST(Cli, Demo) {

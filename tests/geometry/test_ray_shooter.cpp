@@ -4,8 +4,10 @@
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <numbers>
 
+#include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "test_support.hpp"
 
@@ -135,6 +137,19 @@ TEST(RayShooter, KnownDistancesInASquare) {
   EXPECT_EQ(s.shoot({0, 1}, Point2{1, 0}).distance, 0);  // origin on the boundary
   EXPECT_FALSE(s.shoot({3, 3}, Point2{1, 0}).hit);       // outside, pointing away
   EXPECT_DOUBLE_EQ(s.shoot({3, 1}, Point2{-1, 0}).distance, 1);  // outside: first boundary point
+}
+
+// A NaN direction steps through no cell: it must be refused, not traversed forever.
+TEST(RayShooter, RefusesRaysThatAreNotFinite) {
+  const Workspace w = parse_poly("0 0\n2 0\n2 2\n0 2\n", "sq.poly");
+  const RayShooter s(w);
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(s.h(0.5, 1, nan), InternalError);
+  EXPECT_THROW(s.h(0.5, 1, inf), InternalError);
+  EXPECT_THROW(s.h(nan, 1, 0), InternalError);
+  EXPECT_THROW(s.shoot({0.5, 1}, Point2{nan, nan}), InternalError);
+  EXPECT_THROW(s.shoot({0.5, inf}, Point2{1, 0}), InternalError);
+  EXPECT_THROW(s.shoot_exact_brute_force({0.5, 1}, Point2{nan, 0}), InternalError);
 }
 
 }  // namespace

@@ -149,3 +149,13 @@ def test_suggest_ranks_motions_that_tell_the_components_apart():
     other = fdml.Localizer(fdml.Workspace.load(os.path.join(DATA, "square_room_2m.poly")))
     with pytest.raises(fdml.InvalidMeasurement, match="another map"):
         other.suggest(r, ms)
+
+
+def test_rays_that_are_not_finite_are_refused_not_traced():
+    ws = fdml.Workspace.load(os.path.join(DATA, "square_room_2m.poly"))
+    loc = fdml.Localizer(ws)
+    assert loc.predict(0.5, 1.0, 0.0) == pytest.approx(1.5)
+    for pose in [(math.nan, 1.0, 0.0), (0.5, 1.0, math.nan), (0.5, 1.0, math.inf)]:
+        assert math.isnan(loc.predict(*pose))
+        with pytest.raises(ValueError, match="finite"):
+            ws.h(*pose)

@@ -30,8 +30,8 @@ class RayShooter {
   RayShooter(RayShooter&&) noexcept;
   RayShooter& operator=(RayShooter&&) noexcept;
 
-  /// Shoots from `origin` along the double vector `dir` (need not be unit). \pre dir ≠ 0
-  /// (FDML_ASSERT). Typically O(cells crossed up to the hit); exact rational arithmetic on near-ties.
+  /// Shoots from `origin` along the double vector `dir` (need not be unit). \pre dir ≠ 0, and
+  /// origin and dir finite (FDML_ASSERT). Typically O(cells crossed up to the hit); exact rational arithmetic on near-ties.
   RayHit shoot(Point2 origin, Point2 dir) const;
   /// Shoots along (cos theta, sin theta) as computed in double.
   RayHit shoot(Point2 origin, double theta) const;

@@ -204,7 +204,7 @@ class Localizer {
   /// Certified mode: proofs/04-completeness.md (C) and proofs/06-proximity.md (P).
   Result localize(const std::vector<Measurement>& readings, const LocalizeOptions& options) const;
 
-  /// h(q ⊕ g) by exact ray shooting; NaN if the sensor position is outside W. O(V) for the
+  /// h(q ⊕ g) by exact ray shooting; NaN if the sensor pose is outside W or not finite. O(V) for the
   /// point location plus one ray.
   double predicted_reading(const Pose<double>& q, const Motion<double>& g) const;
   /// L(q) = Σ (d_i − h(q ⊕ g_i))² (no-return readings add max(0, max_range − h)²). One ray per
