@@ -79,8 +79,9 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& opt) {
                            std::to_string(opt.holes));
   if (opt.hole_vertices < 3 || opt.hole_vertices > kMaxSceneVertices)
     throw InvalidWorkspace("generate_scene: hole vertices must be in [3, " + std::to_string(kMaxSceneVertices) + "]");
-  if (!(opt.mean_radius > 0) || !(opt.mean_radius < 1e100))
-    throw InvalidWorkspace("generate_scene: the radius must be finite and > 0");
+  // Areas of polygons far below 1e-100 underflow, and every one would be refused as degenerate.
+  if (!(opt.mean_radius >= 1e-100 && opt.mean_radius <= 1e100))
+    throw InvalidWorkspace("generate_scene: the radius must be in [1e-100, 1e100]");
   if (!(opt.roughness >= 0 && opt.roughness < 1) || !(opt.hole_radius > 0 && opt.hole_radius < 1))
     throw InvalidWorkspace("generate_scene: roughness must be in [0, 1) and the hole radius in (0, 1)");
   Rng rng(seed);
@@ -125,6 +126,8 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& opt) {
       continue;
     }
   }
+  if (opt.holes == 0)
+    throw InvalidWorkspace("generate_scene: no valid polygon found for seed " + std::to_string(seed) + " in 100 attempts");
   throw InvalidWorkspace("generate_scene: no valid scene found for seed " + std::to_string(seed) + " (" +
                          std::to_string(opt.holes) + " holes of radius " + std::to_string(opt.hole_radius) +
                          " may not fit)");

@@ -163,10 +163,19 @@ TEST(SceneGenerator, ManyHolesAreValidAndImpossibleRequestsFail) {
     bad.*field = value;
     EXPECT_THROW(generate_scene(1, bad), InvalidWorkspace) << value;
   }
-  for (const double radius : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+  for (const double radius : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity(), 1e-101, 1e101}) {
     SceneOptions bad;
     bad.mean_radius = radius;
     EXPECT_THROW(generate_scene(1, bad), InvalidWorkspace) << radius;
+  }
+  // The extremes of the allowed radii still give valid scenes, holes included.
+  for (const double radius : {1e-100, 1e100}) {
+    SceneOptions tiny_or_huge;
+    tiny_or_huge.mean_radius = radius;
+    tiny_or_huge.holes = 2;
+    const Workspace s = generate_scene(3, tiny_or_huge);
+    EXPECT_EQ(s.rings().size(), 3u) << radius;
+    EXPECT_NEAR(s.bbox().width() / radius, 2.0, 1.0) << radius;
   }
 }
 
