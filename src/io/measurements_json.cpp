@@ -54,6 +54,9 @@ MeasurementSet parse_measurements(const std::string& text, const std::string& na
     const json& g = m["motion"];
     if (!g.is_array() || g.size() != 3) throw InvalidMeasurement(w + ".motion: expected [dx, dy, dtheta]");
     r.motion = {number(g[0], w + ".motion[0]"), number(g[1], w + ".motion[1]"), number(g[2], w + ".motion[2]")};
+    if (std::abs(r.motion.dx) > kMaxMotionStep || std::abs(r.motion.dy) > kMaxMotionStep)
+      throw InvalidMeasurement(w + ".motion: a move above 1e150 (squared distances would overflow)");
+    if (std::abs(r.motion.dtheta) > kMaxMotionTurn) throw InvalidMeasurement(w + ".motion: a turn above 1e6 rad");
     if (!m.contains("distance")) throw InvalidMeasurement(w + ": missing field 'distance'");
     if (m.contains("max_range")) {
       r.max_range = number(m["max_range"], w + ".max_range");

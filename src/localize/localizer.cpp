@@ -367,6 +367,9 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
     const std::string where = "measurements[" + std::to_string(i) + "]";
     if (bad(m.motion.dx) || bad(m.motion.dy) || bad(m.motion.dtheta))
       throw InvalidMeasurement(where + ".motion: non-finite value");
+    if (std::abs(m.motion.dx) > kMaxMotionStep || std::abs(m.motion.dy) > kMaxMotionStep)
+      throw InvalidMeasurement(where + ".motion: a move above 1e150");
+    if (std::abs(m.motion.dtheta) > kMaxMotionTurn) throw InvalidMeasurement(where + ".motion: a turn above 1e6 rad");
     if (!std::isnan(m.tolerance) && (bad(m.tolerance) || m.tolerance < 0))
       throw InvalidMeasurement(where + ".tolerance: must be finite and ≥ 0");
     if (!(m.max_range > 0)) throw InvalidMeasurement(where + ".max_range: must be > 0");
@@ -693,6 +696,8 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     const Motion<double>& g = candidates[i];
     if (!std::isfinite(g.dx) || !std::isfinite(g.dy) || !std::isfinite(g.dtheta))
       throw InvalidMeasurement("suggest: candidates[" + std::to_string(i) + "] has a non-finite value");
+    if (std::abs(g.dx) > kMaxMotionStep || std::abs(g.dy) > kMaxMotionStep || std::abs(g.dtheta) > kMaxMotionTurn)
+      throw InvalidMeasurement("suggest: candidates[" + std::to_string(i) + "] moves above 1e150 or turns above 1e6 rad");
   }
   SuggestResult out;
   // The heaviest components, each with its estimate and a spread of voxel centres.

@@ -42,6 +42,26 @@ TEST(Hostile, ExtremeCoordinates) {
   EXPECT_GT(far.area(), 0);
   EXPECT_EQ(error_of<InvalidMeasurement>([] { parse_measurements(R"({"measurements": [{"motion": [0,0,0], "distance": 1e200}]})", "m.json"); }),
             "m.json: measurements[0].distance: above 1e150 (squared distances would overflow)");
+  // Motions: a move whose square overflows tripped a CGAL assertion, a turn of 1e18 rad a failed
+  // heading-table check; both are refused with the file's name, and by the localizer itself.
+  EXPECT_EQ(error_of<InvalidMeasurement>([] { parse_measurements(R"({"measurements": [{"motion": [1e200,0,0], "distance": 1}]})", "m.json"); }),
+            "m.json: measurements[0].motion: a move above 1e150 (squared distances would overflow)");
+  EXPECT_EQ(error_of<InvalidMeasurement>([] { parse_measurements(R"({"measurements": [{"motion": [0,-1e151,0], "distance": 1}]})", "m.json"); }),
+            "m.json: measurements[0].motion: a move above 1e150 (squared distances would overflow)");
+  EXPECT_EQ(error_of<InvalidMeasurement>([] { parse_measurements(R"({"measurements": [{"motion": [0,0,1e18], "distance": 1}]})", "m.json"); }),
+            "m.json: measurements[0].motion: a turn above 1e6 rad");
+  const Localizer L(parse_poly("0 0\n2 0\n2 2\n0 2\n", "sq.poly"));
+  LocalizeOptions o;
+  o.resolution = 16;
+  Measurement far_move = reading(0, 1), big_turn = reading(-2e6, 1);
+  far_move.motion.dx = 1e200;
+  EXPECT_EQ(error_of<InvalidMeasurement>([&] { L.localize({reading(0, 1), far_move}, o); }), "measurements[1].motion: a move above 1e150");
+  EXPECT_EQ(error_of<InvalidMeasurement>([&] { L.localize({big_turn}, o); }), "measurements[0].motion: a turn above 1e6 rad");
+  // Large turns that are allowed still localize, wrapped or not the same.
+  const Result a = L.localize({reading(0, 1), reading(1, 1.2)}, o);
+  const Result b = L.localize({reading(0, 1), reading(1 + 2 * std::numbers::pi * 1000, 1.2)}, o);
+  EXPECT_GT(a.cloud.size(), 0u);
+  EXPECT_EQ(a.components, b.components);
 }
 
 TEST(Hostile, DegenerateRings) {

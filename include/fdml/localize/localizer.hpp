@@ -16,6 +16,11 @@
 
 namespace fdml {
 
+/// Bounds on a motion's parts that the localizer accepts: |dx|, |dy| ≤ 1e150 (their squares stay
+/// finite) and |dθ| ≤ 1e6 rad (a turn's double still resolves the finest heading cell).
+inline constexpr double kMaxMotionStep = 1e150;
+inline constexpr double kMaxMotionTurn = 1e6;
+
 /// One reading: the sensor at q ⊕ motion measured `distance` along its heading.
 struct Measurement {
   Motion<double> motion;
