@@ -497,9 +497,9 @@ int run_bench(int, const std::vector<std::string>& args) {
   const bool default_trials = trials_given->count() == 0 && poses_given->count() == 0;
   if (active) {
     ActiveSetup setup;
-    if (!default_res && parse_resolutions(resolutions).size() != 1)
-      throw InvalidMeasurement("bench --active --resolutions: one n, found '" + resolutions + "'");
-    setup.localize.resolution = default_res ? 128 : parse_resolutions(resolutions).front();
+    const std::vector<int> ns = default_res ? std::vector<int>{128} : parse_resolutions(resolutions);
+    if (ns.size() != 1) throw InvalidMeasurement("bench --active --resolutions: one n, found '" + resolutions + "'");
+    setup.localize.resolution = ns.front();
     setup.localize.subdivision = subdivision;
     setup.localize.polish = polish;
     setup.max_readings = max_readings;
