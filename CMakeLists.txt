@@ -27,6 +27,12 @@ find_library(GMP_LIBRARY gmp REQUIRED)
 find_library(GMPXX_LIBRARY gmpxx REQUIRED)
 find_path(MPFI_INCLUDE_DIR mpfi.h REQUIRED)
 
+# The certified arithmetic sets x86-64 SSE rounding control (MXCSR) and relies on CGAL's
+# Interval_nt barriers for it (proofs/01 F3); no other target has been checked.
+if(NOT CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  message(FATAL_ERROR "fdml's certified arithmetic is written and tested for x86-64 (SSE rounding control) only; "
+                      "CMAKE_SYSTEM_PROCESSOR is '${CMAKE_SYSTEM_PROCESSOR}'")
+endif()
 # The interval code needs the compiler to respect the dynamic rounding mode.
 set(FDML_STRICT_FP_FLAGS -frounding-math -fno-fast-math -ffp-contract=off)
 

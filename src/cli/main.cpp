@@ -373,7 +373,7 @@ int main(int argc, char** argv) {
       Localizer L(std::move(w));
       Result r = L.localize(set.measurements, o);
       if (no_timings) r.timing = Timing{};
-      if (!cloud_file.empty()) write_text_file(cloud_file, cloud_to_text(r.cloud, box));
+      if (!cloud_file.empty()) write_text_file(cloud_file, cloud_to_text(r.cloud, box, r.status));
       if (as_json) std::cout << result_to_json(r, set.truth, -1, !no_timings) << "\n";
       else print_result(r, set.truth, box);
       return 0;

@@ -65,7 +65,13 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
     if (excluded & (1u << i)) continue;
     const MeasurementSpec& ms = p.measurements[i];
     const Fan fan = make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol);
-    if (!may_meet(p, *p.mask, fan.px, fan.py)) return false;  // the sensor would be inside a wall
+    if (!may_meet(p, *p.mask, fan.px, fan.py)) {
+      // The sensor would be inside a wall: this reading (its distance or its motion) is an
+      // outlier of every pose of the box.
+      excluded |= 1u << i;
+      if (++n_excluded > p.max_outliers) return false;
+      continue;
+    }
     const EdgeList outer{p.edges, in[i] ? in[i]->data() : all,
                          in[i] ? in[i]->size() : p.edges->size(), &out[i]};
     if (edge_tests) *edge_tests += outer.n_in;

@@ -39,4 +39,10 @@ class RoundingGuard {
 /// upward and subnormals survive. \throws InternalError if not. Proof: proofs/01-floating-point.md (F3).
 void rounding_self_test();
 
+/// From its first call on, every thread that joins oneTBB's arena runs rounding_self_test() as it
+/// joins (a scheduler observer: a parallel_for of a few tasks need not reach each worker); this
+/// call runs it on the calling thread and \throws InternalError if any thread so far failed it.
+/// Proof: proofs/01-floating-point.md (F3).
+void check_rounding_on_every_thread();
+
 }  // namespace fdml

@@ -1,4 +1,8 @@
+#include <tbb/task_scheduler_observer.h>
+
+#include <atomic>
 #include <cfloat>
+#include <string>
 
 #include "fdml/error.hpp"
 #include "interval/interval.hpp"
@@ -18,6 +22,35 @@ void rounding_self_test() {
     throw InternalError(
         "rounding self-test failed: upward rounding or subnormal arithmetic is not honoured on this "
         "thread (was the library built with -ffast-math, or FTZ/DAZ forced?)");
+}
+
+namespace {
+
+class RoundingObserver : public tbb::task_scheduler_observer {
+ public:
+  RoundingObserver() { observe(true); }
+  ~RoundingObserver() override { observe(false); }
+  void on_scheduler_entry(bool) override {
+    try {
+      rounding_self_test();
+    } catch (const InternalError&) {
+      failures_.fetch_add(1, std::memory_order_relaxed);
+    }
+  }
+  int failures() const { return failures_.load(std::memory_order_relaxed); }
+
+ private:
+  std::atomic<int> failures_{0};
+};
+
+}  // namespace
+
+void check_rounding_on_every_thread() {
+  static RoundingObserver observer;
+  rounding_self_test();
+  if (const int n = observer.failures(); n > 0)
+    throw InternalError("rounding self-test failed on " + std::to_string(n) +
+                        " worker thread(s): upward rounding or subnormal arithmetic is not honoured there");
 }
 
 }  // namespace fdml

@@ -45,9 +45,12 @@ std::string result_to_json(const Result& r, const std::optional<Pose<double>>& t
   return j.dump(indent);
 }
 
-std::string cloud_to_text(const VoxelCloud& cloud, const BBox2& box) {
+std::string cloud_to_text(const VoxelCloud& cloud, const BBox2& box, Status status) {
   std::string out;
   out += "# fdml voxel cloud\n";
+  out += std::string("# status ") + to_string(status) + "\n";
+  if (status == Status::BudgetExceeded)
+    out += "# partial: the budget ran out before refinement ended; these voxels certify nothing\n";
   out += "# resolution " + std::to_string(cloud.n()) + "\n";
   out += "# voxels " + std::to_string(cloud.size()) + "\n";
   out += "# xmin xmax ymin ymax thetamin thetamax\n";

@@ -77,6 +77,16 @@ std::string format_ms(double ms) {
   return buf;
 }
 
+// The readings h may produce for `m`: [d − ε, d + ε] with ε = ε_abs + ε_rel·d, or (max_range − ε, ∞)
+// for no return; ε and both ends rounded outward (proofs/04 C step 3).
+detail::Reading reading_interval(const Measurement& m, const LocalizeOptions& o) {
+  RoundingGuard guard;
+  const double abs_tol = std::isnan(m.tolerance) ? o.tolerance : m.tolerance;
+  if (m.no_return()) return {(Interval(m.max_range) - abs_tol).inf(), std::numeric_limits<double>::infinity()};
+  const double eps = (Interval(abs_tol) + Interval(o.relative_tolerance) * m.distance).sup();
+  return {(Interval(m.distance) - eps).inf(), (Interval(m.distance) + eps).sup()};
+}
+
 struct GridData {
   Grid grid;
   CellMask mask;  // may meet W⁺
@@ -325,17 +335,7 @@ struct Localizer::Impl {
     p.measurements.resize(rs.size());
     detail::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
       const Measurement& m = rs[i];
-      const double eps = (std::isnan(m.tolerance) ? o.tolerance : m.tolerance) +
-                         (m.no_return() ? 0.0 : o.relative_tolerance * m.distance);
-      detail::Reading r = m.no_return() ? detail::Reading{m.max_range - eps, std::numeric_limits<double>::infinity()}
-                                        : detail::Reading{m.distance - eps, m.distance + eps};
-      // The reading interval itself is rounded outward.
-      {
-        RoundingGuard guard;
-        if (!m.no_return()) r.hi = (Interval(m.distance) + eps).sup();
-        r.lo = (Interval(m.no_return() ? m.max_range : m.distance) - eps).inf();
-      }
-      p.measurements[i] = {*table_for(o.resolution, m.motion, o.motion_tolerance_theta), r};
+      p.measurements[i] = {*table_for(o.resolution, m.motion, o.motion_tolerance_theta), reading_interval(m, o)};
     });
     return p;
   }
@@ -400,9 +400,7 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
 Localizer::Localizer(Workspace w) : Localizer(MapInterval(std::move(w))) {}
 
 Localizer::Localizer(MapInterval map) : impl_(std::make_unique<Impl>(std::move(map))) {
-  // The self-test runs inside TBB tasks too: worker threads must honour the guard as well.
-  rounding_self_test();
-  detail::parallel_for(0, 8, [](int) { rounding_self_test(); });
+  check_rounding_on_every_thread();
 }
 Localizer::~Localizer() = default;
 Localizer::Localizer(Localizer&&) noexcept = default;
@@ -430,6 +428,7 @@ VoxelCloud Localizer::classify_dense(const std::vector<Measurement>& rs, const L
 Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
   const auto t0 = Clock::now();
   validate(rs, o);
+  check_rounding_on_every_thread();
   const int n = o.resolution;
   const double budget = o.memory_budget_mib * 1024 * 1024;
   const int cells = n * o.subdivision;
@@ -456,10 +455,8 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   if (o.mode == Mode::Heuristic) {
     std::vector<detail::HeuristicReading> hr;
     for (const Measurement& m : rs) {
-      const double eps = (std::isnan(m.tolerance) ? o.tolerance : m.tolerance) +
-                         (m.no_return() ? 0.0 : o.relative_tolerance * m.distance);
-      hr.push_back(m.no_return() ? detail::HeuristicReading{m.motion, m.max_range - eps, std::numeric_limits<double>::infinity()}
-                                 : detail::HeuristicReading{m.motion, m.distance - eps, m.distance + eps});
+      const detail::Reading r = reading_interval(m, o);
+      hr.push_back(detail::HeuristicReading{m.motion, r.lo, r.hi});
     }
     res.timing.setup_ms = ms_since(t0);
     const auto t1 = Clock::now();

@@ -29,9 +29,10 @@ std::string to_json(const MeasurementSet& set);
 std::string result_to_json(const Result& r, const std::optional<Pose<double>>& truth, int indent = -1,
                            bool timings = true);
 
-/// The cloud file (DESIGN §7): `#` header lines, then `xmin xmax ymin ymax thetamin thetamax`
-/// per voxel with 17 significant digits.
-std::string cloud_to_text(const VoxelCloud& cloud, const BBox2& box);
+/// The cloud file (DESIGN §7): `#` header lines (the first names the status; a
+/// `budget_exceeded` cloud says that it is partial and certifies nothing), then
+/// `xmin xmax ymin ymax thetamin thetamax` per voxel with 17 significant digits.
+std::string cloud_to_text(const VoxelCloud& cloud, const BBox2& box, Status status);
 /// Writes `text` to `path`. \throws IoError naming the file if it cannot be written.
 void write_text_file(const std::string& path, const std::string& text);
 
