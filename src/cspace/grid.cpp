@@ -50,6 +50,12 @@ Grid::Grid(const BBox2& box, int n) : box_(box), n_(n) {
   boundaries(box.ymin, box.ymax, n, ylo_, yhi_);
 }
 
+int Grid::max_cells(const BBox2& b) {
+  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)});
+  const double cells = std::min(b.width(), b.height()) / (1e-9 * magnitude);
+  return cells >= (1 << 30) || magnitude == 0 ? (1 << 30) : static_cast<int>(cells);
+}
+
 double Grid::theta_at(double k) const { return -std::numbers::pi + k * 2 * std::numbers::pi / n_; }
 
 int Grid::cell_x(double x) const {
@@ -78,8 +84,10 @@ std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid,
   const int n = grid.n();
   const double cw = b.width() / n, ch = b.height() / n;
   // 1. Cells a boundary edge may touch: rasterise each edge column by column, with a margin of a
-  //    thousandth of a cell that dwarfs the rounding of these doubles.
-  const double mx = 1e-3 * cw, my = 1e-3 * ch;
+  //    thousandth of a cell that dwarfs the rounding of these doubles while the cells are no
+  //    finer than Grid::max_cells allows, and a term in the coordinates' ulp beyond that.
+  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)});
+  const double mx = 1e-3 * cw + 1e-13 * magnitude, my = 1e-3 * ch + 1e-13 * magnitude;
   for (const Edge& e : w.edges()) {
     const double xa = std::min(e.a.x, e.b.x), xb = std::max(e.a.x, e.b.x);
     const int i0 = std::max(grid.cell_x(xa - mx), win.i0), i1 = std::min(grid.cell_x(xb + mx), win.i1 - 1);

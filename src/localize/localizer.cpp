@@ -18,6 +18,7 @@
 #include "opencl/corner_sampler.hpp"
 #endif
 #include "cspace/refine.hpp"
+#include "localize/reading_interval.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 
@@ -60,7 +61,10 @@ constexpr int kMaxPolishCells = 8192;
 constexpr int kMaxPolishMaskCells = 2048;
 
 // Sub-voxels per voxel and axis that polish uses on a grid of `cells` cells.
-int polish_factor(int cells, int polish) { return std::min(polish, std::max(1, kMaxPolishCells / cells)); }
+// `max_cells`: Grid::max_cells of the map, which sub-voxel grids respect too.
+int polish_factor(int cells, int polish, int max_cells) {
+  return std::min(polish, std::max(1, std::min(kMaxPolishCells, max_cells) / cells));
+}
 
 // The largest Q dividing P with cells·Q ≤ kMaxPolishMaskCells whose masks (`masks` of them) take
 // at most an eighth of the memory budget: polish's masks have cells·Q cells. They only speed it up.
@@ -77,16 +81,6 @@ std::string format_ms(double ms) {
   return buf;
 }
 
-// The readings h may produce for `m`: [d − ε, d + ε] with ε = ε_abs + ε_rel·d, or (max_range − ε, ∞)
-// for no return; ε and both ends rounded outward (proofs/04 C step 3).
-detail::Reading reading_interval(const Measurement& m, const LocalizeOptions& o) {
-  RoundingGuard guard;
-  const double abs_tol = std::isnan(m.tolerance) ? o.tolerance : m.tolerance;
-  if (m.no_return()) return {(Interval(m.max_range) - abs_tol).inf(), std::numeric_limits<double>::infinity()};
-  const double eps = (Interval(abs_tol) + Interval(o.relative_tolerance) * m.distance).sup();
-  return {(Interval(m.distance) - eps).inf(), (Interval(m.distance) + eps).sup()};
-}
-
 struct GridData {
   Grid grid;
   CellMask mask;  // may meet W⁺
@@ -94,6 +88,14 @@ struct GridData {
 };
 
 }  // namespace
+
+detail::Reading detail::reading_interval(const Measurement& m, const LocalizeOptions& o) {
+  RoundingGuard guard;
+  const double abs_tol = std::isnan(m.tolerance) ? o.tolerance : m.tolerance;
+  if (m.no_return()) return {(Interval(m.max_range) - abs_tol).inf(), std::numeric_limits<double>::infinity()};
+  const double eps = (Interval(abs_tol) + Interval(o.relative_tolerance) * m.distance).sup();
+  return {(Interval(m.distance) - eps).inf(), (Interval(m.distance) + eps).sup()};
+}
 
 bool opencl_available() {
 #ifdef FDML_HAVE_OPENCL
@@ -147,6 +149,22 @@ struct Localizer::Impl {
     RoundingGuard guard;
     edges = detail::make_edge_data(map.outer());
     if (!map.exact()) inner_edges = detail::make_edge_data(map.inner());
+  }
+
+  const int max_cells = Grid::max_cells(map.outer().bbox());
+
+  // Grids finer than the arithmetic resolves on this map are refused rather than trusted.
+  void check_cells(int cells) const {
+    if (cells <= max_cells) return;
+    const BBox2& b = map.outer().bbox();
+    char buf[400];
+    std::snprintf(buf, sizeof buf,
+                  "%s: %d cells per axis make a cell of %.3g x %.3g, finer than the double arithmetic resolves at "
+                  "coordinates up to %.3g (a cell must be at least 1e-9 of them): use a resolution of at most %d, "
+                  "or translate the map nearer the origin",
+                  map.outer().name().c_str(), cells, b.width() / cells, b.height() / cells,
+                  std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)}), max_cells);
+    throw InvalidWorkspace(buf);
   }
 
   // Per-resolution data, at most four resolutions kept.
@@ -213,7 +231,7 @@ struct Localizer::Impl {
   void polish(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd,
               std::chrono::steady_clock::time_point deadline) const {
     const int n = res.resolution, s = gd.grid.n() / n;
-    const int P = polish_factor(gd.grid.n(), o.polish);
+    const int P = polish_factor(gd.grid.n(), o.polish, max_cells);
     if (P <= 1 || res.cloud.empty()) return;
     std::vector<std::size_t> size(res.components, 0);
     for (const int l : res.labels) ++size[l];
@@ -335,7 +353,7 @@ struct Localizer::Impl {
     p.measurements.resize(rs.size());
     detail::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
       const Measurement& m = rs[i];
-      p.measurements[i] = {*table_for(o.resolution, m.motion, o.motion_tolerance_theta), reading_interval(m, o)};
+      p.measurements[i] = {*table_for(o.resolution, m.motion, o.motion_tolerance_theta), detail::reading_interval(m, o)};
     });
     return p;
   }
@@ -433,7 +451,8 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const double budget = o.memory_budget_mib * 1024 * 1024;
   const int cells = n * o.subdivision;
   const int masks = impl_->map.exact() ? 1 : 2;
-  const int P = o.polish > 1 ? polish_factor(cells, o.polish) : 1, Q = polish_mask_factor(cells, P, o, masks);
+  impl_->check_cells(cells);
+  const int P = o.polish > 1 ? polish_factor(cells, o.polish, impl_->max_cells) : 1, Q = polish_mask_factor(cells, P, o, masks);
   const double fixed = o.mode == Mode::Heuristic
                            ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
                            : masks * (CellMask::bytes_needed(cells) + (Q > 1 ? CellMask::bytes_needed(cells * Q) : 0)) +
@@ -455,7 +474,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   if (o.mode == Mode::Heuristic) {
     std::vector<detail::HeuristicReading> hr;
     for (const Measurement& m : rs) {
-      const detail::Reading r = reading_interval(m, o);
+      const detail::Reading r = detail::reading_interval(m, o);
       hr.push_back(detail::HeuristicReading{m.motion, r.lo, r.hi});
     }
     res.timing.setup_ms = ms_since(t0);
@@ -686,6 +705,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
     throw InvalidMeasurement("suggest: max_hypotheses must be in 1.." + std::to_string(kMaxHypotheses) + ", found " +
                              std::to_string(o.max_hypotheses));
   check_resolution(r.resolution);
+  impl_->check_cells(r.resolution);
   if (r.cloud.n() != r.resolution)
     throw InvalidMeasurement("suggest: the result's resolution (" + std::to_string(r.resolution) +
                              ") does not match its cloud's (" + std::to_string(r.cloud.n()) + ")");

@@ -4,8 +4,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
+#include "fdml/cspace/grid.hpp"
 #include "fdml/error.hpp"
 #include "fdml/io/map.hpp"
 #include "fdml/io/measurements.hpp"
@@ -124,6 +126,60 @@ TEST(Hostile, FilesThatAreNotText) {
             std::string::npos);
   EXPECT_EQ(error_of<IoError>([] { parse_poly("", "empty.poly"); }), "empty.poly: no vertices found (empty map file)");
   EXPECT_NE(error_of<IoError>([] { read_measurements(::testing::TempDir()); }).find("is a directory"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace fdml
+
+namespace fdml {
+namespace {
+
+// A square room of side `side` with its lower-left corner at (x0, y0).
+Workspace room_at(double x0, double y0, double side) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, "%.17g %.17g\n%.17g %.17g\n%.17g %.17g\n%.17g %.17g\n", x0, y0, x0 + side, y0,
+                x0 + side, y0 + side, x0, y0 + side);
+  return parse_poly(buf, "room.poly");
+}
+
+// The grid's cells must stay resolvable in doubles at the map's coordinates (Grid::max_cells):
+// finer grids are refused with the figures, and grids just within the limit keep the truth, at
+// both ends of the coordinates that maps may have.
+TEST(Hostile, GridsFinerThanTheArithmeticResolvesAreRefused) {
+  const Localizer far(room_at(1e12, -1e12, 4));
+  LocalizeOptions o;
+  o.resolution = 64;
+  const std::string msg = error_of<InvalidWorkspace>([&] { far.localize({reading(0, 1), reading(1, 1)}, o); });
+  EXPECT_NE(msg.find("room.poly: 64 cells per axis make a cell of 0.0625 x 0.0625, finer than the double arithmetic "
+                     "resolves at coordinates up to 1e+12"),
+            std::string::npos)
+      << msg;
+  const Localizer tiny_far(room_at(1e-80, 1e-80, 1e-90));
+  EXPECT_NE(error_of<InvalidWorkspace>([&] { tiny_far.localize({reading(0, 1e-91)}, o); }).find("finer than the double"),
+            std::string::npos);
+  Rng rng(7);
+  struct Case {
+    double x0, side;
+    int n;
+  };
+  // Within the limit: 4 m rooms at 1e6 (map coordinates in UTM) and at 1e8 with n = 32, and a
+  // room of 1e-90 at the origin.
+  for (const Case c : {Case{1e6, 4, 128}, Case{1e8, 4, 32}, Case{0, 1e-90, 64}}) {
+    const Workspace w = room_at(c.x0, c.x0, c.side);
+    ASSERT_GE(Grid::max_cells(w.bbox()), c.n);
+    const Localizer L(w);
+    const RayShooter shooter(w);
+    o.resolution = c.n;
+    o.tolerance = 1e-6 * c.side;
+    for (int t = 0; t < 20; ++t) {
+      const Point2 p = test::random_point_in(w, rng);
+      const Pose<double> q{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+      const Result r = L.localize(test::readings(shooter, q, test::rotations(4)), o);
+      const Grid g(w.bbox(), c.n);
+      EXPECT_TRUE(r.cloud.contains(g.cell_x(q.x), g.cell_y(q.y), g.cell_theta(q.theta)))
+          << c.x0 << " " << c.side << " pose " << q.x << " " << q.y << " " << q.theta;
+    }
+  }
 }
 
 }  // namespace

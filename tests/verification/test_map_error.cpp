@@ -201,3 +201,29 @@ TEST(MapError, DeltaAsReadingToleranceLosesTheTruth) {
 
 }  // namespace
 }  // namespace fdml
+
+namespace fdml {
+namespace {
+
+// An obstacle that the stored map has and the world lacks is not a map interval (the world's
+// free space is not inside W ⊕ δ's complement of it): the reading it spoils is an outlier, which
+// --max-outliers covers. Soundness review finding 2.
+TEST(MapError, AnObstacleTheWorldLacksIsAnOutlierNotAMapError) {
+  const Workspace stored = parse_poly("0 0\n4 0\n4 4\n0 4\n\n2 1.75\n2.5 1.75\n2.5 2.25\n2 2.25\n", "pillar.poly");
+  const Workspace world = parse_poly("0 0\n4 0\n4 4\n0 4\n", "room.poly");
+  const RayShooter shooter(world);
+  const Pose<double> q{1, 2, 0};
+  const Localizer L(offset_map(stored, 0.05));
+  LocalizeOptions o;
+  o.resolution = 64;
+  o.tolerance = 0.01;
+  const std::vector<Measurement> ms = test::readings(shooter, q, test::rotations(6));
+  const Grid g(L.map().outer().bbox(), o.resolution);
+  const int i = g.cell_x(q.x), j = g.cell_y(q.y), k = g.cell_theta(q.theta);
+  EXPECT_FALSE(L.localize(ms, o).cloud.contains(i, j, k));  // the first reading passes where the pillar was
+  o.max_outliers = 1;
+  EXPECT_TRUE(L.localize(ms, o).cloud.contains(i, j, k));
+}
+
+}  // namespace
+}  // namespace fdml

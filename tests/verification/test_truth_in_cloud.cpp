@@ -41,8 +41,10 @@ struct Stats {
 
 int resolution_for(int k) { return k == 1 ? test::resolution(40, 16) : k == 2 ? test::resolution(64, 24) : test::resolution(128, 40); }
 
-// A pose whose first beam grazes a reflex vertex: the sensor sees the vertex itself first.
-bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
+// A pose whose first beam grazes a reflex vertex (to the doubles' precision: its exact reading, by
+// the exact shooter, is the vertex's or the wall's behind it; the exactly grazing case is
+// test_hypotheses' AReadingThatGrazesAReflexVertexKeepsTheTruth).
+bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q) {
   if (s.reflex.empty()) return false;
   for (int tries = 0; tries < 50; ++tries) {
     const Point2 v = s.reflex[rng.next() % s.reflex.size()];
@@ -52,8 +54,6 @@ bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q, double& behind) {
     const RayHit hit = s.shooter.shoot(p, Point2{v.x - p.x, v.y - p.y});
     if (!hit.hit || std::abs(hit.distance - dist) > 1e-9 * (1 + dist)) continue;  // v not visible
     q = {p.x, p.y, std::atan2(v.y - p.y, v.x - p.x)};
-    // The wall behind the vertex: the reading just past it on either side, whichever is longer.
-    behind = std::max(s.shooter.h(p.x, p.y, q.theta + 1e-7), s.shooter.h(p.x, p.y, q.theta - 1e-7));
     return true;
   }
   return false;
@@ -68,9 +68,8 @@ struct AgainstPlain {
 void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool adversarial, Stats& st,
                std::optional<AgainstPlain> against = std::nullopt) {
   Pose<double> q;
-  double behind = 0;
   if (adversarial) {
-    if (!grazing_pose(s, rng, q, behind)) return;
+    if (!grazing_pose(s, rng, q)) return;
   } else {
     const Point2 p = test::random_point_in(s.w, rng);
     q = {p.x, p.y, rng.uniform(-kPi, kPi)};
@@ -90,14 +89,14 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
     }
     const Pose<double> sp2 = compose(q, m.motion);
     m.distance = s.shooter.h(sp2.x, sp2.y, sp2.theta);
-    if (adversarial && i == 0 && rng.uniform() < 0.5) m.distance = behind;
     m.distance += sigma > 0 ? rng.uniform(-sigma, sigma) : 0.0;
     if (m.distance <= 1e-6) return;
     ms.push_back(m);
   }
   LocalizeOptions o;
   o.resolution = resolution_for(k);
-  o.tolerance = sigma;
+  // Theorem C asks for ε > 0 (proofs/04): noise-free readings are taken with a tolerance of 1e-9.
+  o.tolerance = sigma > 0 ? sigma : 1e-9;
   if (against) {
     o.subdivision = against->subdivision;
     o.polish = against->polish;

@@ -32,6 +32,11 @@ class Grid {
   double y_at(double j) const { return box_.ymin + j * box_.height() / n_; }
   /// −π + k·2π/n (nearest double), k possibly fractional.
   double theta_at(double k) const;
+  /// The most cells per axis that the double arithmetic of masks and enclosures resolves on
+  /// `box`: a cell stays at least 1e-9 of the largest coordinate (about 4.5·10⁶ of its ulps), so
+  /// that CellMask's margin of a thousandth of a cell dwarfs their rounding.
+  /// Proof: proofs/04-completeness.md (C, step 1).
+  static int max_cells(const BBox2& box);
   /// Index of the cell containing x, y or θ (θ in [−π, π)), clamped to [0, n). O(1).
   int cell_x(double x) const;
   int cell_y(double y) const;
