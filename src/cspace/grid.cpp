@@ -128,6 +128,35 @@ std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid,
   return m;
 }
 
+CellMask::CellMask(const PixelRaster& r, const Grid& grid, CellWindow window) {
+  window = clamped(window, grid.n());
+  const int wx = window.i1 - window.i0;
+  std::vector<std::uint8_t> m(static_cast<std::size_t>(wx) * (window.j1 - window.j0), 0);
+  const BBox2& b = grid.box();
+  const int n = grid.n();
+  // The margin of states(): pixel corners and cell indices are rounded doubles.
+  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)});
+  const double mx = 1e-3 * b.width() / n + 1e-13 * magnitude, my = 1e-3 * b.height() / n + 1e-13 * magnitude;
+  const double c = std::cos(r.yaw), s = std::sin(r.yaw);
+  // A pixel's extent along x and y from its lower-left corner (rotated pixels: their boxes).
+  const double ex0 = std::min({0.0, c, -s, c - s}) * r.resolution, ex1 = std::max({0.0, c, -s, c - s}) * r.resolution;
+  const double ey0 = std::min({0.0, s, c, s + c}) * r.resolution, ey1 = std::max({0.0, s, c, s + c}) * r.resolution;
+  const double slack = 1e-12 * r.resolution;  // the rounding of c and s times a pixel
+  for (int j = 0; j < r.height; ++j)
+    for (int i = 0; i < r.width; ++i) {
+      if (!r.on[static_cast<std::size_t>(j) * r.width + i]) continue;
+      const double u = i * r.resolution, v = j * r.resolution;
+      const double x = r.origin_x + (r.yaw == 0 ? u : c * u - s * v), y = r.origin_y + (r.yaw == 0 ? v : s * u + c * v);
+      const double sx = mx + slack * (1.0 + i + j), sy = my + slack * (1.0 + i + j);
+      const int i0 = std::max(grid.cell_x(x + ex0 - sx), window.i0), i1 = std::min(grid.cell_x(x + ex1 + sx), window.i1 - 1);
+      const int j0 = std::max(grid.cell_y(y + ey0 - sy), window.j0), j1 = std::min(grid.cell_y(y + ey1 + sy), window.j1 - 1);
+      if (x + ex1 + sx < b.xmin || x + ex0 - sx > b.xmax || y + ey1 + sy < b.ymin || y + ey0 - sy > b.ymax) continue;
+      for (int jj = j0; jj <= j1; ++jj)
+        for (int ii = i0; ii <= i1; ++ii) m[static_cast<std::size_t>(jj - window.j0) * wx + (ii - window.i0)] = 1;
+    }
+  *this = CellMask(n, window, m);
+}
+
 CellMask::CellMask(const Workspace& w, const Grid& grid) : CellMask(w, grid, all(grid)) {}
 
 CellMask::CellMask(const Workspace& w, const Grid& grid, CellWindow window)

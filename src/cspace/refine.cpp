@@ -49,7 +49,7 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded,
                   std::uint64_t* edge_tests) {
   const Grid& g = *p.grid;
-  if (!mask_any(p, *p.mask, b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
+  if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
   const std::size_t m = p.measurements.size();
   out.resize(p.lists());
@@ -95,7 +95,7 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
 
 bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan) {
   const Grid& g = *p.grid;
-  if (!mask_any(p, *p.mask, i, i, j, j)) return false;
+  if (!mask_any(p, p.position_mask(), i, i, j, j)) return false;
   fan = make_fan(p.measurements[m].table, Interval(g.x_lo(i), g.x_hi(i + 1)), Interval(g.y_lo(j), g.y_hi(j + 1)), k, k,
                  p.pos_tol);
   return may_meet(p, *p.mask, fan.px, fan.py);

@@ -24,6 +24,10 @@ struct Problem {
   const Grid* grid = nullptr;
   const CellMask* mask = nullptr;  ///< cells that may meet W⁺
   const CellMask* band = nullptr;  ///< cells that may meet W⁺ \ W⁻ (map interval only)
+  /// Cells that may meet the positions the robot may stand at, where the map bounds them
+  /// (occupancy grids); null: `mask`. Sensors need only lie in W⁺.
+  const CellMask* position = nullptr;
+  const CellMask& position_mask() const { return position ? *position : *mask; }
   std::vector<MeasurementSpec> measurements;
   /// The masks' grid has n / mask_scale cells per axis; its cells are unions of this grid's.
   int mask_scale = 1;

@@ -16,10 +16,18 @@ using detail::PixelMask;
 
 MapInterval::MapInterval(Workspace w) : nominal_(std::make_shared<const Workspace>(std::move(w))) {}
 
-MapInterval::MapInterval(Workspace nominal, Workspace inner, Workspace outer)
+MapInterval::MapInterval(Workspace nominal, Workspace inner, Workspace outer, std::shared_ptr<const PixelRaster> positions,
+                         std::string positions_note)
     : nominal_(std::make_shared<const Workspace>(std::move(nominal))),
       inner_(std::make_shared<const Workspace>(std::move(inner))),
-      outer_(std::make_shared<const Workspace>(std::move(outer))) {}
+      outer_(std::make_shared<const Workspace>(std::move(outer))),
+      positions_(std::move(positions)),
+      positions_note_(std::move(positions_note)) {}
+
+std::string MapInterval::positions_note() const {
+  if (!positions_note_.empty()) return positions_note_;
+  return exact() ? "anywhere in the map" : "anywhere in the map's possibly free space (W+)";
+}
 
 namespace {
 
@@ -140,54 +148,129 @@ MapInterval offset_map(const Workspace& w, double delta, const OffsetOptions& o)
   return MapInterval(w, std::move(wi), std::move(wo));
 }
 
+namespace {
+
+// The pixels of `m` and those 8-adjacent to one of them that `allowed` marks.
+PixelMask grow8(const PixelMask& m, const PixelMask& allowed) {
+  PixelMask out = m;
+  for (int j = 0; j < m.height; ++j)
+    for (int i = 0; i < m.width; ++i) {
+      if (m.at(i, j) || !allowed.at(i, j)) continue;
+      bool near = false;
+      for (int dj = -1; dj <= 1 && !near; ++dj)
+        for (int di = -1; di <= 1 && !near; ++di) near = m.at(i + di, j + dj);
+      if (near) out.set(i, j, true);
+    }
+  return out;
+}
+
+PixelMask complement(const PixelMask& m) {
+  PixelMask out(m.width, m.height);
+  for (std::size_t p = 0; p < m.on.size(); ++p) out.on[p] = !m.on[p];
+  return out;
+}
+
+}  // namespace
+
 MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) {
   if (g.width <= 0 || g.height <= 0 || g.cells.size() != static_cast<std::size_t>(g.width) * g.height)
     throw InvalidWorkspace(g.name + ": empty or inconsistent occupancy grid");
-  // Mask pixel (i + 1, j + 1) is image pixel (col i, row height − 1 − j); the one-pixel frame of
-  // off pixels stands for "outside the image", which counts as occupied.
-  const int nx = g.width + 2, ny = g.height + 2;
+  // Mask pixel (i + F, j + F) is image pixel (col i, row height − 1 − j); the frame of F off
+  // pixels stands for "outside the image", which counts as occupied: its inner ring may hold a
+  // wall face, its outer ring keeps every traced set off the mask's edge.
+  constexpr int F = 2;
+  const int nx = g.width + 2 * F, ny = g.height + 2 * F;
   PixelMask free(nx, ny), open(nx, ny);
   for (int row = 0; row < g.height; ++row)
     for (int col = 0; col < g.width; ++col) {
       const Occupancy c = g.at(col, row);
-      free.set(col + 1, g.height - row, c == Occupancy::Free);
-      open.set(col + 1, g.height - row, c != Occupancy::Occupied);
+      free.set(col + F, g.height - 1 - row + F, c == Occupancy::Free);
+      open.set(col + F, g.height - 1 - row + F, c != Occupancy::Occupied);
     }
+  PixelMask blocked = complement(open);  // occupied pixels and the frame
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i)
+      if (i == 0 || j == 0 || i == nx - 1 || j == ny - 1) blocked.set(i, j, false);
+  const PixelMask free_pixels = free;
   detail::make_well_composed(free, Bias::Shrink);
   std::vector<std::size_t> sizes;
   std::vector<int> labels = detail::label_components(free, sizes);
   if (sizes.empty()) throw InvalidWorkspace(g.name + ": the occupancy grid has no free pixel");
   const double c = std::cos(g.origin_yaw), sn = std::sin(g.origin_yaw);
   const bool rotated = g.origin_yaw != 0;
-  const Lattice to_world = [&](IPoint p) {
-    const double u = static_cast<double>(p.x - 1) * g.resolution, v = static_cast<double>(p.y - 1) * g.resolution;
-    if (!rotated) return Point2{g.origin_x + u, g.origin_y + v};
-    return Point2{g.origin_x + c * u - sn * v, g.origin_y + sn * u + c * v};
+  auto lattice = [&](double scale) {
+    return Lattice([&, scale](IPoint p) {
+      const double u = (static_cast<double>(p.x) * scale - F) * g.resolution;
+      const double v = (static_cast<double>(p.y) * scale - F) * g.resolution;
+      if (!rotated) return Point2{g.origin_x + u, g.origin_y + v};
+      return Point2{g.origin_x + c * u - sn * v, g.origin_y + sn * u + c * v};
+    });
   };
   int keep = largest(sizes);
+  std::string where = "the largest free region";
   if (o.seed) {
     const double u = o.seed->x - g.origin_x, v = o.seed->y - g.origin_y;
     const double i = (c * u + sn * v) / g.resolution, j = (-sn * u + c * v) / g.resolution;
-    const int mi = static_cast<int>(std::floor(i)) + 1, mj = static_cast<int>(std::floor(j)) + 1;
+    const int mi = static_cast<int>(std::floor(i)) + F, mj = static_cast<int>(std::floor(j)) + F;
     if (!(i >= 0 && j >= 0 && i < g.width && j < g.height) || !free.at(mi, mj))
       throw InvalidWorkspace(g.name + ": the seed (" + std::to_string(o.seed->x) + ", " + std::to_string(o.seed->y) +
                              ") is not on a free pixel");
     keep = labels[static_cast<std::size_t>(mj) * nx + mi];
+    where = "the free region holding the seed (" + std::to_string(o.seed->x) + ", " + std::to_string(o.seed->y) + ")";
   }
   detail::keep_component(free, labels, keep);
   std::size_t any = 0;
   while (!free.on[any]) ++any;
 
+  // W⁺: the region of pixels not occupied that holds W⁻ (8-connected: made well-composed, its
+  // 4-components are its 8-components), and the occupied (or frame) pixels that touch it, since a
+  // wall face may lie anywhere inside those. Behind a face is the obstacle, so an occupied pixel
+  // joins no two regions (proofs/04 C6).
+  detail::make_well_composed(open, Bias::Grow);
+  labels = detail::label_components(open, sizes);
+  detail::keep_component(open, labels, labels[any]);
+  const PixelMask region = open;
+  open = grow8(open, blocked);
   detail::make_well_composed(open, Bias::Grow);
   labels = detail::label_components(open, sizes);
   detail::keep_component(open, labels, labels[any]);
 
-  Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, to_world, g.name + " (certainly free pixels)");
-  Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, to_world, g.name + " (pixels not certainly occupied)");
+  // Positions: free pixels, and the part of a bordering occupied pixel in front of its wall face.
+  auto raster = std::make_shared<PixelRaster>();
+  raster->width = nx;
+  raster->height = ny;
+  raster->resolution = g.resolution;
+  raster->yaw = g.origin_yaw;
+  const Point2 corner = lattice(1)(IPoint{0, 0});
+  raster->origin_x = corner.x;
+  raster->origin_y = corner.y;
+  const PixelMask stand = grow8(free_pixels, blocked);
+  raster->on.resize(stand.on.size());
+  for (std::size_t p = 0; p < stand.on.size(); ++p) raster->on[p] = stand.on[p] && open.on[p];
+
+  // Nominal: pixels not occupied grown by half a pixel, on the lattice of half pixels.
+  PixelMask half(2 * nx, 2 * ny), half_blocked(2 * nx, 2 * ny);
+  for (int j = 0; j < 2 * ny; ++j)
+    for (int i = 0; i < 2 * nx; ++i) {
+      const bool in_region = region.at(i / 2, j / 2);
+      half.set(i, j, in_region);
+      half_blocked.set(i, j, open.at(i / 2, j / 2) && !in_region);
+    }
+  half = grow8(half, half_blocked);
+  detail::make_well_composed(half, Bias::Grow);
+  labels = detail::label_components(half, sizes);
+  const std::size_t any_x = any % nx, any_y = any / nx;
+  detail::keep_component(half, labels, labels[(2 * any_y) * (2 * nx) + 2 * any_x]);
+
+  Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, lattice(1), g.name + " (certainly free pixels)");
+  Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, lattice(1), g.name + " (possibly free space)");
+  Workspace wn = trace(half, Bias::Shrink, o.simplify_pixels, lattice(0.5), g.name + " (nominal walls)");
   wi.set_name(g.name);
   wo.set_name(g.name);
-  Workspace nominal = wo;
-  return MapInterval(std::move(nominal), std::move(wi), std::move(wo));
+  wn.set_name(g.name);
+  return MapInterval(std::move(wn), std::move(wi), std::move(wo), std::move(raster),
+                     "the free pixels, and the occupied pixels bordering them, connected to " + where +
+                         " (unknown pixels hold no position)");
 }
 
 }  // namespace fdml

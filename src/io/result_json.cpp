@@ -28,6 +28,7 @@ std::string result_to_json(const Result& r, const std::optional<Pose<double>>& t
                       {"total", r.timing.total_ms}};
   j["boxes_classified"] = r.boxes_classified;
   if (!r.message.empty()) j["message"] = r.message;
+  if (!r.positions.empty()) j["positions"] = r.positions;
   if (truth) {
     j["truth"] = {truth->x, truth->y, truth->theta};
     // Whether the truth's voxel is in the cloud: the certified guarantee, made checkable.

@@ -83,8 +83,9 @@ std::string format_ms(double ms) {
 
 struct GridData {
   Grid grid;
-  CellMask mask;  // may meet W⁺
-  CellMask band;  // may meet W⁺ \ W⁻ (map intervals only)
+  CellMask mask;      // may meet W⁺
+  CellMask band;      // may meet W⁺ \ W⁻ (map intervals only)
+  CellMask position;  // may meet the robot's positions (maps that bound them only)
 };
 
 }  // namespace
@@ -187,7 +188,8 @@ struct Localizer::Impl {
   std::shared_ptr<const GridData> masks_over(Grid g, CellWindow window) const {
     auto [mask, band] = map.exact() ? std::pair{CellMask(map.outer(), g, window), CellMask()}
                                     : CellMask::outer_and_band(map.inner(), map.outer(), g, window);
-    return std::make_shared<const GridData>(GridData{std::move(g), std::move(mask), std::move(band)});
+    CellMask position = map.positions() ? CellMask(*map.positions(), g, window) : CellMask();
+    return std::make_shared<const GridData>(GridData{std::move(g), std::move(mask), std::move(band), std::move(position)});
   }
 
   // Polish's masks of N cells per axis: the cached ones of the whole grid if there are, else those
@@ -252,7 +254,7 @@ struct Localizer::Impl {
     finer.resolution = gd.grid.n() * P;
     // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
     // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
-    const int Q = polish_mask_factor(gd.grid.n(), P, o, map.exact() ? 1 : 2);
+    const int Q = polish_mask_factor(gd.grid.n(), P, o, map.exact() ? 1 : map.positions() ? 3 : 2);
     const auto masks = Q > 1 ? polish_masks(gd.grid.n() * Q, n, span, rs, o) : nullptr;
     const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
     const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());
@@ -343,6 +345,7 @@ struct Localizer::Impl {
     p.grid = grid ? grid : &gd.grid;
     p.mask_scale = grid ? grid->n() / gd.grid.n() : 1;
     p.mask = &gd.mask;
+    if (map.positions()) p.position = &gd.position;
     if (!map.exact()) {
       p.inner_edges = &inner_edges;
       p.band = &gd.band;
@@ -450,7 +453,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const int n = o.resolution;
   const double budget = o.memory_budget_mib * 1024 * 1024;
   const int cells = n * o.subdivision;
-  const int masks = impl_->map.exact() ? 1 : 2;
+  const int masks = impl_->map.exact() ? 1 : impl_->map.positions() ? 3 : 2;
   impl_->check_cells(cells);
   const int P = o.polish > 1 ? polish_factor(cells, o.polish, impl_->max_cells) : 1, Q = polish_mask_factor(cells, P, o, masks);
   const double fixed = o.mode == Mode::Heuristic
@@ -465,6 +468,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   res.mode = o.mode;
   res.resolution = n;
   res.readings = static_cast<int>(rs.size());
+  res.positions = impl_->map.positions_note();
   const auto gd = impl_->grid_for(n);
   // Budgets beyond a century are no limit (and would overflow the clock's count).
   const auto deadline = o.time_budget_ms < 3e12 ? t0 + std::chrono::microseconds(static_cast<long long>(o.time_budget_ms * 1000))

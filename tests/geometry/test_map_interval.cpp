@@ -1,6 +1,8 @@
 // Map intervals: conservative offsets of polygons and occupancy grids traced on pixel edges.
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 #include <algorithm>
 #include <cmath>
 
@@ -118,26 +120,51 @@ std::vector<Point2> rect(const OccupancyGrid& g, int c0, int c1, int r0, int r1)
 TEST(MapInterval, OccupancyPolygonMatchesPixelEdgesExactly) {
   const OccupancyGrid g = pillar_room(false);
   const MapInterval m = occupancy_to_map(g);
-  // Without unknown pixels the interval is one polygon on the pixel edges, top row = largest y.
-  for (const Workspace* w : {&m.inner(), &m.outer()}) {
-    ASSERT_EQ(w->rings().size(), 3u);
-    EXPECT_EQ(sorted(w->rings()[0]), rect(g, 1, 39, 1, 29));
-    std::vector<std::vector<Point2>> holes{sorted(w->rings()[1]), sorted(w->rings()[2])};
+  // Without unknown pixels W⁻ is the free pixels, on their edges (top row = largest y), and W⁺
+  // reaches one pixel into every occupied pixel that touches them: a wall face may lie anywhere
+  // inside those (map_server's meaning).
+  auto check = [&](const Workspace& w, std::vector<Point2> outer, std::vector<Point2> hole0, std::vector<Point2> hole1,
+                   double area) {
+    ASSERT_EQ(w.rings().size(), 3u);
+    EXPECT_EQ(sorted(w.rings()[0]), outer);
+    std::vector<std::vector<Point2>> holes{sorted(w.rings()[1]), sorted(w.rings()[2])};
     std::sort(holes.begin(), holes.end(), [](const auto& a, const auto& b) { return a[0].x < b[0].x; });
-    EXPECT_EQ(holes[0], rect(g, 10, 13, 10, 13));
-    EXPECT_EQ(holes[1], rect(g, 25, 28, 20, 23));
-    EXPECT_DOUBLE_EQ(w->area(), (38 * 28 - 18) * 0.0625);
-  }
+    EXPECT_EQ(holes[0], hole0);
+    EXPECT_EQ(holes[1], hole1);
+    EXPECT_DOUBLE_EQ(w.area(), area);
+  };
+  check(m.inner(), rect(g, 1, 39, 1, 29), rect(g, 10, 13, 10, 13), rect(g, 25, 28, 20, 23), (38 * 28 - 18) * 0.0625);
+  // W⁺'s holes are the pillars' centre pixels, which the outward simplification halves.
+  ASSERT_EQ(m.outer().rings().size(), 3u);
+  EXPECT_EQ(sorted(m.outer().rings()[0]), rect(g, 0, 40, 0, 30));
+  EXPECT_DOUBLE_EQ(m.outer().area(), (40 * 30 - 1) * 0.0625);
+  EXPECT_GT(m.nominal().area(), m.inner().area());
+  EXPECT_LT(m.nominal().area(), m.outer().area());
 }
 
 TEST(MapInterval, UnknownPixelsLieBetweenInnerAndOuter) {
   const OccupancyGrid g = pillar_room(true);
   const MapInterval m = occupancy_to_map(g);
   EXPECT_EQ(sorted(m.inner().rings()[0]), rect(g, 2, 38, 2, 28));
-  EXPECT_EQ(sorted(m.outer().rings()[0]), rect(g, 1, 39, 1, 29));
-  EXPECT_DOUBLE_EQ(m.outer().area() - m.inner().area(), (38 * 28 - 36 * 26) * 0.0625);
-  EXPECT_EQ(&m.nominal(), &m.nominal());
-  EXPECT_DOUBLE_EQ(m.nominal().area(), m.outer().area());
+  EXPECT_EQ(sorted(m.outer().rings()[0]), rect(g, 0, 40, 0, 30));
+  EXPECT_DOUBLE_EQ(m.outer().area() - m.inner().area(), ((40 * 30 - 1) - (36 * 26 - 18)) * 0.0625);
+  // The robot stands on the free pixels (918) and in front of the pillars' faces (16 pixels),
+  // never on the unknown band, nor in the walls behind it.
+  ASSERT_NE(m.positions(), nullptr);
+  const PixelRaster& r = *m.positions();
+  EXPECT_EQ(std::count(r.on.begin(), r.on.end(), 1), 918 + 16);
+  auto on_at = [&](double x, double y) {  // the raster pixel holding the point (x, y)
+    return r.at(static_cast<int>(std::floor((x - r.origin_x) / r.resolution)),
+                static_cast<int>(std::floor((y - r.origin_y) / r.resolution)));
+  };
+  auto centre = [&](int col, int row) {
+    return std::pair{g.origin_x + (col + 0.5) * g.resolution, g.origin_y + (g.height - row - 0.5) * g.resolution};
+  };
+  for (const auto& [col, row, on] : {std::tuple{5, 5, true}, {1, 5, false}, {0, 5, false}, {10, 10, true}, {11, 11, false}}) {
+    const auto [x, y] = centre(col, row);
+    EXPECT_EQ(on_at(x, y), on) << col << " " << row;
+  }
+  EXPECT_NE(m.positions_note().find("unknown pixels hold no position"), std::string::npos);
 }
 
 TEST(MapInterval, OccupancySeedAndErrors) {

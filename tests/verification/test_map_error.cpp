@@ -157,10 +157,20 @@ TEST(MapError, UnknownPixelsResolvedAtRandomKeepTheTruth) {
     }
     EXPECT_TRUE(ok) << "trial " << t;
     nested += ok;
-    const Pose<double> pose = t % 2 ? grazing_pose(truth_map, rng, 0.05) : [&] {
-      const Point2 p = test::random_point_in(truth_map, rng);
-      return Pose<double>{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
-    }();
+    // The robot stands on a pixel that the map shows free (map_server's meaning: unknown pixels
+    // hold no position).
+    auto mapped_free = [&](const Pose<double>& q) {
+      const int col = static_cast<int>(std::floor((q.x - g.origin_x) / g.resolution));
+      const int row = g.height - 1 - static_cast<int>(std::floor((q.y - g.origin_y) / g.resolution));
+      return col >= 0 && row >= 0 && col < g.width && row < g.height && g.at(col, row) == Occupancy::Free;
+    };
+    Pose<double> pose;
+    do {
+      pose = t % 2 ? grazing_pose(truth_map, rng, 0.05) : [&] {
+        const Point2 p = test::random_point_in(truth_map, rng);
+        return Pose<double>{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+      }();
+    } while (!mapped_free(pose));
     LocalizeOptions o;
     o.resolution = 64;
     const Result r = L.localize(readings_in(truth_map, pose, 4 + t % 3), o);

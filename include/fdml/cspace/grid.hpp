@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "fdml/geometry/types.hpp"
+#include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/workspace.hpp"
 
 namespace fdml {
@@ -65,6 +66,8 @@ class CellMask {
   CellMask(const Workspace& w, const Grid& grid);
   /// Over `window` (clamped to the grid) only: O(a·b + b·E) for a window of a × b cells.
   CellMask(const Workspace& w, const Grid& grid, CellWindow window);
+  /// The cells that may meet a marked pixel of `r` (closed pixels), over `window`: O(a·b + pixels).
+  CellMask(const PixelRaster& r, const Grid& grid, CellWindow window);
   /// The mask of `outer`, and the mask of the cells that may meet outer \ interior(inner), for a
   /// map interval inner ⊆ outer (those either boundary may touch, and those inside outer but
   /// outside inner), over `window`. The cost of two masks.

@@ -12,7 +12,19 @@
 
 namespace fdml {
 
-/// W⁻ (certainly free), W⁺ (possibly free) and a nominal map for predictions (losses, simulated
+/// Pixels of a raster in the world: pixel (i, j), j pointing up, covers
+/// origin + R(yaw)·([i, i+1] × [j, j+1])·resolution.
+struct PixelRaster {
+  int width = 0, height = 0;
+  double resolution = 0, origin_x = 0, origin_y = 0, yaw = 0;
+  std::vector<std::uint8_t> on;  ///< row-major, row 0 at the bottom
+  bool at(int i, int j) const {
+    return i >= 0 && j >= 0 && i < width && j < height && on[static_cast<std::size_t>(j) * width + i];
+  }
+};
+
+/// W⁻ (certainly free), W⁺ (possibly free), the positions the robot may stand at (a subset of
+/// W⁺; all of W⁺ unless the map says more) and a nominal map for predictions (losses, simulated
 /// readings, the heuristic mode). A plain polygon is the case W⁻ = W = W⁺. Copies share the
 /// workspaces.
 class MapInterval {
@@ -20,16 +32,24 @@ class MapInterval {
   /// The exact map: W⁻ = W⁺ = w.
   explicit MapInterval(Workspace w);
   /// \pre inner ⊆ outer and nominal between them; the constructors of this file guarantee it.
-  MapInterval(Workspace nominal, Workspace inner, Workspace outer);
+  /// `positions`, when given, holds every position the robot may stand at (a subset of outer).
+  MapInterval(Workspace nominal, Workspace inner, Workspace outer, std::shared_ptr<const PixelRaster> positions = {},
+              std::string positions_note = {});
 
   const Workspace& nominal() const { return *nominal_; }
   const Workspace& inner() const { return inner_ ? *inner_ : *nominal_; }
   const Workspace& outer() const { return outer_ ? *outer_ : *nominal_; }
   /// Whether W⁻ = W⁺ (then inner() and outer() are nominal()).
   bool exact() const { return !inner_; }
+  /// The pixels that hold every position the robot may stand at, or null: anywhere in W⁺.
+  const PixelRaster* positions() const { return positions_.get(); }
+  /// Where the answer assumes the robot stands, in words (for results and messages).
+  std::string positions_note() const;
 
  private:
   std::shared_ptr<const Workspace> nominal_, inner_, outer_;
+  std::shared_ptr<const PixelRaster> positions_;
+  std::string positions_note_;
 };
 
 /// How offset_map rasterises.
@@ -68,10 +88,18 @@ struct OccupancyOptions {
   int simplify_pixels = 1;
 };
 
-/// W⁻ = the free pixels 4-connected to the seed; W⁺ = the pixels not certainly occupied that are
-/// 8-connected to W⁻ (outside the image counts as occupied); both traced on pixel edges; nominal
-/// = W⁺ (its walls are the occupied pixels). Pixel (col, row) covers
-/// origin + R(yaw)·([col, col+1]·res, [height−row−1, height−row]·res).
+/// map_server's meaning (DESIGN §6, proofs/04 C6): a free pixel is free; an occupied pixel holds
+/// part of an obstacle's surface somewhere inside it; an unknown pixel may be either; the robot
+/// stands in mapped free space. Outside the image counts as occupied.
+/// - W⁻ = the free pixels 4-connected to the seed (default: the largest such region);
+/// - W⁺ = the pixels that are not occupied, and the occupied ones 8-adjacent to those (a wall
+///   face may lie anywhere inside them), 8-connected to W⁻;
+/// - positions = the free pixels of W⁺ and the occupied pixels of W⁺ 8-adjacent to a free pixel
+///   (the free space in front of a wall face); unknown pixels hold no position;
+/// - nominal = the pixels not occupied grown by half a pixel into the occupied ones (walls in the
+///   middle of their pixels), for predictions only.
+/// W⁻ and W⁺ are traced on pixel edges and simplified only inward and outward. Pixel (col, row)
+/// covers origin + R(yaw)·([col, col+1]·res, [height−row−1, height−row]·res).
 /// \throws InvalidWorkspace naming the map if there is no free pixel, or the seed is not free.
 MapInterval occupancy_to_map(const OccupancyGrid& grid, const OccupancyOptions& options = {});
 

@@ -113,6 +113,9 @@ struct Result {
   Timing timing;
   std::uint64_t boxes_classified = 0;  ///< certified: boxes classified; heuristic: corners sampled
   std::string message;              ///< why, for BudgetExceeded
+  /// Where the answer assumes the robot stands (MapInterval::positions_note): the cloud is
+  /// certified for poses there only.
+  std::string positions;
 };
 
 /// How suggest_next predicts and groups the next reading.

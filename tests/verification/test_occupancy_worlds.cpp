@@ -1,0 +1,229 @@
+// Occupancy grids under map_server's meaning (proofs/04 C6): worlds whose wall faces lie inside
+// the occupied pixels that border free space keep the truth in the certified cloud. A world is
+// the free pixels grown by t ∈ {0, ¼, ½, ¾} pixel into their occupied neighbours, on a 4×
+// lattice; its readings come from a ray caster that walks that lattice here, independent of
+// fdml's polygons.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <queue>
+
+#include "fdml/cspace/grid.hpp"
+#include "fdml/geometry/map_interval.hpp"
+#include "fdml/io/map.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+constexpr int kSub = 4;  // sub-pixels per pixel and axis
+using Real = long double;
+
+struct World {
+  const OccupancyGrid* g;
+  int w = 0, h = 0;                // sub-pixels, row 0 at the bottom
+  std::vector<std::uint8_t> free;  // the robot's connected free space
+  bool at(int i, int j) const { return i >= 0 && j >= 0 && i < w && j < h && free[std::size_t(j) * w + i]; }
+  // Image pixel of sub-pixel (i, j).
+  Occupancy pixel(int i, int j) const { return g->at(i / kSub, g->height - 1 - j / kSub); }
+};
+
+// Free pixels grown by `steps` sub-pixels (L∞) into occupied pixels; unknown pixels are obstacles.
+// Keeps the 4-connected part holding sub-pixel `seed`.
+World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed) {
+  World wd{&g, g.width * kSub, g.height * kSub, {}};
+  std::vector<std::uint8_t> on(std::size_t(wd.w) * wd.h, 0);
+  std::vector<int> dist(on.size(), 1 << 20);
+  std::queue<std::pair<int, int>> q;
+  for (int j = 0; j < wd.h; ++j)
+    for (int i = 0; i < wd.w; ++i)
+      if (wd.pixel(i, j) == Occupancy::Free) {
+        on[std::size_t(j) * wd.w + i] = 1;
+        dist[std::size_t(j) * wd.w + i] = 0;
+        q.push({i, j});
+      }
+  while (!q.empty()) {
+    const auto [i, j] = q.front();
+    q.pop();
+    const int d = dist[std::size_t(j) * wd.w + i];
+    if (d == steps) continue;
+    for (int dj = -1; dj <= 1; ++dj)
+      for (int di = -1; di <= 1; ++di) {
+        const int a = i + di, b = j + dj;
+        if (a < 0 || b < 0 || a >= wd.w || b >= wd.h || wd.pixel(a, b) != Occupancy::Occupied) continue;
+        const std::size_t k = std::size_t(b) * wd.w + a;
+        if (dist[k] <= d + 1) continue;
+        dist[k] = d + 1;
+        on[k] = 1;
+        q.push({a, b});
+      }
+  }
+  wd.free.assign(on.size(), 0);
+  std::queue<std::pair<int, int>> fill;
+  fill.push(seed);
+  wd.free[std::size_t(seed.second) * wd.w + seed.first] = 1;
+  while (!fill.empty()) {
+    const auto [i, j] = fill.front();
+    fill.pop();
+    for (const auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+      const int a = i + di, b = j + dj;
+      if (a < 0 || b < 0 || a >= wd.w || b >= wd.h) continue;
+      const std::size_t k = std::size_t(b) * wd.w + a;
+      if (on[k] && !wd.free[k]) {
+        wd.free[k] = 1;
+        fill.push({a, b});
+      }
+    }
+  }
+  return wd;
+}
+
+// Distance from (x, y), in sub-pixel units, along (dx, dy) (unit) to the first sub-pixel outside
+// the world: a walk through the lattice cell by cell.
+Real cast(const World& wd, Real x, Real y, Real dx, Real dy) {
+  int i = static_cast<int>(std::floor(x)), j = static_cast<int>(std::floor(y));
+  const int si = dx > 0 ? 1 : -1, sj = dy > 0 ? 1 : -1;
+  const Real tdx = dx != 0 ? 1 / std::abs(dx) : INFINITY, tdy = dy != 0 ? 1 / std::abs(dy) : INFINITY;
+  Real tx = dx != 0 ? ((dx > 0 ? i + 1 - x : x - i) * tdx) : INFINITY;
+  Real ty = dy != 0 ? ((dy > 0 ? j + 1 - y : y - j) * tdy) : INFINITY;
+  for (;;) {
+    Real t;
+    if (tx < ty) {
+      t = tx;
+      tx += tdx;
+      i += si;
+    } else {
+      t = ty;
+      ty += tdy;
+      j += sj;
+    }
+    if (!wd.at(i, j)) return t;
+  }
+}
+
+struct MapCase {
+  OccupancyGrid grid;
+  Localizer localizer;
+  explicit MapCase(OccupancyGrid g) : grid(std::move(g)), localizer(occupancy_to_map(grid)) {}
+};
+
+// A 20 × 20 px room at 5 cm whose walls (one pixel thick) hold a pillar of 2 × 2 px.
+OccupancyGrid mid_pixel_room() {
+  OccupancyGrid g;
+  g.width = g.height = 20;
+  g.resolution = 0.05;
+  g.origin_x = 3.0;
+  g.origin_y = -1.0;
+  g.name = "room20";
+  g.cells.assign(400, Occupancy::Free);
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 20; ++c)
+      if (r == 0 || c == 0 || r == 19 || c == 19 || (r >= 12 && r < 14 && c >= 5 && c < 7))
+        g.cells[r * 20 + c] = Occupancy::Occupied;
+  return g;
+}
+
+// Whether the world meets the model: its pixels lie in the region of pixels not occupied that
+// holds pixel (pi, pj), 8-connected, or in an occupied pixel touching that region. Growth from
+// both sides of a one-pixel wall can join two regions, which the model rules out.
+bool meets_model(const World& wd, int pi, int pj) {
+  const OccupancyGrid& g = *wd.g;
+  auto open = [&](int i, int j) { return i >= 0 && j >= 0 && i < g.width && j < g.height && g.at(i, g.height - 1 - j) != Occupancy::Occupied; };
+  std::vector<std::uint8_t> region(std::size_t(g.width) * g.height, 0);
+  std::queue<std::pair<int, int>> q;
+  q.push({pi, pj});
+  region[std::size_t(pj) * g.width + pi] = 1;
+  while (!q.empty()) {
+    const auto [i, j] = q.front();
+    q.pop();
+    for (int dj = -1; dj <= 1; ++dj)
+      for (int di = -1; di <= 1; ++di)
+        if (open(i + di, j + dj) && !region[std::size_t(j + dj) * g.width + i + di]) {
+          region[std::size_t(j + dj) * g.width + i + di] = 1;
+          q.push({i + di, j + dj});
+        }
+  }
+  auto in_region = [&](int i, int j) { return i >= 0 && j >= 0 && i < g.width && j < g.height && region[std::size_t(j) * g.width + i]; };
+  for (int j = 0; j < wd.h; ++j)
+    for (int i = 0; i < wd.w; ++i) {
+      if (!wd.at(i, j)) continue;
+      const int a = i / kSub, b = j / kSub;
+      if (in_region(a, b)) continue;
+      bool touches = false;
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int di = -1; di <= 1; ++di) touches = touches || in_region(a + di, b + dj);
+      if (!touches) return false;
+    }
+  return true;
+}
+
+void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& total, int& skipped) {
+  const OccupancyGrid& g = m.grid;
+  ASSERT_EQ(g.origin_yaw, 0);
+  const MapInterval& map = m.localizer.map();
+  const Grid grid(map.outer().bbox(), n);
+  for (int t = 0; t < trials; ++t) {
+    const int steps = static_cast<int>(rng.next() % kSub);  // t = steps / 4 pixel
+    // A free pixel of W⁻ for the robot's region, then a random position of its world.
+    const Point2 p = test::random_point_in(map.inner(), rng);
+    const int si = static_cast<int>((p.x - g.origin_x) / g.resolution * kSub);
+    const int sj = static_cast<int>((p.y - g.origin_y) / g.resolution * kSub);
+    if (g.at(si / kSub, g.height - 1 - sj / kSub) != Occupancy::Free) {
+      ++skipped;
+      continue;
+    }
+    const World wd = make_world(g, steps, {si, sj});
+    if (!meets_model(wd, si / kSub, sj / kSub)) {
+      ++skipped;
+      continue;
+    }
+    // The robot stands in the free pixels or in front of a wall face: a random sub-pixel of the
+    // world that is not in an unknown pixel.
+    std::vector<std::size_t> cells;
+    for (std::size_t k = 0; k < wd.free.size(); ++k)
+      if (wd.free[k] && wd.pixel(int(k % wd.w), int(k / wd.w)) != Occupancy::Unknown) cells.push_back(k);
+    const std::size_t k = cells[rng.next() % cells.size()];
+    const Real u = Real(k % wd.w) + rng.uniform(0.01, 0.99), v = Real(k / wd.w) + rng.uniform(0.01, 0.99);
+    const Real theta = rng.uniform(-std::numbers::pi, std::numbers::pi);
+    const double sigma = 0.01;
+    std::vector<Measurement> ms;
+    for (int i = 0; i < 6; ++i) {
+      Measurement r;
+      r.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
+      const Real a = theta + r.motion.dtheta;
+      r.distance = static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * g.resolution / kSub) +
+                   0.9 * rng.uniform(-sigma, sigma);
+      ms.push_back(r);
+    }
+    LocalizeOptions o;
+    o.resolution = n;
+    o.tolerance = sigma;
+    const Result r = m.localizer.localize(ms, o);
+    ASSERT_NE(r.status, Status::BudgetExceeded) << g.name;
+    const double x = g.origin_x + static_cast<double>(u) * g.resolution / kSub;
+    const double y = g.origin_y + static_cast<double>(v) * g.resolution / kSub;
+    const bool inside = r.cloud.contains(grid.cell_x(x), grid.cell_y(y), grid.cell_theta(double(theta)));
+    EXPECT_TRUE(inside) << g.name << " t=" << steps << "/4 pose " << x << " " << y << " " << double(theta);
+    in_cloud += inside;
+    ++total;
+  }
+}
+
+TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
+  Rng rng(30);
+  int in_cloud = 0, total = 0, skipped = 0;
+  const MapCase room(mid_pixel_room());
+  run(room, test::scaled(30, 4), test::resolution(64, 24), rng, in_cloud, total, skipped);
+  for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
+    const MapCase m(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")));
+    run(m, test::scaled(5, 1), test::resolution(128, 32), rng, in_cloud, total, skipped);
+    if (HasFatalFailure()) return;
+  }
+  std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", in_cloud, total, skipped);
+  EXPECT_EQ(in_cloud, total);
+  EXPECT_GE(total, test::scaled(35, 5));
+}
+
+}  // namespace
+}  // namespace fdml
