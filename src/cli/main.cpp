@@ -54,14 +54,7 @@ MapInterval load_map_cli(const std::string& map, double tolerance, const std::st
     mo.seed = p;
   }
   const MapInterval m = load_map_interval(path, mo);
-  const std::string stem = std::filesystem::path(path).stem().string();
-  Workspace nominal = m.nominal();
-  nominal.set_name(stem);
-  if (m.exact()) return MapInterval(std::move(nominal));
-  Workspace inner = m.inner(), outer = m.outer();
-  inner.set_name(stem);
-  outer.set_name(stem);
-  return MapInterval(std::move(nominal), std::move(inner), std::move(outer));
+  return m.renamed(std::filesystem::path(path).stem().string());
 }
 
 Pose<double> random_pose(const Workspace& w, std::uint64_t seed) {

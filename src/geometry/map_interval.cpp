@@ -24,6 +24,16 @@ MapInterval::MapInterval(Workspace nominal, Workspace inner, Workspace outer, st
       positions_(std::move(positions)),
       positions_note_(std::move(positions_note)) {}
 
+MapInterval MapInterval::renamed(const std::string& name) const {
+  Workspace nominal = *nominal_;
+  nominal.set_name(name);
+  if (exact()) return MapInterval(std::move(nominal));
+  Workspace inner = *inner_, outer = *outer_;
+  inner.set_name(name);
+  outer.set_name(name);
+  return MapInterval(std::move(nominal), std::move(inner), std::move(outer), positions_, positions_note_);
+}
+
 std::string MapInterval::positions_note() const {
   if (!positions_note_.empty()) return positions_note_;
   return exact() ? "anywhere in the map" : "anywhere in the map's possibly free space (W+)";

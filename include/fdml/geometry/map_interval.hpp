@@ -45,6 +45,8 @@ class MapInterval {
   const PixelRaster* positions() const { return positions_.get(); }
   /// Where the answer assumes the robot stands, in words (for results and messages).
   std::string positions_note() const;
+  /// The same interval with every workspace named `name` (the name errors and results use).
+  MapInterval renamed(const std::string& name) const;
 
  private:
   std::shared_ptr<const Workspace> nominal_, inner_, outer_;

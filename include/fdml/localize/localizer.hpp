@@ -209,7 +209,7 @@ class Localizer {
   /// \throws InvalidMeasurement (empty set, NaN motion, distance ≤ 0, bad tolerance, more than
   ///   32 readings, resolution < 4 or > 2^21), ResourceLimit (memory budget too small for n).
   /// Running time follows the size of the answer (adaptive refinement); see DESIGN §3.
-  /// Certified mode: proofs/04-completeness.md (C) and proofs/06-proximity.md (P).
+  /// Certified mode: proofs/04-completeness.md (C) and proofs/06-proximity.md (N).
   Result localize(const std::vector<Measurement>& readings, const LocalizeOptions& options) const;
 
   /// h(q ⊕ g) by exact ray shooting; NaN if the sensor pose is outside W or not finite. O(V) for the
