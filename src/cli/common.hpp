@@ -24,8 +24,9 @@ Workspace load_workspace(const std::string& map);
 /// Any map (polygon or occupancy grid) as an interval; `tolerance` offsets walls by ±δ.
 MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed);
 
-/// Uniform random pose in W (rejection sampling in the bounding box), deterministic per seed.
-Pose<double> random_pose(const Workspace& w, std::uint64_t seed);
+/// Uniform random pose in W (rejection sampling in the bounding box), deterministic per seed;
+/// with `map`, only where it lets the robot stand (MapInterval::may_stand_at).
+Pose<double> random_pose(const Workspace& w, std::uint64_t seed, const MapInterval* map = nullptr);
 
 /// One reading after each motion (relative to `truth`, DESIGN §1), distances h + uniform noise in
 /// [−σ, σ] clamped at 0. A move whose straight path from the pose meets a wall is an error.

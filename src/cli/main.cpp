@@ -57,13 +57,13 @@ MapInterval load_map_cli(const std::string& map, double tolerance, const std::st
   return m.renamed(std::filesystem::path(path).stem().string());
 }
 
-Pose<double> random_pose(const Workspace& w, std::uint64_t seed) {
+Pose<double> random_pose(const Workspace& w, std::uint64_t seed, const MapInterval* map) {
   Rng rng(seed);
   const BBox2& b = w.bbox();
   for (int tries = 0; tries < 1000000; ++tries) {
     const Pose<double> q{rng.uniform(b.xmin, b.xmax), rng.uniform(b.ymin, b.ymax),
                          rng.uniform(-std::numbers::pi, std::numbers::pi)};
-    if (w.locate({q.x, q.y}) == Location::Inside) return q;
+    if (w.locate({q.x, q.y}) == Location::Inside && (!map || map->may_stand_at({q.x, q.y}))) return q;
   }
   throw Error("random_pose: could not sample a pose inside the workspace");
 }
@@ -372,8 +372,9 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*sim) {
-      Workspace w = load_map_cli(sim_map, 0, "").nominal();
-      const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed);
+      const MapInterval sim_interval = load_map_cli(sim_map, 0, "");
+      Workspace w = sim_interval.nominal();
+      const Pose<double> truth = *pose_opt ? parse_pose(pose_str) : random_pose(w, seed, &sim_interval);
       if (!*pose_opt && !*seed_opt) throw InvalidMeasurement("simulate: give --pose x,y,theta or --seed S");
       if (*tolerance_opt && !(tolerance >= 0 && std::isfinite(tolerance)))
         throw InvalidMeasurement("--tolerance: must be finite and >= 0, found " + std::to_string(tolerance));

@@ -457,8 +457,15 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
   return decide(lo2, std::min(max_hi2, sc.cert_hi2), r, r_hi2, h_lo, h_hi);
 }
 
+std::vector<EdgeData> reversed_edges(const std::vector<EdgeData>& edges) {
+  std::vector<EdgeData> out;
+  out.reserve(edges.size());
+  for (const EdgeData& e : edges) out.push_back({e.bx, e.by, e.ax, e.ay, -e.nx, -e.ny, -e.c, e.next, e.prev});
+  return out;
+}
+
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
-                           const Reading& r, bool prune, double* h_lo, double* h_hi) {
+                           const Reading& r, bool prune, double* h_lo, double* h_hi, const std::vector<EdgeData>* entry) {
   thread_local std::vector<EdgeBound> bo, bi;
   const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, {.limit2 = chain_limit2(r)});
   const double r_hi2 = squared_hi(r);
@@ -473,6 +480,24 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     return BoxClass::Excluded;  // no sensor position of the fan lies in W⁺
   }
   const double hu2 = std::min(max_hi2, so.cert_hi2);
+  if (may_meet_band && prune && entry) {
+    // A position may lie outside W⁻, next to a wall face: h ∈ [0, T] ∪ [far, h_U], where T bounds
+    // where every ray certainly enters W⁻ (a certain hit of a reversed W⁻ edge) and far the exit
+    // from W⁻ after it (plain bounds: E8 assumes positions in W⁻). C5 step 2b.
+    double entry2 = kInf;
+    for (std::size_t k = 0; k < inner.n_in; ++k) {
+      EdgeBound b;
+      if (bound_edge((*entry)[inner.in[k]], fan, b) && b.certain_hit) entry2 = std::min(entry2, b.hi2);
+    }
+    scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, false, {.limit2 = 0});
+    double unused = 0;
+    const double far2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), true, unused);
+    if (h_lo) *h_lo = 0;
+    if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
+    const double r_lo2 = squared_lo(r);
+    if (hu2 < r_lo2 || (entry2 < r_lo2 && far2 > r_hi2)) return BoxClass::Excluded;
+    return BoxClass::Undecided;
+  }
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
   const Scan si = scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, prune, {.limit2 = 0});  // W⁻'s upper bounds go unused

@@ -102,10 +102,17 @@ struct EdgeList {
 };
 
 /// classify() for a map interval W⁻ ⊆ W ⊆ W⁺ (DESIGN §6): upper bounds from W⁺'s edges, lower
-/// bounds from W⁻'s, and 0 when the fan's positions may meet W⁺ \ W⁻ (`may_meet_band`).
-/// Proof: proofs/04-completeness.md (C5).
+/// bounds from W⁻'s. When the fan's positions may meet W⁺ \ W⁻ (`may_meet_band`) the lower bound
+/// is 0, unless (with prune and `entry`, W⁻'s edges reversed, indexed as inner's) every ray
+/// certainly enters W⁻ within T: then h ∈ [0, T] ∪ [exit from W⁻, h_U] (C5 step 2b).
+/// `h_lo` is 0 in that case. Proof: proofs/04-completeness.md (C5).
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
-                           const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr);
+                           const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr,
+                           const std::vector<EdgeData>* entry = nullptr);
+
+/// The edges reversed: free side on the right of the originals (W⁻'s edges as seen from outside
+/// W⁻). Exact: the normal and offset intervals are negated. Proof: proofs/04-completeness.md (C5).
+std::vector<EdgeData> reversed_edges(const std::vector<EdgeData>& edges);
 
 /// Edges by a lower bound of their squared distance from a box of sensor positions: `lb2` by
 /// edge index; `order` holds the `sorted` nearest first, in order, then the rest (each no nearer).

@@ -81,7 +81,8 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
       const EdgeList inner{p.inner_edges, li ? li->data() : all,
                            li ? li->size() : p.inner_edges->size(), &out[m + i]};
       if (edge_tests) *edge_tests += inner.n_in;
-      cls = classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, ms.reading, p.prune);
+      cls = classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, ms.reading, p.prune, nullptr,
+                              nullptr, p.entry_edges);
     } else {
       cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
     }

@@ -21,6 +21,7 @@ struct MeasurementSpec {
 struct Problem {
   const std::vector<EdgeData>* edges = nullptr;        ///< W⁺ (or the exact map)
   const std::vector<EdgeData>* inner_edges = nullptr;  ///< W⁻ for a map interval, else null
+  const std::vector<EdgeData>* entry_edges = nullptr;  ///< W⁻'s edges reversed (reversed_edges), with inner_edges
   const Grid* grid = nullptr;
   const CellMask* mask = nullptr;  ///< cells that may meet W⁺
   const CellMask* band = nullptr;  ///< cells that may meet W⁺ \ W⁻ (map interval only)

@@ -34,6 +34,14 @@ MapInterval MapInterval::renamed(const std::string& name) const {
   return MapInterval(std::move(nominal), std::move(inner), std::move(outer), positions_, positions_note_);
 }
 
+bool MapInterval::may_stand_at(Point2 p) const {
+  if (!positions_) return outer().locate(p) != Location::Outside;
+  const PixelRaster& r = *positions_;
+  const double u = p.x - r.origin_x, v = p.y - r.origin_y, c = std::cos(r.yaw), s = std::sin(r.yaw);
+  const double i = (c * u + s * v) / r.resolution, j = (-s * u + c * v) / r.resolution;
+  return i >= 0 && j >= 0 && r.at(static_cast<int>(i), static_cast<int>(j));
+}
+
 std::string MapInterval::positions_note() const {
   if (!positions_note_.empty()) return positions_note_;
   return exact() ? "anywhere in the map" : "anywhere in the map's possibly free space (W+)";

@@ -112,6 +112,7 @@ struct Localizer::Impl {
   RayShooter shooter;
   std::vector<detail::EdgeData> edges;        // W⁺
   std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
+  std::vector<detail::EdgeData> entry_edges;  // W⁻'s edges reversed
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
   mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // sub-voxel grids finer than polish's masks (kMaxPolishMaskCells)
@@ -149,7 +150,10 @@ struct Localizer::Impl {
   explicit Impl(MapInterval m) : map(std::move(m)), w(map.nominal()), shooter(w) {
     RoundingGuard guard;
     edges = detail::make_edge_data(map.outer());
-    if (!map.exact()) inner_edges = detail::make_edge_data(map.inner());
+    if (!map.exact()) {
+      inner_edges = detail::make_edge_data(map.inner());
+      entry_edges = detail::reversed_edges(inner_edges);
+    }
   }
 
   const int max_cells = Grid::max_cells(map.outer().bbox());
@@ -348,6 +352,7 @@ struct Localizer::Impl {
     if (map.positions()) p.position = &gd.position;
     if (!map.exact()) {
       p.inner_edges = &inner_edges;
+      p.entry_edges = &entry_edges;
       p.band = &gd.band;
     }
     p.pos_tol = o.motion_tolerance_xy;

@@ -158,13 +158,17 @@ bool meets_model(const World& wd, int pi, int pj) {
   return true;
 }
 
-void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& total, int& skipped) {
+// `in_front_of_faces`: the robot stands only in the grown part of occupied pixels, in front of a
+// wall face (the positions whose lower bound C5 step 2b decides).
+void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& total, int& skipped,
+         bool in_front_of_faces = false) {
   const OccupancyGrid& g = m.grid;
   ASSERT_EQ(g.origin_yaw, 0);
   const MapInterval& map = m.localizer.map();
   const Grid grid(map.outer().bbox(), n);
   for (int t = 0; t < trials; ++t) {
-    const int steps = static_cast<int>(rng.next() % kSub);  // t = steps / 4 pixel
+    // t = steps / 4 pixel; in front of faces, at least a quarter pixel.
+    const int steps = in_front_of_faces ? 1 + static_cast<int>(rng.next() % (kSub - 1)) : static_cast<int>(rng.next() % kSub);
     // A free pixel of W⁻ for the robot's region, then a random position of its world.
     const Point2 p = test::random_point_in(map.inner(), rng);
     const int si = static_cast<int>((p.x - g.origin_x) / g.resolution * kSub);
@@ -182,7 +186,13 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
     // world that is not in an unknown pixel.
     std::vector<std::size_t> cells;
     for (std::size_t k = 0; k < wd.free.size(); ++k)
-      if (wd.free[k] && wd.pixel(int(k % wd.w), int(k / wd.w)) != Occupancy::Unknown) cells.push_back(k);
+      if (wd.free[k] && wd.pixel(int(k % wd.w), int(k / wd.w)) != Occupancy::Unknown &&
+          (!in_front_of_faces || wd.pixel(int(k % wd.w), int(k / wd.w)) == Occupancy::Occupied))
+        cells.push_back(k);
+    if (cells.empty()) {
+      ++skipped;
+      continue;
+    }
     const std::size_t k = cells[rng.next() % cells.size()];
     const Real u = Real(k % wd.w) + rng.uniform(0.01, 0.99), v = Real(k / wd.w) + rng.uniform(0.01, 0.99);
     const Real theta = rng.uniform(-std::numbers::pi, std::numbers::pi);
@@ -192,8 +202,9 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
       Measurement r;
       r.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
       const Real a = theta + r.motion.dtheta;
-      r.distance = static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * g.resolution / kSub) +
-                   0.9 * rng.uniform(-sigma, sigma);
+      // Clamped at 0, as a sensor reports: still within σ of h.
+      r.distance = std::max(0.0, static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * g.resolution / kSub) +
+                                     0.9 * rng.uniform(-sigma, sigma));
       ms.push_back(r);
     }
     LocalizeOptions o;
@@ -215,14 +226,16 @@ TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
   int in_cloud = 0, total = 0, skipped = 0;
   const MapCase room(mid_pixel_room());
   run(room, test::scaled(30, 4), test::resolution(64, 24), rng, in_cloud, total, skipped);
+  run(room, test::scaled(30, 4), test::resolution(64, 24), rng, in_cloud, total, skipped, true);
   for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
     const MapCase m(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")));
     run(m, test::scaled(5, 1), test::resolution(128, 32), rng, in_cloud, total, skipped);
+    run(m, test::scaled(3, 1), test::resolution(128, 32), rng, in_cloud, total, skipped, true);
     if (HasFatalFailure()) return;
   }
   std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", in_cloud, total, skipped);
   EXPECT_EQ(in_cloud, total);
-  EXPECT_GE(total, test::scaled(35, 5));
+  EXPECT_GE(total, test::scaled(70, 8));
 }
 
 }  // namespace

@@ -45,6 +45,9 @@ class MapInterval {
   const PixelRaster* positions() const { return positions_.get(); }
   /// Where the answer assumes the robot stands, in words (for results and messages).
   std::string positions_note() const;
+  /// Whether the robot may stand at p: inside a position pixel, or in W⁺ when the map does not
+  /// bound positions. O(1) with a raster, O(log E)-ish point location otherwise.
+  bool may_stand_at(Point2 p) const;
   /// The same interval with every workspace named `name` (the name errors and results use).
   MapInterval renamed(const std::string& name) const;
 
