@@ -19,7 +19,9 @@
 #include "cli/stats.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/error.hpp"
+#include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/scene_generator.hpp"
+#include "fdml/io/map.hpp"
 
 namespace fdml::cli {
 namespace {
@@ -293,6 +295,123 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   return 0;
 }
 
+// Per-query figures of one mode over the poses of a map.
+struct QueryStats {
+  std::vector<double> ms, voxels, components;
+  int truth_in = 0, over_budget = 0;
+  void add(const Result& r, double t, bool truth) {
+    ms.push_back(t);
+    voxels.push_back(static_cast<double>(r.cloud.size()));
+    components.push_back(r.components);
+    truth_in += truth;
+    over_budget += r.status == Status::BudgetExceeded;
+  }
+};
+
+double ms_of(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// One query, timed, and whether the truth's voxel is in its cloud.
+Result timed_query(const Localizer& L, const MeasurementSet& set, const LocalizeOptions& o, QueryStats& st) {
+  const auto t0 = Clock::now();
+  Result r = L.localize(set.measurements, o);
+  const double t = ms_of(t0);
+  const Grid g(L.map().outer().bbox(), o.resolution);
+  const bool in = r.cloud.contains(g.cell_x(set.truth->x), g.cell_y(set.truth->y), g.cell_theta(set.truth->theta));
+  if (!in && o.mode == Mode::Certified && r.status != Status::BudgetExceeded)
+    std::fprintf(stderr, "bench: %s: the truth (%.17g, %.17g, %.17g) is not in the certified cloud\n",
+                 L.workspace().name().c_str(), set.truth->x, set.truth->y, set.truth->theta);
+  st.add(r, t, in);
+  return r;
+}
+
+// Occupancy grids against the worlds they allow: readings from a world whose wall faces lie t =
+// 0, 1/4, 1/2 or 3/4 pixel inside the occupied pixels (occupancy_world), localized on the grid
+// (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
+// scan's exact polygon at n = 200 in the same run.
+int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, const std::string& csv) {
+  const double noise = 0.01;
+  LocalizeOptions o;
+  o.resolution = n;
+  o.tolerance = noise;
+  o.polish = polish;
+  std::ofstream out;
+  if (!csv.empty()) {
+    out.open(csv);
+    out << "map,edges_outer,edges_inner,load_ms,mode,n,median_ms,p95_ms,median_voxels,median_components,truth_rate,"
+           "budget_exceeded,peak_rss_mib\n";
+  }
+  auto row = [&](const std::string& map, std::size_t eo, std::size_t ei, double load_ms, const char* mode, int nn,
+                 const QueryStats& st) {
+    const double rss = peak_rss_kib() / 1024.0;
+    std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %8.1f\n", map.c_str(), mode, nn, percentile(st.ms, 0.5),
+                percentile(st.ms, 0.95), percentile(st.voxels, 0.5), percentile(st.components, 0.5),
+                100.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()), st.over_budget, rss);
+    std::fflush(stdout);
+    if (out)
+      out << map << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
+          << "," << percentile(st.ms, 0.95) << "," << percentile(st.voxels, 0.5) << "," << percentile(st.components, 0.5)
+          << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
+          << "\n" << std::flush;
+  };
+  std::printf("k = %d turns of pi/4, noise +-%.2f m (tolerance %.2f), %d poses per map; median/p95 ms per warm query\n", k,
+              noise, noise, poses);
+  std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %8s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels", "comps",
+              "truth", "bx", "peakMiB");
+  {
+    // The reference: the lab scan, exact, n = 200.
+    const Workspace lab = load_workspace("lab");
+    const Localizer L(lab);
+    LocalizeOptions lo = o;
+    lo.resolution = 200;
+    QueryStats st;
+    std::vector<MeasurementSet> sets;
+    for (int s = 0; s < poses; ++s) sets.push_back(simulate_readings(lab, random_pose(lab, 1000 + s), k, kPi / 4, noise, noise, s));
+    L.localize(sets[0].measurements, lo);
+    for (const MeasurementSet& set : sets) timed_query(L, set, lo, st);
+    row("lab (exact)", lab.edges().size(), lab.edges().size(), 0, "certified", 200, st);
+  }
+  for (const std::string& map : split(maps)) {
+    const std::string path = resolve_map(map);
+    const std::string stem = std::filesystem::path(path).stem().string();
+    reset_peak_rss();
+    const auto t0 = Clock::now();
+    const OccupancyGrid grid = read_occupancy_yaml(path);
+    const MapInterval interval = occupancy_to_map(grid);
+    const Localizer L(interval);
+    L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, kPi / 4, 0, 0, 0)
+                    .measurements},
+               o);  // the per-resolution masks and tables, built once per map
+    const double load_ms = ms_of(t0);
+    // Four worlds, one per growth t, all holding W⁻'s region.
+    const Point2 seed = [&] {
+      const Workspace& inner = interval.inner();
+      const Pose<double> q = random_pose(inner, 7);
+      return Point2{q.x, q.y};
+    }();
+    std::vector<std::unique_ptr<Localizer>> worlds;
+    for (int q = 0; q < 4; ++q) worlds.push_back(std::make_unique<Localizer>(occupancy_world(grid, q, seed)));
+    QueryStats cert, heur, exact;
+    for (int s = 0; s < poses; ++s) {
+      const Localizer& world = *worlds[s % 4];
+      const MeasurementSet set =
+          simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, kPi / 4, noise, noise, s);
+      timed_query(L, set, o, cert);
+      LocalizeOptions h = o;
+      h.mode = Mode::Heuristic;
+      timed_query(L, set, h, heur);
+      timed_query(world, set, o, exact);
+    }
+    const std::size_t eo = interval.outer().edges().size(), ei = interval.inner().edges().size();
+    row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert);
+    row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
+    row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact);
+    std::printf("%-22s load %.0f ms (%zu + %zu edges); grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),
+                load_ms, eo, ei, percentile(cert.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
+                percentile(cert.components, 0.5) / std::max(1.0, percentile(exact.components, 0.5)));
+  }
+  return 0;
+}
+
 // A hall 8 m × 4 m with four pillars placed symmetrically (both mirror axes and the half turn);
 // a 10 cm niche in one short wall is the only asymmetry.
 Workspace near_symmetric_hall() {
@@ -466,6 +585,10 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_option("--plots", plots, "write SVG plots into this folder");
   app.add_flag("--quick", quick, "a small grid (n = 50, 100; 3 trials) for CI");
   app.add_flag("--speed", speed, "query-time benchmark of the certified mode instead");
+  bool real_maps = false;
+  std::string maps = "ros/depot.yaml,ros/tb3_sandbox.yaml,ros/aws_small_warehouse.yaml,ros/warehouse.yaml";
+  app.add_flag("--real-maps", real_maps, "occupancy grids against worlds whose wall faces lie inside their occupied pixels");
+  app.add_option("--maps", maps, "--real-maps: comma-separated map_server YAML files (default: the bundled ROS maps)");
   app.add_option("--map", map, "--speed: the scene");
   const CLI::Option* poses_given =
       app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)")->check(CLI::Range(1, 1000000));
@@ -509,6 +632,11 @@ int run_bench(int, const std::vector<std::string>& args) {
     setup.candidates_name = candidates;
     return run_active(scenes_given->count() == 0 ? "floor-plan,lab,square-room,hall" : scenes, setup,
                       default_trials ? 30 : trials, seed, oracle, csv);
+  }
+  if (real_maps) {
+    const std::vector<int> ns = default_res ? std::vector<int>{256} : parse_resolutions(resolutions);
+    if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, polish, csv);
   }
   if (speed)
     return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish, csv);

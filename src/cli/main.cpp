@@ -31,6 +31,11 @@ std::string resolve_map(const std::string& map) {
     if (map == name) return std::string(FDML_DATA_DIR) + "/maps/" + file;
   const std::string bundled = std::string(FDML_DATA_DIR) + "/maps/" + map + ".poly";
   if (map.find('/') == std::string::npos && std::filesystem::exists(bundled)) return bundled;
+  // The bundled ROS occupancy grids: "depot", or a path under data/maps such as "ros/depot.yaml".
+  const std::string grid = std::string(FDML_DATA_DIR) + "/maps/ros/" + map + ".yaml";
+  if (map.find('/') == std::string::npos && std::filesystem::exists(grid)) return grid;
+  const std::string under = std::string(FDML_DATA_DIR) + "/maps/" + map;
+  if (std::filesystem::exists(under)) return under;
   return map;  // let the reader report the missing file
 }
 
@@ -292,6 +297,11 @@ int main(int argc, char** argv) {
   gen->add_option("--holes", so.holes, "number of holes");
   gen->add_option("--radius", so.mean_radius, "mean radius");
   gen->add_option("--out", gen_out, "output .poly file (default: stdout)");
+  bool gen_campus = false;
+  CampusOptions co;
+  gen->add_flag("--campus", gen_campus, "a campus of --columns x --rows floor plans joined by corridors instead");
+  gen->add_option("--columns", co.columns, "--campus: buildings per row")->capture_default_str();
+  gen->add_option("--rows", co.rows, "--campus: buildings per column")->capture_default_str();
 
   // render
   auto* ren = app.add_subcommand("render", "draw the workspace, preimages, cloud and estimates");
@@ -421,8 +431,9 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*gen) {
-      const Workspace w = generate_scene(gen_seed, so);
-      const std::string text = "# fdml generate-scene --seed " + std::to_string(gen_seed) + "\n" + to_poly(w);
+      const Workspace w = gen_campus ? generate_campus(gen_seed, co) : generate_scene(gen_seed, so);
+      const std::string text = "# fdml generate-scene" + std::string(gen_campus ? " --campus" : "") + " --seed " +
+                               std::to_string(gen_seed) + "\n" + to_poly(w);
       if (gen_out.empty()) std::cout << text;
       else write_text_file(gen_out, text);
       return 0;

@@ -291,4 +291,51 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
                          " (unknown pixels hold no position)");
 }
 
+Workspace occupancy_world(const OccupancyGrid& g, int quarters, Point2 at) {
+  if (quarters < 0 || quarters > 3) throw InvalidWorkspace(g.name + ": a world grows free pixels by 0 to 3 quarters");
+  constexpr int S = 4, F = 1;  // sub-pixels per pixel; a frame of one pixel keeps rings off the edge
+  const int nx = (g.width + 2 * F) * S, ny = (g.height + 2 * F) * S;
+  PixelMask world(nx, ny), occupied(nx, ny);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const int col = i / S - F, row = g.height - 1 - (j / S - F);
+      if (col < 0 || row < 0 || col >= g.width || row >= g.height) continue;
+      const Occupancy c = g.at(col, row);
+      world.set(i, j, c == Occupancy::Free);
+      occupied.set(i, j, c == Occupancy::Occupied);
+    }
+  for (int q = 0; q < quarters; ++q) world = grow8(world, occupied);
+  // Every occupied pixel keeps part of its obstacle (the model's surface inside it): a pixel that
+  // growth from two sides would clear keeps its face on its edge instead.
+  for (int pj = F; pj < ny / S - F; ++pj)
+    for (int pi = F; pi < nx / S - F; ++pi) {
+      if (!occupied.at(pi * S, pj * S)) continue;
+      bool cleared = true;
+      for (int b = 0; b < S && cleared; ++b)
+        for (int a = 0; a < S && cleared; ++a) cleared = world.at(pi * S + a, pj * S + b);
+      if (cleared)
+        for (int b = 0; b < S; ++b)
+          for (int a = 0; a < S; ++a) world.set(pi * S + a, pj * S + b, false);
+    }
+  // By addition: the free pixels stay in the world (M1).
+  detail::make_well_composed(world, Bias::Grow);
+  const double c = std::cos(g.origin_yaw), sn = std::sin(g.origin_yaw);
+  const double u = at.x - g.origin_x, v = at.y - g.origin_y;
+  const double fi = (c * u + sn * v) / g.resolution * S + F * S, fj = (-sn * u + c * v) / g.resolution * S + F * S;
+  const int ai = static_cast<int>(std::floor(fi)), aj = static_cast<int>(std::floor(fj));
+  std::vector<std::size_t> sizes;
+  const std::vector<int> labels = detail::label_components(world, sizes);
+  if (!world.at(ai, aj))
+    throw InvalidWorkspace(g.name + ": the point (" + std::to_string(at.x) + ", " + std::to_string(at.y) + ") is not free");
+  detail::keep_component(world, labels, labels[static_cast<std::size_t>(aj) * nx + ai]);
+  const Lattice to_world = [&](IPoint p) {
+    const double x = (static_cast<double>(p.x) / S - F) * g.resolution, y = (static_cast<double>(p.y) / S - F) * g.resolution;
+    if (g.origin_yaw == 0) return Point2{g.origin_x + x, g.origin_y + y};
+    return Point2{g.origin_x + c * x - sn * y, g.origin_y + sn * x + c * y};
+  };
+  Workspace w = trace(world, Bias::Shrink, 0, to_world, g.name + " (a world of its grid)");
+  w.set_name(g.name + " (world, faces " + std::to_string(quarters) + "/4 pixel inside)");
+  return w;
+}
+
 }  // namespace fdml

@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "fdml/error.hpp"
+#include "geometry/pixel_rings.hpp"
 
 namespace fdml {
 namespace {
@@ -131,6 +132,84 @@ Workspace generate_scene(std::uint64_t seed, const SceneOptions& opt) {
   throw InvalidWorkspace("generate_scene: no valid scene found for seed " + std::to_string(seed) + " (" +
                          std::to_string(opt.holes) + " holes of radius " + std::to_string(opt.hole_radius) +
                          " may not fit)");
+}
+
+Workspace generate_campus(std::uint64_t seed, const CampusOptions& o) {
+  if (o.columns < 1 || o.columns > 40 || o.rows < 1 || o.rows > 40)
+    throw InvalidWorkspace("generate_campus: columns and rows must be in [1, 40]");
+  if (!(o.building >= 8 && o.building <= 200) || !(o.gap >= 1 && o.gap <= 200) ||
+      !(o.corridor >= 1 && o.corridor <= o.building / 2))
+    throw InvalidWorkspace("generate_campus: building in [8, 200] m, gap in [1, 200] m, corridor in [1, building/2] m");
+  constexpr double kCell = 0.25;  // metres per raster cell
+  const int b = static_cast<int>(std::lround(o.building / kCell)), g = static_cast<int>(std::lround(o.gap / kCell));
+  const int c = std::max(2, static_cast<int>(std::lround(o.corridor / kCell)));
+  const int pitch = b + g, margin = 2;
+  detail::PixelMask m(o.columns * pitch - g + 2 * margin, o.rows * pitch - g + 2 * margin);
+  auto fill = [&](int i0, int j0, int i1, int j1, bool on) {  // cells [i0, i1) × [j0, j1)
+    for (int j = std::max(j0, 0); j < std::min(j1, m.height); ++j)
+      for (int i = std::max(i0, 0); i < std::min(i1, m.width); ++i) m.set(i, j, on);
+  };
+  Rng rng(seed);
+  for (int by = 0; by < o.rows; ++by)
+    for (int bx = 0; bx < o.columns; ++bx) {
+      const int x0 = margin + bx * pitch, y0 = margin + by * pitch;
+      fill(x0, y0, x0 + b, y0 + b, true);
+      // Corridors to the east and north neighbours, at a random offset along the shared side.
+      const int off_e = c + static_cast<int>(rng.next() % static_cast<std::uint64_t>(b - 3 * c));
+      const int off_n = c + static_cast<int>(rng.next() % static_cast<std::uint64_t>(b - 3 * c));
+      if (bx + 1 < o.columns) fill(x0 + b, y0 + off_e, x0 + pitch, y0 + off_e + c, true);
+      if (by + 1 < o.rows) fill(x0 + off_n, y0 + b, x0 + off_n + c, y0 + pitch, true);
+      // Rooms: walls one cell thick at jittered positions, each with a door of about 1 m.
+      const int nx = 3 + static_cast<int>(rng.next() % 4), ny = 3 + static_cast<int>(rng.next() % 4);
+      std::vector<int> xs{x0}, ys{y0};
+      for (int k = 1; k < nx; ++k) xs.push_back(x0 + k * b / nx + static_cast<int>(rng.next() % 5) - 2);
+      for (int k = 1; k < ny; ++k) ys.push_back(y0 + k * b / ny + static_cast<int>(rng.next() % 5) - 2);
+      xs.push_back(x0 + b);
+      ys.push_back(y0 + b);
+      const int door = 4;
+      for (int k = 1; k < nx; ++k)
+        for (int r = 0; r < ny; ++r) {
+          fill(xs[k], ys[r], xs[k] + 1, ys[r + 1], false);
+          const int span = ys[r + 1] - ys[r] - door - 2;
+          const int d = ys[r] + 1 + static_cast<int>(rng.next() % static_cast<std::uint64_t>(std::max(1, span)));
+          fill(xs[k], d, xs[k] + 1, d + door, true);
+        }
+      for (int k = 1; k < ny; ++k)
+        for (int r = 0; r < nx; ++r) {
+          fill(xs[r], ys[k], xs[r + 1], ys[k] + 1, false);
+          const int span = xs[r + 1] - xs[r] - door - 2;
+          const int d = xs[r] + 1 + static_cast<int>(rng.next() % static_cast<std::uint64_t>(std::max(1, span)));
+          fill(d, ys[k], d + door, ys[k] + 1, true);
+        }
+      // Furniture: 2–5 blocks per room, clear of its walls by three cells.
+      for (int rx = 0; rx < nx; ++rx)
+        for (int ry = 0; ry < ny; ++ry) {
+          const int w = xs[rx + 1] - xs[rx] - 2, h = ys[ry + 1] - ys[ry] - 2;
+          const int items = 2 + static_cast<int>(rng.next() % 4);
+          for (int t = 0; t < items && w > 14 && h > 14; ++t) {
+            const int fw = 2 + static_cast<int>(rng.next() % 6), fh = 2 + static_cast<int>(rng.next() % 6);  // w − fw − 6 ≥ 1
+            const int fx = xs[rx] + 1 + 3 + static_cast<int>(rng.next() % static_cast<std::uint64_t>(w - fw - 6));
+            const int fy = ys[ry] + 1 + 3 + static_cast<int>(rng.next() % static_cast<std::uint64_t>(h - fh - 6));
+            fill(fx, fy, fx + fw, fy + fh, false);
+          }
+        }
+    }
+  detail::make_well_composed(m, detail::Bias::Shrink);
+  std::vector<std::size_t> sizes;
+  const std::vector<int> labels = detail::label_components(m, sizes);
+  detail::keep_component(m, labels, static_cast<int>(std::max_element(sizes.begin(), sizes.end()) - sizes.begin()));
+  std::vector<Ring> rings;
+  for (const detail::IRing& r : detail::trace_rings(m)) {
+    Ring ring;
+    ring.reserve(r.size());
+    for (const detail::IPoint& p : r) ring.push_back({static_cast<double>(p.x) * kCell, static_cast<double>(p.y) * kCell});
+    rings.push_back(std::move(ring));
+  }
+  RingSource src;
+  src.file = "campus";
+  Workspace w = Workspace::from_rings(std::move(rings), src);
+  w.set_name("campus-" + std::to_string(seed));
+  return w;
 }
 
 }  // namespace fdml

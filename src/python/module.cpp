@@ -183,6 +183,8 @@ PYBIND11_MODULE(fdml, m) {
       .def_property_readonly("resolution", [](const PyResult& p) { return p.r.resolution; })
       .def_property_readonly("components", [](const PyResult& p) { return p.r.components; })
       .def_property_readonly("message", [](const PyResult& p) { return p.r.message; })
+      .def_property_readonly("positions", [](const PyResult& p) { return p.r.positions; },
+                             "where the answer assumes the robot stands (it certifies poses there only)")
       .def_property_readonly("estimates", [](const PyResult& p) {
         py::array_t<double> a({static_cast<py::ssize_t>(p.r.estimates.size()), py::ssize_t{3}});
         auto v = a.mutable_unchecked<2>();
@@ -230,13 +232,21 @@ PYBIND11_MODULE(fdml, m) {
 
   py::class_<fdml::Localizer>(m, "Localizer", "Preprocesses a workspace once, then answers many queries")
       .def(py::init<fdml::Workspace>(), py::arg("workspace"))
-      .def(py::init([](const std::string& path, double map_tolerance) {
+      .def(py::init([](const std::string& path, double map_tolerance, const py::object& map_seed) {
              fdml::MapOptions mo;
              mo.tolerance = map_tolerance;
+             if (!map_seed.is_none()) {
+               const auto xy = map_seed.cast<std::pair<double, double>>();
+               mo.seed = fdml::Point2{xy.first, xy.second};
+             }
              return fdml::Localizer(fdml::load_map_interval(path, mo));
            }),
-           py::arg("path"), py::arg("map_tolerance") = 0.0,
-           "From a map file (.poly, .wkt, occupancy-grid .yaml); map_tolerance: walls may be off by this much")
+           py::arg("path"), py::arg("map_tolerance") = 0.0, py::arg("map_seed") = py::none(),
+           "From a map file (.poly, .wkt, or a map_server .yaml read with map_server's meaning, as the command "
+           "line does); map_tolerance: walls may be off by this much; map_seed: (x, y) of a free point whose "
+           "region holds the robot (occupancy grids; default: the largest free region)")
+      .def_property_readonly("positions", [](const fdml::Localizer& L) { return L.map().positions_note(); },
+                             "where the answers assume the robot stands")
       .def_property_readonly("exact_map", [](const fdml::Localizer& L) { return L.map().exact(); })
       .def("localize",
            [](const fdml::Localizer& L, const py::object& measurements, int resolution, const std::string& mode,

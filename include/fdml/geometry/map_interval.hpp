@@ -108,4 +108,12 @@ struct OccupancyOptions {
 /// \throws InvalidWorkspace naming the map if there is no free pixel, or the seed is not free.
 MapInterval occupancy_to_map(const OccupancyGrid& grid, const OccupancyOptions& options = {});
 
+/// A world that the grid's meaning allows (proofs/04 C6), for benchmarks and tests that must not
+/// read the grid's own polygons: the free pixels grown by `quarters`/4 pixel (in the 8-neighbour
+/// steps of a 4× lattice) into the occupied pixels, except that no occupied pixel is cleared whole
+/// (its obstacle stays), unknown pixels taken as obstacles, traced
+/// exactly on that lattice; the 4-connected part holding the point `at`, which must be free.
+/// \throws InvalidWorkspace if `at` is not in it, or quarters is outside [0, 3].
+Workspace occupancy_world(const OccupancyGrid& grid, int quarters, Point2 at);
+
 }  // namespace fdml

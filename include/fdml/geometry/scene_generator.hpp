@@ -26,6 +26,20 @@ inline constexpr int kMaxSceneHoles = 100;  ///< about 50 of the default size fi
 /// found after many attempts.
 Workspace generate_scene(std::uint64_t seed, const SceneOptions& options = {});
 
+/// Parameters of generate_campus.
+struct CampusOptions {
+  int columns = 10, rows = 10;  ///< buildings per row and per column (1 … 40 each)
+  double building = 24;         ///< side of a building's square floor plan (m)
+  double gap = 12;              ///< between buildings, crossed by corridors (m)
+  double corridor = 3;          ///< corridor width (m)
+};
+
+/// A seeded campus: columns × rows square floor plans, each split into 3–6 × 3–6 rooms by walls
+/// with a door per wall, furnished with 2–5 obstacles per room, joined by corridors to their
+/// neighbours. Drawn on a 0.25 m raster and traced exactly (axis-parallel edges); the default is
+/// 100 floor plans, about 34,000 edges in all. \throws InvalidWorkspace for options out of range.
+Workspace generate_campus(std::uint64_t seed, const CampusOptions& options = {});
+
 /// Small deterministic PRNG (splitmix64) so that seeded scenes and poses do not depend on the
 /// standard library's distributions.
 class Rng {
