@@ -281,7 +281,7 @@ double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan
   }
 }
 
-Straddle straddled_wall(const EdgeData& e, const Fan& f) {
+Straddle straddled_wall(const EdgeData& e, const Fan& f, bool strict) {
   if (!f.narrow) return Straddle::None;
   const Interval nx = e.nx, ny = e.ny;
   bool free_corner = false;
@@ -292,7 +292,7 @@ Straddle straddled_wall(const EdgeData& e, const Fan& f) {
   const Interval vx = Interval(e.bx) - e.ax, vy = Interval(e.by) - e.ay;
   const double len2 = (vx * vx + vy * vy).inf();
   const Interval along = (f.px - e.ax) * vx + (f.py - e.ay) * vy;
-  auto on_edge = [&](const Interval& a) { return a.inf() >= 0 && a.sup() <= len2; };
+  auto on_edge = [&](const Interval& a) { return strict ? a.inf() > 0 && a.sup() < len2 : a.inf() >= 0 && a.sup() <= len2; };
   auto toward = [&](Point2 d) { return -(nx * d.x + ny * d.y); };
   const Interval tw = toward(f.cw), tc = toward(f.ccw);
   if (tw.sup() <= 0 && tc.sup() <= 0) return on_edge(along) ? Straddle::Away : Straddle::None;
@@ -490,8 +490,26 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
       if (bound_edge((*entry)[inner.in[k]], fan, b) && b.certain_hit) entry2 = std::min(entry2, b.hi2);
     }
     scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, false, {.limit2 = 0});
+    // One W⁻ edge e cuts P, and every ray from its outer side crosses e's interior into W⁻: then
+    // T is the farthest point of e in the fan, and no ray leaves W⁻ through e (it crosses e's
+    // line at most once, inward), so e is no exit. C5 step 2c.
+    std::int64_t cut = -1;
+    for (std::size_t k = 0; k < bi.size(); ++k)
+      if (bi[k].may_meet_positions) cut = cut == -1 ? static_cast<std::int64_t>(k) : -2;
+    std::uint32_t not_exit = UINT32_MAX;
+    if (cut >= 0) {
+      const EdgeData& e = (*entry)[(*inner.out)[static_cast<std::size_t>(cut)]];
+      EdgeBound b;
+      if (straddled_wall(e, fan, true) == Straddle::Hit && bound_edge(e, fan, b)) {
+        entry2 = std::min(entry2, b.hi2);
+        not_exit = (*inner.out)[static_cast<std::size_t>(cut)];
+      }
+    }
     double unused = 0;
-    const double far2 = keep_within(*inner.out, bi, std::min(hu2, r_hi2), true, unused);
+    keep_within(*inner.out, bi, std::min(hu2, r_hi2), true, unused);
+    double far2 = kInf;
+    for (std::size_t k = 0; k < bi.size(); ++k)
+      if ((*inner.out)[k] != not_exit) far2 = std::min(far2, bi[k].lo2);
     if (h_lo) *h_lo = 0;
     if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
     const double r_lo2 = squared_lo(r);

@@ -73,7 +73,8 @@ double chain_hit2(const std::vector<EdgeData>& edges, std::uint32_t e, const Fan
 /// it within e (a certain hit); Away, no ray heads into the line (every first hit is on its free
 /// side); None, neither is certain. Proof: proofs/03-enclosure.md (E8).
 enum class Straddle { None, Hit, Away };
-Straddle straddled_wall(const EdgeData& e, const Fan& fan);
+/// With `strict`, Hit also asks every crossing to lie in e's relative interior (not at a vertex).
+Straddle straddled_wall(const EdgeData& e, const Fan& fan, bool strict = false);
 
 /// The reading interval a measurement accepts: h ∈ [lo, hi] (hi = ∞ for "no return").
 struct Reading {

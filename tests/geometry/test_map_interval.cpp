@@ -8,6 +8,7 @@
 
 #include "fdml/error.hpp"
 #include "fdml/geometry/map_interval.hpp"
+#include "fdml/geometry/ray_shooter.hpp"
 #include "geometry/pixel_rings.hpp"
 #include "test_support.hpp"
 
@@ -221,6 +222,74 @@ TEST(PixelRings, SimplificationIsOneSidedAndBounded) {
         }
     }
   }
+}
+
+}  // namespace
+}  // namespace fdml
+
+namespace fdml {
+namespace {
+
+// The worlds that benchmarks read occupancy grids against lie between W⁻ and W⁺ (proofs/04 C6)
+// and put a face inside every occupied pixel they reach into, never clearing one.
+TEST(OccupancyWorld, LiesBetweenInnerAndOuterAndKeepsEveryObstacle) {
+  OccupancyGrid g;
+  g.width = 30;
+  g.height = 20;
+  g.resolution = 0.1;
+  g.origin_x = -7;
+  g.origin_y = 2;
+  g.name = "walls";
+  g.cells.assign(600, Occupancy::Free);
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 30; ++c) {
+      Occupancy& v = g.cells[r * 30 + c];
+      if (r == 0 || c == 0 || r == 19 || c == 29) v = Occupancy::Occupied;
+      if (c == 15 && r < 15) v = Occupancy::Occupied;  // a wall one pixel thick, free on both sides
+      if (c >= 22 && r >= 5 && r < 8) v = Occupancy::Unknown;
+    }
+  const MapInterval m = occupancy_to_map(g);
+  const Point2 at{g.origin_x + 1.05, g.origin_y + 1.05};
+  Rng rng(3);
+  double previous = 0;
+  for (int q = 0; q < 4; ++q) {
+    const Workspace w = occupancy_world(g, q, at);
+    EXPECT_GT(w.area(), previous);  // each quarter grows the world
+    previous = w.area();
+    for (int s = 0; s < 4000; ++s) {
+      const Point2 p{rng.uniform(g.origin_x, g.origin_x + 3), rng.uniform(g.origin_y, g.origin_y + 2)};
+      const Location in_world = w.locate(p);
+      if (m.inner().locate(p) == Location::Inside) EXPECT_NE(in_world, Location::Outside) << q << " " << p.x << " " << p.y;
+      if (in_world == Location::Inside) EXPECT_NE(m.outer().locate(p), Location::Outside) << q << " " << p.x << " " << p.y;
+    }
+    // The one-pixel wall (x in [1.5, 1.6] m from the origin, rows 0-14) stays: a ray across it from
+    // the free pixel before it ends inside it.
+    const RayShooter shooter(w);
+    for (int s = 0; s < 200; ++s) {
+      const double y = g.origin_y + 0.55 + rng.uniform(0, 1.3);
+      EXPECT_LE(shooter.h(g.origin_x + 1.45, y, 0), 0.15 + 1e-9) << q << " " << y;
+    }
+  }
+  EXPECT_THROW(occupancy_world(g, 4, at), InvalidWorkspace);
+  EXPECT_THROW(occupancy_world(g, 1, {g.origin_x + 0.05, g.origin_y + 0.05}), InvalidWorkspace);  // an occupied pixel
+}
+
+TEST(Campus, HasAHundredPlansAndTwentyFiveThousandEdgesDeterministically) {
+  const Workspace a = generate_campus(5);
+  EXPECT_GE(a.edges().size(), 25000u);
+  EXPECT_GT(a.rings().size(), 1000u);  // furniture and walls are holes
+  const BBox2& b = a.bbox();
+  EXPECT_NEAR(b.width(), 10 * 24 + 9 * 12, 1.0);
+  EXPECT_NEAR(b.height(), 10 * 24 + 9 * 12, 1.0);
+  const Workspace again = generate_campus(5);
+  EXPECT_EQ(again.rings(), a.rings());
+  EXPECT_NE(generate_campus(6).rings(), a.rings());
+  CampusOptions small;
+  small.columns = 2;
+  small.rows = 1;
+  EXPECT_LT(generate_campus(5, small).edges().size(), a.edges().size() / 10);
+  small.columns = 0;
+  EXPECT_THROW(generate_campus(5, small), InvalidWorkspace);
 }
 
 }  // namespace
