@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/common.hpp"
+#include "fdml/version.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/geometry/scene_generator.hpp"
@@ -229,6 +230,9 @@ int main(int argc, char** argv) {
   using namespace fdml::cli;
   CLI::App app{"fdml: certified robot localization from a few distance measurements"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("fdml ") + version_string);
+  // Options of the program (--threads) may follow the subcommand too: `fdml localize ... --threads 1`.
+  app.fallthrough();
   int threads = 0;
   app.add_option("--threads", threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 65536));
 

@@ -45,4 +45,7 @@ void rounding_self_test();
 /// Proof: proofs/01-floating-point.md (F3).
 void check_rounding_on_every_thread();
 
+/// Whether rounding_self_test() has passed on the calling thread through the above (for tests).
+bool rounding_checked_on_this_thread();
+
 }  // namespace fdml

@@ -26,6 +26,8 @@ void rounding_self_test() {
 
 namespace {
 
+thread_local bool checked_here = false;
+
 class RoundingObserver : public tbb::task_scheduler_observer {
  public:
   RoundingObserver() { observe(true); }
@@ -33,6 +35,7 @@ class RoundingObserver : public tbb::task_scheduler_observer {
   void on_scheduler_entry(bool) override {
     try {
       rounding_self_test();
+      checked_here = true;
     } catch (const InternalError&) {
       failures_.fetch_add(1, std::memory_order_relaxed);
     }
@@ -48,9 +51,12 @@ class RoundingObserver : public tbb::task_scheduler_observer {
 void check_rounding_on_every_thread() {
   static RoundingObserver observer;
   rounding_self_test();
+  checked_here = true;
   if (const int n = observer.failures(); n > 0)
     throw InternalError("rounding self-test failed on " + std::to_string(n) +
                         " worker thread(s): upward rounding or subnormal arithmetic is not honoured there");
 }
+
+bool rounding_checked_on_this_thread() { return checked_here; }
 
 }  // namespace fdml

@@ -1,5 +1,11 @@
 #include "fdml/io/render.hpp"
 
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <cerrno>
+#include <cstring>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -8,6 +14,10 @@
 #include <optional>
 #include <numbers>
 #include <sstream>
+
+#include "fdml/error.hpp"
+
+extern char** environ;
 
 namespace fdml {
 namespace {
@@ -233,9 +243,22 @@ std::string render_obj(const RenderInput& in) {
 }
 
 bool svg_to_png(const std::string& svg_path, const std::string& png_path) {
-  if (std::system("command -v rsvg-convert >/dev/null 2>&1") != 0) return false;
-  const std::string cmd = "rsvg-convert -o '" + png_path + "' '" + svg_path + "'";
-  return std::system(cmd.c_str()) == 0;
+  // Spawned without a shell: file names go to rsvg-convert as they are, quotes and all.
+  std::vector<std::string> args{"rsvg-convert", "-o", png_path, svg_path};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  const int spawned = posix_spawnp(&pid, "rsvg-convert", nullptr, nullptr, argv.data(), environ);
+  if (spawned == ENOENT) return false;
+  if (spawned != 0) throw IoError(png_path + ": cannot run rsvg-convert (" + std::strerror(spawned) + ")");
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) throw IoError(png_path + ": lost rsvg-convert (" + std::strerror(errno) + ")");
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw IoError(png_path + ": rsvg-convert failed on " + svg_path +
+                  (WIFEXITED(status) ? " (exit status " + std::to_string(WEXITSTATUS(status)) + ")" : " (killed)"));
+  return true;
 }
 
 }  // namespace fdml

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "fdml/version.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cstdio>
@@ -399,6 +401,49 @@ TEST(Cli, BenchActiveKeepsTheTruthAndItsBoundHolds) {
   for (const auto& [policy, n] : unique_at_three) EXPECT_LE(n, bound) << policy;
   EXPECT_EQ(unique_at_three["oracle"], bound);  // the oracle takes such a candidate when there is one
   expect_one_line_error(run_cli("bench --active --candidates narrow"), "--candidates");
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, VersionAndProgramOptionsAfterTheSubcommand) {
+  const CliRun v = run_cli("--version");
+  EXPECT_EQ(v.code, 0) << v.err;
+  EXPECT_EQ(v.out, std::string("fdml ") + fdml::version_string + "\n");
+  const CliRun sim = run_cli("simulate --map lab --seed 2");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const std::string mf = write_temp("m.json", sim.out);
+  const CliRun before = run_cli("--threads 1 localize --map lab --measurements " + mf + " --resolution 64 --json --no-timings");
+  const CliRun after = run_cli("localize --map lab --measurements " + mf + " --resolution 64 --json --no-timings --threads 1");
+  ASSERT_EQ(before.code, 0) << before.err;
+  EXPECT_EQ(after.code, 0) << after.err;
+  EXPECT_EQ(after.out, before.out);
+  expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --threads -1"), "--threads");
+}
+
+// A cloud cut short by its budget says so in its header (soundness review finding 7).
+TEST(Cli, ACloudCutShortByItsBudgetSaysItIsPartial) {
+  const CliRun sim = run_cli("simulate --map floor-plan --seed 3 --k 2");
+  ASSERT_EQ(sim.code, 0) << sim.err;
+  const std::string mf = write_temp("m.json", sim.out), cloud = write_temp("cloud.txt", "");
+  auto header = [&] {
+    std::ifstream f(cloud);
+    std::string text, line;
+    while (std::getline(f, line) && line[0] == '#') text += line + "\n";
+    return text;
+  };
+  const CliRun cut = run_cli("localize --map floor-plan --measurements " + mf +
+                             " --resolution 512 --time-budget-ms 1 --json --cloud " + cloud);
+  ASSERT_EQ(cut.code, 0) << cut.err;
+  ASSERT_EQ(nlohmann::json::parse(cut.out)["status"], "budget_exceeded") << cut.out;
+  EXPECT_NE(header().find("# status budget_exceeded\n"), std::string::npos) << header();
+  EXPECT_NE(header().find("certify nothing"), std::string::npos) << header();
+  const CliRun full = run_cli("localize --map floor-plan --measurements " + mf + " --resolution 64 --json --cloud " + cloud);
+  ASSERT_EQ(full.code, 0) << full.err;
+  EXPECT_NE(header().find("# status " + nlohmann::json::parse(full.out)["status"].get<std::string>() + "\n"),
+            std::string::npos);
+  EXPECT_EQ(header().find("partial"), std::string::npos) << header();
 }
 
 }  // namespace

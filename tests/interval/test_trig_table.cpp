@@ -4,6 +4,8 @@
 #include <mpfr.h>
 #include <tbb/parallel_for.h>
 
+#include <atomic>
+#include <chrono>
 #include <numbers>
 
 #include "test_support.hpp"
@@ -29,6 +31,34 @@ bool contains(const Interval& i, const mpq_class& x) { return mpq_class(i.inf())
 TEST(Rounding, SelfTestPassesOnEveryWorkerThread) {
   EXPECT_NO_THROW(rounding_self_test());
   tbb::parallel_for(0, 64, [](int) { rounding_self_test(); });
+}
+
+// Workers that joined the arena before the first check, and those that join after, have all run
+// the self-test by the time they run a task (proofs/01 F3: a parallel_for of a few indices need
+// not reach each worker).
+TEST(Rounding, EveryThreadThatRunsATaskHasPassedTheSelfTest) {
+  std::atomic<int> busy{0};
+  auto spread = [&] {  // tasks that last long enough for every worker to take some
+    tbb::parallel_for(0, 256, [&](int) {
+      ++busy;
+      const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(200);
+      while (std::chrono::steady_clock::now() < until) {
+      }
+    });
+  };
+  spread();
+  check_rounding_on_every_thread();
+  std::atomic<int> unchecked{0}, tasks{0};
+  tbb::parallel_for(0, 2048, [&](int) {
+    ++tasks;
+    if (!rounding_checked_on_this_thread()) ++unchecked;
+    const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(50);
+    while (std::chrono::steady_clock::now() < until) {
+    }
+  });
+  EXPECT_EQ(tasks.load(), 2048);
+  EXPECT_EQ(unchecked.load(), 0);
+  EXPECT_GT(busy.load(), 0);
 }
 
 TEST(Rounding, GuardRestoresTheCallersMode) {

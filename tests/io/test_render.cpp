@@ -2,11 +2,14 @@
 // truth, and the meshes' headers and counts match the clouds.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 #include <regex>
 #include <sstream>
 
 #include "fdml/geometry/ray_shooter.hpp"
+#include "fdml/error.hpp"
 #include "fdml/io/render.hpp"
 #include "test_support.hpp"
 
@@ -121,6 +124,27 @@ TEST_F(RenderTest, MeshCountsMatchTheClouds) {
   const std::string obj = render_obj(in);
   EXPECT_EQ(count(obj, "\nv "), 8 * voxels);
   EXPECT_EQ(count(obj, "\nf "), 6 * voxels);
+}
+
+}  // namespace
+}  // namespace fdml
+
+namespace fdml {
+namespace {
+
+// The PNG is made without a shell: a file name with a quote and a space reaches rsvg-convert as it
+// is, and a conversion that fails is an error, not a silent success.
+TEST(SvgToPng, QuotesInNamesAndFailuresAreHandled) {
+  const std::string dir = ::testing::TempDir() + "/fdml_svg_to_png";
+  std::filesystem::create_directories(dir);
+  const std::string svg = dir + "/it's a map.svg", png = dir + "/it's a map.png";
+  std::ofstream(svg) << R"(<svg xmlns="http://www.w3.org/2000/svg" width="8" height="8"><rect width="8" height="8"/></svg>)";
+  std::filesystem::remove(png);
+  if (!svg_to_png(svg, png)) GTEST_SKIP() << "rsvg-convert is not installed";
+  EXPECT_TRUE(std::filesystem::exists(png));
+  const std::string bad = dir + "/broken.svg";
+  std::ofstream(bad) << "<svg";
+  EXPECT_THROW(svg_to_png(bad, dir + "/broken.png"), IoError);
 }
 
 }  // namespace

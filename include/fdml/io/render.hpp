@@ -37,7 +37,8 @@ std::string render_svg(const RenderInput& in, double width_px = 900);
 std::string render_ply(const RenderInput& in);
 std::string render_obj(const RenderInput& in);
 
-/// Converts an SVG file to PNG with `rsvg-convert` when it is on PATH; false if it is not.
+/// Converts an SVG file to PNG with `rsvg-convert` (spawned without a shell) when it is on PATH;
+/// false if it is not. \throws IoError naming the PNG if rsvg-convert runs and fails.
 bool svg_to_png(const std::string& svg_path, const std::string& png_path);
 
 }  // namespace fdml
