@@ -348,6 +348,7 @@ int main(int argc, char** argv) {
   // bench
   auto* bench = app.add_subcommand("bench", "Table I reproduction, --speed, --active (fdml bench --help)");
   bench->allow_extras();
+  bench->fallthrough(false);  // its options are parsed by run_bench, --threads before "bench" only
   bench->set_help_flag();  // --help reaches run_bench, which lists bench's own options
 
   try {
