@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/predicates.hpp"
@@ -61,7 +62,17 @@ std::optional<Cell> cell_of(const Grid& g, Real x, Real y, Real theta) {
   return Cell{static_cast<int>(u), static_cast<int>(v), static_cast<int>(t) % g.n()};
 }
 
-bool in_cloud(const Result& r, const Cell& c) { return r.cloud.contains(c.i, c.j, c.k); }
+// Localizes; whether the truth's voxel is in the certified cloud, or nothing when the voxel cannot
+// be named (the pose lies too near a cell boundary) or the budget ran out (then also a failure).
+std::optional<bool> truth_kept(const Localizer& loc, Real x, Real y, Real theta, const std::vector<Measurement>& ms,
+                               const LocalizeOptions& o) {
+  const auto cell = cell_of(Grid(loc.workspace().bbox(), o.resolution), x, y, theta);
+  if (!cell) return std::nullopt;
+  const Result r = loc.localize(ms, o);
+  EXPECT_NE(r.status, Status::BudgetExceeded);
+  if (r.status == Status::BudgetExceeded) return std::nullopt;
+  return r.cloud.contains(cell->i, cell->j, cell->k);
+}
 
 std::string describe(const Workspace& w, Real x, Real y, Real theta) {
   return w.name() + " pose " + std::to_string(double(x)) + " " + std::to_string(double(y)) + " " +
@@ -160,12 +171,9 @@ TEST(Hypotheses, AnOutlierWithAWrongMotionKeepsTheTruth) {
       o.resolution = test::resolution(64, 24);
       o.tolerance = sigma;
       o.max_outliers = 1;
-      const Grid g(w.bbox(), o.resolution);
-      const auto cell = cell_of(g, q.x, q.y, q.theta);
-      if (!cell) continue;
-      const Result r = loc.localize(ms, o);
-      ASSERT_NE(r.status, Status::BudgetExceeded);
-      ASSERT_TRUE(in_cloud(r, *cell)) << describe(w, q.x, q.y, q.theta) << " outlier motion " << bad.motion.dx << " "
+      const auto kept = truth_kept(loc, q.x, q.y, q.theta, ms, o);
+      if (!kept) continue;
+      ASSERT_TRUE(*kept) << describe(w, q.x, q.y, q.theta) << " outlier motion " << bad.motion.dx << " "
                                       << bad.motion.dy;
       ++trials;
     }
@@ -198,12 +206,9 @@ TEST(Hypotheses, NoReturnReadingsKeepTheTruth) {
       LocalizeOptions o;
       o.resolution = test::resolution(48, 24);
       o.tolerance = sigma;
-      const Grid g(w.bbox(), o.resolution);
-      const auto cell = cell_of(g, q.x, q.y, q.theta);
-      if (!cell) continue;
-      const Result r = loc.localize(ms, o);
-      ASSERT_NE(r.status, Status::BudgetExceeded);
-      ASSERT_TRUE(in_cloud(r, *cell)) << describe(w, q.x, q.y, q.theta) << " max range " << range;
+      const auto kept = truth_kept(loc, q.x, q.y, q.theta, ms, o);
+      if (!kept) continue;
+      ASSERT_TRUE(*kept) << describe(w, q.x, q.y, q.theta) << " max range " << range;
       ++trials;
     }
   }
@@ -243,12 +248,9 @@ TEST(Hypotheses, MotionErrorsWithinTheToleranceKeepTheTruth) {
       o.tolerance = sigma;
       o.motion_tolerance_xy = dxy;
       o.motion_tolerance_theta = dth;
-      const Grid g(w.bbox(), o.resolution);
-      const auto cell = cell_of(g, q.x, q.y, q.theta);
-      if (!cell) continue;
-      const Result r = loc.localize(ms, o);
-      ASSERT_NE(r.status, Status::BudgetExceeded);
-      ASSERT_TRUE(in_cloud(r, *cell)) << describe(w, q.x, q.y, q.theta);
+      const auto kept = truth_kept(loc, q.x, q.y, q.theta, ms, o);
+      if (!kept) continue;
+      ASSERT_TRUE(*kept) << describe(w, q.x, q.y, q.theta);
       ++trials;
     }
   }
@@ -300,12 +302,9 @@ TEST(Hypotheses, AReadingThatGrazesAReflexVertexKeepsTheTruth) {
       LocalizeOptions o;
       o.resolution = test::resolution(ms.size() < 3 ? 48 : 96, 24);
       o.tolerance = sigma;
-      const Grid g(w.bbox(), o.resolution);
-      const auto cell = cell_of(g, q.x, q.y, q.theta);
-      if (!cell) continue;
-      const Result r = loc.localize(ms, o);
-      ASSERT_NE(r.status, Status::BudgetExceeded);
-      ASSERT_TRUE(in_cloud(r, *cell)) << describe(w, q.x, q.y, q.theta) << " grazing " << v.x << " " << v.y
+      const auto kept = truth_kept(loc, q.x, q.y, q.theta, ms, o);
+      if (!kept) continue;
+      ASSERT_TRUE(*kept) << describe(w, q.x, q.y, q.theta) << " grazing " << v.x << " " << v.y
                                       << " readings " << ms.size() << " sigma " << sigma;
       ++found;
       ++trials;
