@@ -193,6 +193,13 @@ PixelMask complement(const PixelMask& m) {
 MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) {
   if (g.width <= 0 || g.height <= 0 || g.cells.size() != static_cast<std::size_t>(g.width) * g.height)
     throw InvalidWorkspace(g.name + ": empty or inconsistent occupancy grid");
+  // Masks, component labels and the half-pixel lattice of the nominal map: about 48 bytes a pixel.
+  constexpr double kBytesPerPixel = 48, kMaxBytes = 2048.0 * 1024 * 1024;
+  const double need = kBytesPerPixel * (g.width + 4.0) * (g.height + 4.0);
+  if (need > kMaxBytes)
+    throw ResourceLimit(g.name + ": an occupancy grid of " + std::to_string(g.width) + " x " + std::to_string(g.height) +
+                        " pixels needs about " + std::to_string(static_cast<long>(need / 1048576)) +
+                        " MiB to trace, over the limit of 2048 MiB (about 44 million pixels)");
   // Mask pixel (i + F, j + F) is image pixel (col i, row height − 1 − j); the frame of F off
   // pixels stands for "outside the image", which counts as occupied: its inner ring may hold a
   // wall face, its outer ring keeps every traced set off the mask's edge.

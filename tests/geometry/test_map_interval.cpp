@@ -182,6 +182,21 @@ TEST(MapInterval, OccupancySeedAndErrors) {
   EXPECT_THROW(occupancy_to_map(g, o), InvalidWorkspace);
   std::fill(g.cells.begin(), g.cells.end(), Occupancy::Occupied);
   EXPECT_THROW(occupancy_to_map(g), InvalidWorkspace);
+  // A grid whose tracing would not fit in memory is refused before anything is allocated.
+  OccupancyGrid huge;
+  huge.width = 8000;
+  huge.height = 6000;
+  huge.name = "huge.yaml";
+  huge.resolution = 0.05;
+  huge.cells.assign(static_cast<std::size_t>(huge.width) * huge.height, Occupancy::Free);
+  try {
+    occupancy_to_map(huge);
+    ADD_FAILURE() << "no error";
+  } catch (const ResourceLimit& e) {
+    EXPECT_NE(std::string(e.what()).find("huge.yaml: an occupancy grid of 8000 x 6000 pixels needs about"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(e.exit_code(), 5);
+  }
 }
 
 TEST(PixelRings, SimplificationIsOneSidedAndBounded) {
