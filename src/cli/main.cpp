@@ -37,6 +37,13 @@ std::string resolve_map(const std::string& map) {
   if (map.find('/') == std::string::npos && std::filesystem::exists(grid)) return grid;
   const std::string under = std::string(FDML_DATA_DIR) + "/maps/" + map;
   if (std::filesystem::exists(under)) return under;
+  if (std::filesystem::path(map).extension().empty()) {
+    std::string names;
+    for (const auto& [name, file] : aliases) names += std::string(name) + ", ";
+    throw IoError(map + ": no such map file, and no bundled scene of that name (bundled: " + names +
+                  "scene01, square_room, lab_refined4, depot, warehouse, tb3_sandbox, "
+                  "aws_small_warehouse)");
+  }
   return map;  // let the reader report the missing file
 }
 
@@ -231,6 +238,7 @@ int main(int argc, char** argv) {
   CLI::App app{"fdml: certified robot localization from a few distance measurements"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("fdml ") + version_string);
+  app.option_defaults()->always_capture_default();  // --help shows every default
   // Options of the program (--threads) may follow the subcommand too: `fdml localize ... --threads 1`.
   app.fallthrough();
   int threads = 0;

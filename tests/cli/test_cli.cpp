@@ -420,6 +420,11 @@ TEST(Cli, VersionAndProgramOptionsAfterTheSubcommand) {
   EXPECT_EQ(after.code, 0) << after.err;
   EXPECT_EQ(after.out, before.out);
   expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --threads -1"), "--threads");
+  // A mistyped scene lists the bundled ones (exit 2); --help shows each option's default.
+  const CliRun typo = run_cli("localize --map labb --measurements " + mf);
+  EXPECT_EQ(typo.code, 2);
+  expect_one_line_error(typo, "labb: no such map file, and no bundled scene of that name (bundled: lab, ");
+  EXPECT_NE(run_cli("localize --help").out.find("--resolution INT=200"), std::string::npos);
 }
 
 // A cloud cut short by its budget says so in its header (soundness review finding 7).
