@@ -136,6 +136,17 @@ std::vector<EdgeData> make_edge_data(const Workspace& w) {
   return out;
 }
 
+void append_two_sided(const std::vector<Edge>& walls, std::vector<EdgeData>& out) {
+  for (const Edge& w : walls)
+    for (const auto& [a, b] : {std::pair{w.a, w.b}, std::pair{w.b, w.a}}) {
+      const Interval ex = Interval(b.x) - a.x, ey = Interval(b.y) - a.y;
+      const Interval len = CGAL::sqrt(ex * ex + ey * ey);
+      const Interval nx = -ey / len, ny = ex / len;
+      const auto self = static_cast<std::uint32_t>(out.size());
+      out.push_back({a.x, a.y, b.x, b.y, nx, ny, nx * a.x + ny * a.y, self, self});
+    }
+}
+
 Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol) {
   Fan f;
   if (t.has_offset) {

@@ -21,6 +21,11 @@ struct EdgeData {
 /// Precomputes EdgeData; must run under a RoundingGuard.
 std::vector<EdgeData> make_edge_data(const Workspace& w);
 
+/// Appends each wall segment (MapInterval::walls) twice, once per direction, so that a ray from
+/// either side stops at it; each is its own chain (prev = next = itself: E9 finds no chain in it).
+/// Must run under a RoundingGuard. Proof: proofs/04-completeness.md (C6).
+void append_two_sided(const std::vector<Edge>& walls, std::vector<EdgeData>& out);
+
 /// Sensor positions P (an axis box) and the cone of headings, as Cone(cw, ccw) when narrow.
 struct Fan {
   Interval px, py;

@@ -17,12 +17,13 @@ using detail::PixelMask;
 MapInterval::MapInterval(Workspace w) : nominal_(std::make_shared<const Workspace>(std::move(w))) {}
 
 MapInterval::MapInterval(Workspace nominal, Workspace inner, Workspace outer, std::shared_ptr<const PixelRaster> positions,
-                         std::string positions_note)
+                         std::string positions_note, std::vector<Edge> walls)
     : nominal_(std::make_shared<const Workspace>(std::move(nominal))),
       inner_(std::make_shared<const Workspace>(std::move(inner))),
       outer_(std::make_shared<const Workspace>(std::move(outer))),
       positions_(std::move(positions)),
-      positions_note_(std::move(positions_note)) {}
+      positions_note_(std::move(positions_note)),
+      walls_(std::move(walls)) {}
 
 MapInterval MapInterval::renamed(const std::string& name) const {
   Workspace nominal = *nominal_;
@@ -31,7 +32,7 @@ MapInterval MapInterval::renamed(const std::string& name) const {
   Workspace inner = *inner_, outer = *outer_;
   inner.set_name(name);
   outer.set_name(name);
-  return MapInterval(std::move(nominal), std::move(inner), std::move(outer), positions_, positions_note_);
+  return MapInterval(std::move(nominal), std::move(inner), std::move(outer), positions_, positions_note_, walls_);
 }
 
 bool MapInterval::may_stand_at(Point2 p) const {
@@ -287,6 +288,38 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
   const std::size_t any_x = any % nx, any_y = any / nx;
   detail::keep_component(half, labels, labels[(2 * any_y) * (2 * nx) + 2 * any_x]);
 
+  // Seams: a pixel edge between two occupied pixels of W⁺ that no region pixel touches both of.
+  // A region pixel touching both would be one of the four beside the edge's two pixels.
+  std::vector<Edge> walls;
+  auto seam = [&](int i0, int j0, int i1, int j1, int di, int dj) {  // pixels (i0, j0), (i1, j1); (di, dj) across
+    if (!open.at(i0, j0) || !open.at(i1, j1) || region.at(i0, j0) || region.at(i1, j1)) return false;
+    return !region.at(i0 + di, j0 + dj) && !region.at(i0 - di, j0 - dj) && !region.at(i1 + di, j1 + dj) &&
+           !region.at(i1 - di, j1 - dj);
+  };
+  const Lattice to_world = lattice(1);
+  for (int i = 0; i + 1 < nx; ++i)  // vertical edges x = i + 1, merged along y
+    for (int j = 0; j < ny;) {
+      if (!seam(i, j, i + 1, j, 0, 1)) {
+        ++j;
+        continue;
+      }
+      int k = j;
+      while (k < ny && seam(i, k, i + 1, k, 0, 1)) ++k;
+      walls.push_back({to_world({i + 1, j}), to_world({i + 1, k}), 0, 0});
+      j = k;
+    }
+  for (int j = 0; j + 1 < ny; ++j)  // horizontal edges y = j + 1, merged along x
+    for (int i = 0; i < nx;) {
+      if (!seam(i, j, i, j + 1, 1, 0)) {
+        ++i;
+        continue;
+      }
+      int k = i;
+      while (k < nx && seam(k, j, k, j + 1, 1, 0)) ++k;
+      walls.push_back({to_world({i, j + 1}), to_world({k, j + 1}), 0, 0});
+      i = k;
+    }
+
   Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, lattice(1), g.name + " (certainly free pixels)");
   Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, lattice(1), g.name + " (possibly free space)");
   Workspace wn = trace(half, Bias::Shrink, o.simplify_pixels, lattice(0.5), g.name + " (nominal walls)");
@@ -295,7 +328,8 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
   wn.set_name(g.name);
   return MapInterval(std::move(wn), std::move(wi), std::move(wo), std::move(raster),
                      "the free pixels, and the occupied pixels bordering them, connected to " + where +
-                         " (unknown pixels hold no position)");
+                         " (unknown pixels hold no position)",
+                     std::move(walls));
 }
 
 Workspace occupancy_world(const OccupancyGrid& g, int quarters, Point2 at) {

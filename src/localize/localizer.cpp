@@ -150,6 +150,7 @@ struct Localizer::Impl {
   explicit Impl(MapInterval m) : map(std::move(m)), w(map.nominal()), shooter(w) {
     RoundingGuard guard;
     edges = detail::make_edge_data(map.outer());
+    detail::append_two_sided(map.walls(), edges);
     if (!map.exact()) {
       inner_edges = detail::make_edge_data(map.inner());
       entry_edges = detail::reversed_edges(inner_edges);

@@ -33,8 +33,10 @@ class MapInterval {
   explicit MapInterval(Workspace w);
   /// \pre inner ⊆ outer and nominal between them; the constructors of this file guarantee it.
   /// `positions`, when given, holds every position the robot may stand at (a subset of outer).
+  /// `walls`: segments inside W⁺ that no ray of the true free space crosses (proofs/04 C6, the
+  /// seams where the wall faces of two sides may meet); upper bounds stop at them too.
   MapInterval(Workspace nominal, Workspace inner, Workspace outer, std::shared_ptr<const PixelRaster> positions = {},
-              std::string positions_note = {});
+              std::string positions_note = {}, std::vector<Edge> walls = {});
 
   const Workspace& nominal() const { return *nominal_; }
   const Workspace& inner() const { return inner_ ? *inner_ : *nominal_; }
@@ -43,6 +45,8 @@ class MapInterval {
   bool exact() const { return !inner_; }
   /// The pixels that hold every position the robot may stand at, or null: anywhere in W⁺.
   const PixelRaster* positions() const { return positions_.get(); }
+  /// Segments inside W⁺ that bound the true free space as walls do (see the constructor).
+  const std::vector<Edge>& walls() const { return walls_; }
   /// Where the answer assumes the robot stands, in words (for results and messages).
   std::string positions_note() const;
   /// Whether the robot may stand at p: inside a position pixel, or in W⁺ when the map does not
@@ -55,6 +59,7 @@ class MapInterval {
   std::shared_ptr<const Workspace> nominal_, inner_, outer_;
   std::shared_ptr<const PixelRaster> positions_;
   std::string positions_note_;
+  std::vector<Edge> walls_;
 };
 
 /// How offset_map rasterises.
@@ -102,7 +107,9 @@ struct OccupancyOptions {
 /// - positions = the free pixels of W⁺ and the occupied pixels of W⁺ 8-adjacent to a free pixel
 ///   (the free space in front of a wall face); unknown pixels hold no position;
 /// - nominal = the pixels not occupied grown by half a pixel into the occupied ones (walls in the
-///   middle of their pixels), for predictions only.
+///   middle of their pixels), for predictions only;
+/// - walls = the pixel edges between two occupied pixels of W⁺ that no pixel of the region
+///   touches both of (the seams of walls two or more pixels thick), merged into runs.
 /// W⁻ and W⁺ are traced on pixel edges and simplified only inward and outward. Pixel (col, row)
 /// covers origin + R(yaw)·([col, col+1]·res, [height−row−1, height−row]·res).
 /// \throws InvalidWorkspace naming the map if there is no free pixel, or the seed is not free.
