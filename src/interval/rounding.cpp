@@ -31,7 +31,6 @@ thread_local bool checked_here = false;
 class RoundingObserver : public tbb::task_scheduler_observer {
  public:
   RoundingObserver() { observe(true); }
-  ~RoundingObserver() override { observe(false); }
   void on_scheduler_entry(bool) override {
     try {
       rounding_self_test();
@@ -49,10 +48,12 @@ class RoundingObserver : public tbb::task_scheduler_observer {
 }  // namespace
 
 void check_rounding_on_every_thread() {
-  static RoundingObserver observer;
+  // Never destroyed: it observes to the end of the process (and its TBB proxy stays reachable
+  // for LeakSanitizer).
+  static RoundingObserver* const observer = new RoundingObserver;
   rounding_self_test();
   checked_here = true;
-  if (const int n = observer.failures(); n > 0)
+  if (const int n = observer->failures(); n > 0)
     throw InternalError("rounding self-test failed on " + std::to_string(n) +
                         " worker thread(s): upward rounding or subnormal arithmetic is not honoured there");
 }
