@@ -111,17 +111,20 @@ bool arcs_meet(double a, double wa, double b, double wb) {
   return d <= wa || d >= kTurn - wb;
 }
 
+// The edge from a to b, free side on its left, with its neighbours on its chain.
+EdgeData edge_from(Point2 a, Point2 b, std::uint32_t prev, std::uint32_t next) {
+  const Interval ex = Interval(b.x) - a.x, ey = Interval(b.y) - a.y;
+  const Interval len = CGAL::sqrt(ex * ex + ey * ey);
+  const Interval nx = -ey / len, ny = ex / len;  // left normal: free space side
+  return {a.x, a.y, b.x, b.y, nx, ny, nx * a.x + ny * a.y, prev, next};
+}
+
 }  // namespace
 
 std::vector<EdgeData> make_edge_data(const Workspace& w) {
   std::vector<EdgeData> out;
   out.reserve(w.edges().size());
-  for (const Edge& e : w.edges()) {
-    const Interval ex = Interval(e.b.x) - e.a.x, ey = Interval(e.b.y) - e.a.y;
-    const Interval len = CGAL::sqrt(ex * ex + ey * ey);
-    const Interval nx = -ey / len, ny = ex / len;  // left normal: free space side
-    out.push_back({e.a.x, e.a.y, e.b.x, e.b.y, nx, ny, nx * e.a.x + ny * e.a.y, 0, 0});
-  }
+  for (const Edge& e : w.edges()) out.push_back(edge_from(e.a, e.b, 0, 0));
   // Workspace::edges() lists each ring's edges in order, ring after ring.
   const auto& we = w.edges();
   for (std::size_t first = 0; first < we.size();) {
@@ -139,11 +142,8 @@ std::vector<EdgeData> make_edge_data(const Workspace& w) {
 void append_two_sided(const std::vector<Edge>& walls, std::vector<EdgeData>& out) {
   for (const Edge& w : walls)
     for (const auto& [a, b] : {std::pair{w.a, w.b}, std::pair{w.b, w.a}}) {
-      const Interval ex = Interval(b.x) - a.x, ey = Interval(b.y) - a.y;
-      const Interval len = CGAL::sqrt(ex * ex + ey * ey);
-      const Interval nx = -ey / len, ny = ex / len;
       const auto self = static_cast<std::uint32_t>(out.size());
-      out.push_back({a.x, a.y, b.x, b.y, nx, ny, nx * a.x + ny * a.y, self, self});
+      out.push_back(edge_from(a, b, self, self));
     }
 }
 

@@ -45,13 +45,26 @@ void boundaries(double x0, double x1, int n, std::vector<double>& lo, std::vecto
 
 }  // namespace
 
+namespace {
+
+// The margins by which CellMask widens what it rasterises, in x and y: a thousandth of a cell
+// (which dwarfs the rounding of these doubles while the cells are no finer than Grid::max_cells
+// allows) and a term in the coordinates' ulp beyond that.
+std::pair<double, double> mask_margins(const Grid& grid) {
+  const BBox2& b = grid.box();
+  const double ulps = 1e-13 * b.magnitude();
+  return {1e-3 * (b.width() / grid.n()) + ulps, 1e-3 * (b.height() / grid.n()) + ulps};
+}
+
+}  // namespace
+
 Grid::Grid(const BBox2& box, int n) : box_(box), n_(n) {
   boundaries(box.xmin, box.xmax, n, xlo_, xhi_);
   boundaries(box.ymin, box.ymax, n, ylo_, yhi_);
 }
 
 int Grid::max_cells(const BBox2& b) {
-  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)});
+  const double magnitude = b.magnitude();
   const double cells = std::min(b.width(), b.height()) / (1e-9 * magnitude);
   return cells >= (1 << 30) || magnitude == 0 ? (1 << 30) : static_cast<int>(cells);
 }
@@ -86,8 +99,7 @@ std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid,
   // 1. Cells a boundary edge may touch: rasterise each edge column by column, with a margin of a
   //    thousandth of a cell that dwarfs the rounding of these doubles while the cells are no
   //    finer than Grid::max_cells allows, and a term in the coordinates' ulp beyond that.
-  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)});
-  const double mx = 1e-3 * cw + 1e-13 * magnitude, my = 1e-3 * ch + 1e-13 * magnitude;
+  const auto [mx, my] = mask_margins(grid);
   for (const Edge& e : w.edges()) {
     const double xa = std::min(e.a.x, e.b.x), xb = std::max(e.a.x, e.b.x);
     const int i0 = std::max(grid.cell_x(xa - mx), win.i0), i1 = std::min(grid.cell_x(xb + mx), win.i1 - 1);
@@ -135,8 +147,7 @@ CellMask::CellMask(const PixelRaster& r, const Grid& grid, CellWindow window) {
   const BBox2& b = grid.box();
   const int n = grid.n();
   // The margin of states(): pixel corners and cell indices are rounded doubles.
-  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)});
-  const double mx = 1e-3 * b.width() / n + 1e-13 * magnitude, my = 1e-3 * b.height() / n + 1e-13 * magnitude;
+  const auto [mx, my] = mask_margins(grid);
   const double c = std::cos(r.yaw), s = std::sin(r.yaw);
   // A pixel's extent along x and y from its lower-left corner (rotated pixels: their boxes).
   const double ex0 = std::min({0.0, c, -s, c - s}) * r.resolution, ex1 = std::max({0.0, c, -s, c - s}) * r.resolution;

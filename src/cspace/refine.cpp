@@ -59,6 +59,11 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
   auto size_of = [&](std::uint32_t i) { return in[i] ? in[i]->size() : p.edges->size(); };
   std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
   int n_excluded = std::popcount(excluded);
+  // Reading i excludes the box; false when that makes more outliers than allowed.
+  auto exclude = [&](std::uint32_t i) {
+    excluded |= 1u << i;
+    return ++n_excluded <= p.max_outliers;
+  };
   const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
   for (std::size_t o = 0; o < m; ++o) {
     const std::uint32_t i = order[o];
@@ -68,8 +73,7 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
     if (!may_meet(p, *p.mask, fan.px, fan.py)) {
       // The sensor would be inside a wall: this reading (its distance or its motion) is an
       // outlier of every pose of the box.
-      excluded |= 1u << i;
-      if (++n_excluded > p.max_outliers) return false;
+      if (!exclude(i)) return false;
       continue;
     }
     const EdgeList outer{p.edges, in[i] ? in[i]->data() : all,
@@ -86,10 +90,7 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
     } else {
       cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
     }
-    if (cls == BoxClass::Excluded) {
-      excluded |= 1u << i;
-      if (++n_excluded > p.max_outliers) return false;
-    }
+    if (cls == BoxClass::Excluded && !exclude(i)) return false;
   }
   return true;
 }

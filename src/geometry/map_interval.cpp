@@ -98,7 +98,7 @@ MapInterval offset_map(const Workspace& w, double delta, const OffsetOptions& o)
   const int ny = static_cast<int>(std::ceil((b.height() + 2 * margin) / s)) + 1;
   // δ + s/√2 covers the whole pixel from its centre; the relative slack dwarfs the rounding of
   // the centres, the distances and the pixel corners mapped back to doubles.
-  const double magnitude = std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)}) + extent;
+  const double magnitude = b.magnitude() + extent;
   const double reach = (delta + s * 0.7071067811865476) * (1 + 1e-9) + 1e-12 * magnitude;
   const double reach2 = reach * reach;
   auto cx = [&](int i) { return x0 + (i + 0.5) * s; };
@@ -183,6 +183,25 @@ PixelMask grow8(const PixelMask& m, const PixelMask& allowed) {
   return out;
 }
 
+// Lattice point p of a mask with `per_pixel` points per pixel and a frame of `frame` pixels
+// around the image, in the world.
+Lattice grid_lattice(const OccupancyGrid& g, int per_pixel, int frame) {
+  const double c = std::cos(g.origin_yaw), sn = std::sin(g.origin_yaw);
+  return [&g, c, sn, per_pixel, frame](IPoint p) {
+    const double u = (static_cast<double>(p.x) / per_pixel - frame) * g.resolution;
+    const double v = (static_cast<double>(p.y) / per_pixel - frame) * g.resolution;
+    if (g.origin_yaw == 0) return Point2{g.origin_x + u, g.origin_y + v};
+    return Point2{g.origin_x + c * u - sn * v, g.origin_y + sn * u + c * v};
+  };
+}
+
+// The point p in pixel units of the image's frame (column, rows counted upward), unrounded.
+std::pair<double, double> grid_coordinates(const OccupancyGrid& g, Point2 p) {
+  const double c = std::cos(g.origin_yaw), sn = std::sin(g.origin_yaw);
+  const double u = p.x - g.origin_x, v = p.y - g.origin_y;
+  return {(c * u + sn * v) / g.resolution, (-sn * u + c * v) / g.resolution};
+}
+
 PixelMask complement(const PixelMask& m) {
   PixelMask out(m.width, m.height);
   for (std::size_t p = 0; p < m.on.size(); ++p) out.on[p] = !m.on[p];
@@ -222,21 +241,11 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
   std::vector<std::size_t> sizes;
   std::vector<int> labels = detail::label_components(free, sizes);
   if (sizes.empty()) throw InvalidWorkspace(g.name + ": the occupancy grid has no free pixel");
-  const double c = std::cos(g.origin_yaw), sn = std::sin(g.origin_yaw);
-  const bool rotated = g.origin_yaw != 0;
-  auto lattice = [&](double scale) {
-    return Lattice([&, scale](IPoint p) {
-      const double u = (static_cast<double>(p.x) * scale - F) * g.resolution;
-      const double v = (static_cast<double>(p.y) * scale - F) * g.resolution;
-      if (!rotated) return Point2{g.origin_x + u, g.origin_y + v};
-      return Point2{g.origin_x + c * u - sn * v, g.origin_y + sn * u + c * v};
-    });
-  };
+  const Lattice to_world = grid_lattice(g, 1, F);
   int keep = largest(sizes);
   std::string where = "the largest free region";
   if (o.seed) {
-    const double u = o.seed->x - g.origin_x, v = o.seed->y - g.origin_y;
-    const double i = (c * u + sn * v) / g.resolution, j = (-sn * u + c * v) / g.resolution;
+    const auto [i, j] = grid_coordinates(g, *o.seed);
     const int mi = static_cast<int>(std::floor(i)) + F, mj = static_cast<int>(std::floor(j)) + F;
     if (!(i >= 0 && j >= 0 && i < g.width && j < g.height) || !free.at(mi, mj))
       throw InvalidWorkspace(g.name + ": the seed (" + std::to_string(o.seed->x) + ", " + std::to_string(o.seed->y) +
@@ -267,7 +276,7 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
   raster->height = ny;
   raster->resolution = g.resolution;
   raster->yaw = g.origin_yaw;
-  const Point2 corner = lattice(1)(IPoint{0, 0});
+  const Point2 corner = to_world(IPoint{0, 0});
   raster->origin_x = corner.x;
   raster->origin_y = corner.y;
   const PixelMask stand = grow8(free_pixels, blocked);
@@ -296,7 +305,6 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
     return !region.at(i0 + di, j0 + dj) && !region.at(i0 - di, j0 - dj) && !region.at(i1 + di, j1 + dj) &&
            !region.at(i1 - di, j1 - dj);
   };
-  const Lattice to_world = lattice(1);
   for (int i = 0; i + 1 < nx; ++i)  // vertical edges x = i + 1, merged along y
     for (int j = 0; j < ny;) {
       if (!seam(i, j, i + 1, j, 0, 1)) {
@@ -320,9 +328,9 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
       i = k;
     }
 
-  Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, lattice(1), g.name + " (certainly free pixels)");
-  Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, lattice(1), g.name + " (possibly free space)");
-  Workspace wn = trace(half, Bias::Shrink, o.simplify_pixels, lattice(0.5), g.name + " (nominal walls)");
+  Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, to_world, g.name + " (certainly free pixels)");
+  Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, to_world, g.name + " (possibly free space)");
+  Workspace wn = trace(half, Bias::Shrink, o.simplify_pixels, grid_lattice(g, 2, F), g.name + " (nominal walls)");
   wi.set_name(g.name);
   wo.set_name(g.name);
   wn.set_name(g.name);
@@ -360,21 +368,14 @@ Workspace occupancy_world(const OccupancyGrid& g, int quarters, Point2 at) {
     }
   // By addition: the free pixels stay in the world (M1).
   detail::make_well_composed(world, Bias::Grow);
-  const double c = std::cos(g.origin_yaw), sn = std::sin(g.origin_yaw);
-  const double u = at.x - g.origin_x, v = at.y - g.origin_y;
-  const double fi = (c * u + sn * v) / g.resolution * S + F * S, fj = (-sn * u + c * v) / g.resolution * S + F * S;
-  const int ai = static_cast<int>(std::floor(fi)), aj = static_cast<int>(std::floor(fj));
+  const auto [gi, gj] = grid_coordinates(g, at);
+  const int ai = static_cast<int>(std::floor(gi * S + F * S)), aj = static_cast<int>(std::floor(gj * S + F * S));
   std::vector<std::size_t> sizes;
   const std::vector<int> labels = detail::label_components(world, sizes);
   if (!world.at(ai, aj))
     throw InvalidWorkspace(g.name + ": the point (" + std::to_string(at.x) + ", " + std::to_string(at.y) + ") is not free");
   detail::keep_component(world, labels, labels[static_cast<std::size_t>(aj) * nx + ai]);
-  const Lattice to_world = [&](IPoint p) {
-    const double x = (static_cast<double>(p.x) / S - F) * g.resolution, y = (static_cast<double>(p.y) / S - F) * g.resolution;
-    if (g.origin_yaw == 0) return Point2{g.origin_x + x, g.origin_y + y};
-    return Point2{g.origin_x + c * x - sn * y, g.origin_y + sn * x + c * y};
-  };
-  Workspace w = trace(world, Bias::Shrink, 0, to_world, g.name + " (a world of its grid)");
+  Workspace w = trace(world, Bias::Shrink, 0, grid_lattice(g, S, F), g.name + " (a world of its grid)");
   w.set_name(g.name + " (world, faces " + std::to_string(quarters) + "/4 pixel inside)");
   return w;
 }

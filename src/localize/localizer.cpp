@@ -169,7 +169,7 @@ struct Localizer::Impl {
                   "coordinates up to %.3g (a cell must be at least 1e-9 of them): use a resolution of at most %d, "
                   "or translate the map nearer the origin",
                   map.outer().name().c_str(), cells, b.width() / cells, b.height() / cells,
-                  std::max({std::abs(b.xmin), std::abs(b.xmax), std::abs(b.ymin), std::abs(b.ymax)}), max_cells);
+                  b.magnitude(), max_cells);
     throw InvalidWorkspace(buf);
   }
 

@@ -1,6 +1,7 @@
 #pragma once
 /// \file
 /// Plain geometric value types shared by every layer.
+#include <initializer_list>
 #include <vector>
 
 namespace fdml {
@@ -16,6 +17,12 @@ struct BBox2 {
   double xmin = 0, ymin = 0, xmax = 0, ymax = 0;
   double width() const { return xmax - xmin; }
   double height() const { return ymax - ymin; }
+  /// The largest absolute coordinate: the scale of the rounding of coordinates in the box.
+  double magnitude() const {
+    double m = 0;
+    for (const double v : {xmin, xmax, ymin, ymax}) m = v > m ? v : -v > m ? -v : m;
+    return m;
+  }
 };
 
 /// A closed polygonal ring, vertices in order, without repeating the first at the end.
