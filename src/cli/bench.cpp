@@ -328,7 +328,7 @@ Result timed_query(const Localizer& L, const MeasurementSet& set, const Localize
 // 0, 1/4, 1/2 or 3/4 pixel inside the occupied pixels (occupancy_world), localized on the grid
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
-int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, const std::string& csv) {
+int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, bool heuristic, const std::string& csv) {
   const double noise = 0.01;
   LocalizeOptions o;
   o.resolution = n;
@@ -396,14 +396,16 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
       const MeasurementSet set =
           simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, kPi / 4, noise, noise, s);
       timed_query(L, set, o, cert);
-      LocalizeOptions h = o;
-      h.mode = Mode::Heuristic;
-      timed_query(L, set, h, heur);
+      if (heuristic) {
+        LocalizeOptions h = o;
+        h.mode = Mode::Heuristic;
+        timed_query(L, set, h, heur);
+      }
       timed_query(world, set, o, exact);
     }
     const std::size_t eo = interval.outer().edges().size(), ei = interval.inner().edges().size();
     row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert);
-    row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
+    if (heuristic) row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
     row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact);
     std::printf("%-22s load %.0f ms (%zu + %zu edges); grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),
                 load_ms, eo, ei, percentile(cert.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
@@ -636,7 +638,12 @@ int run_bench(int, const std::vector<std::string>& args) {
   if (real_maps) {
     const std::vector<int> ns = default_res ? std::vector<int>{256} : parse_resolutions(resolutions);
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
-    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, polish, csv);
+    const std::vector<std::string> mode_list = split(modes);
+    for (const std::string& m : mode_list)
+      if (m != "certified" && m != "heuristic")
+        throw InvalidMeasurement("bench --modes: expected certified or heuristic, found '" + m + "'");
+    const bool heuristic = std::find(mode_list.begin(), mode_list.end(), "heuristic") != mode_list.end();
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, polish, heuristic, csv);
   }
   if (speed)
     return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish, csv);
