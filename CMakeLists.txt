@@ -1,5 +1,7 @@
 cmake_minimum_required(VERSION 3.25)
-project(fdml VERSION 0.1.0 LANGUAGES CXX)
+project(fdml VERSION 0.1.0 LANGUAGES CXX
+  DESCRIPTION "Certified robot localization from a few distance measurements"
+  HOMEPAGE_URL "https://github.com/fdml/fdml")
 
 option(FDML_BUILD_TESTS "Build the unit and verification tests" OFF)
 option(FDML_WITH_OPENCL "Build the OpenCL backend of the heuristic's corner sampler (if OpenCL is found)" ON)
@@ -40,7 +42,6 @@ add_library(fdml
   src/error.cpp
   src/geometry/predicates.cpp
   src/geometry/workspace.cpp
-  src/geometry/cgal_validity.cpp
   src/geometry/ray_shooter.cpp
   src/geometry/scene_generator.cpp
   src/geometry/pixel_rings.cpp
@@ -69,14 +70,9 @@ add_library(fdml::fdml ALIAS fdml)
 # every interval local (CGAL keeps them in memory) on each call. Heap, global and stack-overflow
 # checks and UBSan stay. Measured under ASan on LabTest.ZeroReadings* pinned to one core, before E9
 # was restored: 37 s with -O3 alone, 20 s with CGAL_NDEBUG, 5 s with both (9 s with E9).
-# CGAL's validity check is the other way round: compiling its templates at -O1 under the
-# sanitizers takes minutes, and the tests spend little time in it, so it is built at -O0 and not
-# instrumented (it is CGAL's code alone; the fuzzers run it under ASan and UBSan), which halves
-# that compile again.
 if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
   set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS
                               "-O3;-finline-limit=2000;-fno-sanitize-address-use-after-scope" COMPILE_DEFINITIONS CGAL_NDEBUG)
-  set_source_files_properties(src/geometry/cgal_validity.cpp PROPERTIES COMPILE_OPTIONS "-O0;-fno-sanitize=all")
 endif()
 set(FDML_HAVE_OPENCL OFF)
 if(FDML_WITH_OPENCL)
@@ -102,7 +98,12 @@ set_target_properties(fdml_cli PROPERTIES OUTPUT_NAME fdml)
 target_include_directories(fdml_cli PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(fdml_cli PRIVATE fdml::fdml CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(fdml_cli PRIVATE -Wall -Wextra)
-target_compile_definitions(fdml_cli PRIVATE FDML_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+# The bundled maps, found beside the executable (share/fdml next to bin/): the build tree mirrors
+# the installed layout, so nothing points back into the source tree.
+add_custom_target(fdml_data ALL
+  COMMAND ${CMAKE_COMMAND} -E copy_directory ${PROJECT_SOURCE_DIR}/data/maps ${PROJECT_BINARY_DIR}/share/fdml/maps
+  COMMENT "Copying the bundled maps to share/fdml")
+add_dependencies(fdml_cli fdml_data)
 
 if(FDML_WITH_PYTHON)
   find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
@@ -110,6 +111,9 @@ if(FDML_WITH_PYTHON)
   pybind11_add_module(fdml_python src/python/module.cpp)
   set_target_properties(fdml_python PROPERTIES OUTPUT_NAME fdml LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
   target_link_libraries(fdml_python PRIVATE fdml::fdml)
+  # Where Debian's python3 looks (under /usr); under another prefix, add it to PYTHONPATH.
+  set(FDML_PYTHON_INSTALL_DIR "lib/python3/dist-packages" CACHE STRING "Install folder of the Python module, relative to the prefix")
+  install(TARGETS fdml_python LIBRARY DESTINATION ${FDML_PYTHON_INSTALL_DIR})
 endif()
 
 # Install: headers, library, executable and a relocatable package config.
@@ -130,6 +134,38 @@ configure_package_config_file(cmake/fdmlConfig.cmake.in ${PROJECT_BINARY_DIR}/fd
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/fdmlConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/fdmlConfig.cmake ${PROJECT_BINARY_DIR}/fdmlConfigVersion.cmake
   DESTINATION ${FDML_CMAKE_DIR})
+install(DIRECTORY data/maps DESTINATION ${CMAKE_INSTALL_DATADIR}/fdml)
+install(FILES LICENSE README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# pkg-config: a static libfdml lists what it links against; the prefix is found from the .pc
+# file's own folder, so the file is right under any prefix (the .deb's /usr included).
+set(FDML_PC_LIBS "-lmpfi -lmpfr -lgmpxx -lgmp -lyaml-cpp -lpng -lz")
+if(FDML_HAVE_OPENCL)
+  string(APPEND FDML_PC_LIBS " -lOpenCL")
+endif()
+file(RELATIVE_PATH FDML_PC_TO_PREFIX "/prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/prefix")
+configure_file(cmake/fdml.pc.in ${PROJECT_BINARY_DIR}/fdml.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/fdml.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+
+# cpack -G DEB: a Debian package of the library, headers, tool, maps and Python module. It needs
+# the -dev packages that find_package(fdml) and pkg-config resolve (a static library).
+set(CPACK_PACKAGE_NAME fdml)
+set(CPACK_PACKAGE_VENDOR "the fdml developers")
+set(CPACK_PACKAGE_CONTACT "fdml developers <fdml@example.org>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "${PROJECT_DESCRIPTION}")
+set(CPACK_RESOURCE_FILE_LICENSE ${PROJECT_SOURCE_DIR}/LICENSE)
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS
+  "libtbb-dev, libgmp-dev, libmpfr-dev, libmpfi-dev, libyaml-cpp-dev, libpng-dev, zlib1g-dev, libcgal-dev, nlohmann-json3-dev, pkg-config")
+if(FDML_HAVE_OPENCL)
+  string(APPEND CPACK_DEBIAN_PACKAGE_DEPENDS ", ocl-icd-opencl-dev")
+endif()
+if(FDML_WITH_PYTHON)
+  string(APPEND CPACK_DEBIAN_PACKAGE_DEPENDS ", python3")
+endif()
+include(CPack)
 
 if(FDML_BUILD_TESTS)
   enable_testing()

@@ -10,7 +10,17 @@ function(fdml_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+# CGAL's validity check (GPL-3.0-or-later) is a test's second opinion, never part of libfdml.
+# Under the sanitizers its templates take minutes to compile at -O1 and the tests spend little
+# time in it: built at -O0 and not instrumented (it is CGAL's code alone).
+add_library(fdml_cgal_validity STATIC support/cgal_validity.cpp)
+target_link_libraries(fdml_cgal_validity PRIVATE fdml::fdml CGAL::CGAL)
+target_include_directories(fdml_cgal_validity PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
+  set_source_files_properties(support/cgal_validity.cpp PROPERTIES COMPILE_OPTIONS "-O0;-fno-sanitize=all")
+endif()
 fdml_test(test_workspace geometry/test_workspace.cpp)
+target_link_libraries(test_workspace PRIVATE fdml_cgal_validity)
 fdml_test(test_pose geometry/test_pose.cpp)
 fdml_test(test_ray_shooter geometry/test_ray_shooter.cpp)
 fdml_test(test_trig_table interval/test_trig_table.cpp)
@@ -49,3 +59,9 @@ fdml_test(test_hypotheses verification/test_hypotheses.cpp)
 fdml_test(test_occupancy_worlds verification/test_occupancy_worlds.cpp)
 target_link_libraries(test_hypotheses PRIVATE ${GMPXX_LIBRARY} ${GMP_LIBRARY})
 fdml_test(test_suggest localize/test_suggest.cpp)
+# The installed prefix stands alone (moved, used from elsewhere): maps, demo, pkg-config, Python.
+set(FDML_INSTALL_CHECK_ARGS ${PROJECT_BINARY_DIR})
+if(FDML_WITH_PYTHON)
+  list(APPEND FDML_INSTALL_CHECK_ARGS with-python)
+endif()
+add_test(NAME installed_prefix COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/check_install.sh ${FDML_INSTALL_CHECK_ARGS})

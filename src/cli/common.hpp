@@ -19,6 +19,8 @@ namespace fdml::cli {
 int exit_after_parse(const CLI::App& app, const CLI::ParseError& e);
 
 /// A map path, or the name of a bundled scene (lab, lab_lidar, checkpoint, floor-plan, square-room, ...).
+/// Where the bundled maps live: $FDML_DATA_DIR, else share/fdml beside the executable's bin/.
+std::string data_dir();
 std::string resolve_map(const std::string& map);
 Workspace load_workspace(const std::string& map);
 /// Any map (polygon or occupancy grid) as an interval; `tolerance` offsets walls by ±δ.

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -23,19 +24,30 @@
 
 namespace fdml::cli {
 
+std::string data_dir() {
+  // An override for unusual layouts; otherwise share/fdml beside the executable's bin/, which
+  // the build tree mirrors (build/share/fdml) and every install prefix and the .deb hold.
+  if (const char* env = std::getenv("FDML_DATA_DIR"); env && *env) return env;
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::canonical("/proc/self/exe", ec);
+  if (ec) return "share/fdml";
+  return (exe.parent_path().parent_path() / "share" / "fdml").string();
+}
+
 std::string resolve_map(const std::string& map) {
   if (std::filesystem::exists(map)) return map;
+  const std::string data = data_dir();
   static const std::pair<const char*, const char*> aliases[] = {
       {"lab", "lab_lidar.poly"},       {"lab_lidar", "lab_lidar.poly"},   {"floor-plan", "checkpoint.poly"},
       {"checkpoint", "checkpoint.poly"}, {"square-room", "square_room_2m.poly"}, {"lab-polygon", "lab.poly"}};
   for (const auto& [name, file] : aliases)
-    if (map == name) return std::string(FDML_DATA_DIR) + "/maps/" + file;
-  const std::string bundled = std::string(FDML_DATA_DIR) + "/maps/" + map + ".poly";
+    if (map == name) return data + "/maps/" + file;
+  const std::string bundled = data + "/maps/" + map + ".poly";
   if (map.find('/') == std::string::npos && std::filesystem::exists(bundled)) return bundled;
   // The bundled ROS occupancy grids: "depot", or a path under data/maps such as "ros/depot.yaml".
-  const std::string grid = std::string(FDML_DATA_DIR) + "/maps/ros/" + map + ".yaml";
+  const std::string grid = data + "/maps/ros/" + map + ".yaml";
   if (map.find('/') == std::string::npos && std::filesystem::exists(grid)) return grid;
-  const std::string under = std::string(FDML_DATA_DIR) + "/maps/" + map;
+  const std::string under = data + "/maps/" + map;
   if (std::filesystem::exists(under)) return under;
   if (std::filesystem::path(map).extension().empty()) {
     std::string names;
@@ -237,7 +249,7 @@ int main(int argc, char** argv) {
   using namespace fdml::cli;
   CLI::App app{"fdml: certified robot localization from a few distance measurements"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("fdml ") + version_string);
+  app.set_version_flag("--version", std::string("fdml ") + version_string + "\nbundled maps: " + data_dir() + "/maps");
   app.option_defaults()->always_capture_default();  // --help shows every default
   // Options of the program (--threads) may follow the subcommand too: `fdml localize ... --threads 1`.
   app.fallthrough();

@@ -128,10 +128,6 @@ void check_crossings(const std::vector<Edge>& edges, const std::vector<int>& rin
 }
 
 constexpr double kMaxCoordinate = 1e150;
-constexpr std::size_t kCgalCheckMaxVertices = 4000;
-// Beyond this, CGAL's filtered predicates may overflow into an internal assertion whose unwinding
-// leaks the sweep's memory (found by fuzzing); our exact checks decide such maps alone.
-constexpr double kCgalCheckMaxCoordinate = 1e30;
 
 // Exact orientation of a simple ring: the turn at its lowest-then-leftmost vertex, which is convex.
 // (The shoelace sum can underflow or cancel for extreme coordinates.)
@@ -237,15 +233,6 @@ Workspace Workspace::from_rings(std::vector<Ring> rings, const RingSource& sourc
     const double a = signed_area(ring);
     area += r == 0 ? std::abs(a) : -std::abs(a);
   }
-  // CGAL's check is a second opinion on the exact checks above; it locates points naively
-  // (O(V²)), so very large polygons rely on those checks alone.
-  std::size_t vertices = 0;
-  for (const Ring& ring : rings) vertices += ring.size();
-  const double magnitude = std::max({std::abs(box.xmin), std::abs(box.xmax), std::abs(box.ymin), std::abs(box.ymax)});
-  if (vertices <= kCgalCheckMaxVertices && magnitude <= kCgalCheckMaxCoordinate &&
-      !cgal_is_valid_polygon_with_holes(rings))
-    diag.fail_file("invalid polygon with holes (rejected by CGAL's validity check)");
-
   w.rings_ = std::move(rings);
   for (std::size_t r = 0; r < w.rings_.size(); ++r)
     for (std::size_t v = 0; v < w.rings_[r].size(); ++v)

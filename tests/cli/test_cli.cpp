@@ -410,7 +410,10 @@ namespace {
 TEST(Cli, VersionAndProgramOptionsAfterTheSubcommand) {
   const CliRun v = run_cli("--version");
   EXPECT_EQ(v.code, 0) << v.err;
-  EXPECT_EQ(v.out, std::string("fdml ") + fdml::version_string + "\n");
+  // The version, and where the bundled maps are found: the build tree mirrors an install prefix.
+  EXPECT_EQ(v.out.substr(0, v.out.find('\n') + 1), std::string("fdml ") + fdml::version_string + "\n");
+  const std::string maps = std::filesystem::path(FDML_CLI).parent_path().parent_path().string() + "/share/fdml/maps";
+  EXPECT_NE(v.out.find("bundled maps: " + maps + "\n"), std::string::npos) << v.out;
   const CliRun sim = run_cli("simulate --map lab --seed 2");
   ASSERT_EQ(sim.code, 0) << sim.err;
   const std::string mf = write_temp("m.json", sim.out);

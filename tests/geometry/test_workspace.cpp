@@ -3,11 +3,13 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <random>
 #include <utility>
 #include <vector>
 
 #include "fdml/error.hpp"
 #include "fdml/geometry/workspace.hpp"
+#include "support/cgal_validity.hpp"
 #include "test_support.hpp"
 
 namespace fdml {
@@ -131,6 +133,47 @@ TEST(Workspace, PolyRoundTrip) {
   const Workspace b = parse_poly(to_poly(a), "copy.poly");
   ASSERT_EQ(a.rings().size(), b.rings().size());
   EXPECT_EQ(a.rings()[0], b.rings()[0]);
+}
+
+// Our exact checks against CGAL's is_valid_polygon_with_holes (which the library no longer
+// consults): whatever we accept, CGAL accepts. Rings are random: star-shaped ones (simple), the
+// same vertices shuffled (mostly self-intersecting), on a coarse lattice so that touching edges,
+// collinear overlaps and shared vertices come up; holes are random triangles and squares that may
+// cross the outer ring or each other.
+TEST(Workspace, WhatItAcceptsCgalAcceptsOnRandomAndAdversarialRings) {
+  std::mt19937_64 rng(20261217);
+  std::uniform_int_distribution<int> lattice(-6, 6), count(3, 9), holes(0, 3);
+  int accepted = 0, rejected = 0;
+  for (int trial = 0; trial < 600; ++trial) {
+    std::vector<Ring> rings;
+    Ring outer;
+    const int n = count(rng);
+    for (int v = 0; v < n; ++v) {
+      const double a = 2 * 3.14159265358979 * (v + 0.5 * (rng() % 2)) / n, r = 4 + lattice(rng) % 3;
+      outer.push_back({std::round(r * std::cos(a)), std::round(r * std::sin(a))});
+    }
+    if (trial % 3 == 2) std::shuffle(outer.begin(), outer.end(), rng);
+    rings.push_back(outer);
+    for (int h = holes(rng); h > 0; --h) {
+      const double x = lattice(rng) / 2.0, y = lattice(rng) / 2.0, s = 0.5 + (rng() % 3) * 0.5;
+      if (rng() % 2)
+        rings.push_back({{x, y}, {x + s, y}, {x + s, y + s}, {x, y + s}});
+      else
+        rings.push_back({{x, y}, {x + s, y}, {x, y + s}});
+    }
+    Workspace w;
+    try {
+      w = Workspace::from_rings(rings);
+    } catch (const InvalidWorkspace&) {
+      ++rejected;
+      continue;
+    }
+    ++accepted;
+    EXPECT_TRUE(cgal_is_valid_polygon_with_holes(w.rings())) << "trial " << trial << ": accepted, but CGAL rejects it";
+  }
+  // Both kinds came up often enough to mean something.
+  EXPECT_GT(accepted, 100);
+  EXPECT_GT(rejected, 100);
 }
 
 TEST(SceneGenerator, SeededAndValid) {

@@ -15,8 +15,4 @@ bool segments_intersect(Point2 a, Point2 b, Point2 c, Point2 d);
 /// Whether p lies on the closed segment [a, b]. Exact.
 bool on_segment(Point2 p, Point2 a, Point2 b);
 
-/// CGAL's validity check of a polygon with holes (exact kernel, general polygon set traits).
-/// `rings` must already be oriented (outer CCW, holes CW).
-bool cgal_is_valid_polygon_with_holes(const std::vector<Ring>& rings);
-
 }  // namespace fdml

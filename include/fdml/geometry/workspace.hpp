@@ -26,8 +26,7 @@ class Workspace {
   ///   consecutive vertex, non-finite coordinate, self-intersecting ring, hole outside or crossing
   ///   the outer ring, overlapping holes, zero area).
   /// Running time O(V log V) expected for V vertices (grid-accelerated crossing search with exact
-  /// predicates); up to 4,000 vertices CGAL's is_valid_polygon_with_holes (exact kernel) is also
-  /// consulted, which is O(V²) in CGAL 5.5 (a 20,000-vertex ring took 48 s) and so skipped beyond that.
+  /// predicates). The tests hold these checks against CGAL's is_valid_polygon_with_holes.
   static Workspace from_rings(std::vector<Ring> rings, const RingSource& source = {});
 
   /// Rings as normalised (outer first, counter-clockwise; holes clockwise).

@@ -1,10 +1,11 @@
-// Kept alone: CGAL's general-polygon-set validity check is the heaviest translation unit here.
+// Kept alone, and out of the library: CGAL's general-polygon-set validity check is the heaviest
+// translation unit here, and its package (Boolean_set_operations_2) is GPL-3.0-or-later.
 #include <CGAL/Boolean_set_operations_2.h>
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Gps_segment_traits_2.h>
 #include <CGAL/Polygon_with_holes_2.h>
 
-#include "fdml/geometry/predicates.hpp"
+#include "support/cgal_validity.hpp"
 
 namespace fdml {
 
