@@ -9,6 +9,7 @@
 
 #include "fdml/error.hpp"
 #include "fdml/io/map.hpp"
+#include "io/number.hpp"
 
 namespace fdml {
 
@@ -25,14 +26,12 @@ std::string read_text_file(const std::string& path) {
 
 namespace {
 
-// strtod accepts "nan", "inf" and hex floats; we accept the first two so that they get the
-// more useful "non-finite" message, and reject trailing garbage.
+// "nan" and "inf" parse, so that they get the more useful "non-finite" message; trailing
+// garbage does not.
 bool parse_double(const std::string& tok, double& out) {
   if (tok.empty()) return false;
-  char* end = nullptr;
-  errno = 0;
-  out = std::strtod(tok.c_str(), &end);
-  return end == tok.c_str() + tok.size();
+  const char* last = tok.data() + tok.size();
+  return detail::parse_number(tok.data(), last, out) == last;
 }
 
 }  // namespace

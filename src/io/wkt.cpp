@@ -4,6 +4,7 @@
 
 #include "fdml/error.hpp"
 #include "fdml/io/map.hpp"
+#include "io/number.hpp"
 
 namespace fdml {
 namespace {
@@ -76,8 +77,8 @@ class WktParser {
   double number() {
     skip_ws();
     const char* begin = s_.c_str() + pos_;
-    char* end = nullptr;
-    const double v = std::strtod(begin, &end);
+    double v = 0;
+    const char* end = detail::parse_number(begin, s_.c_str() + s_.size(), v);
     if (end == begin) fail("expected a number");
     pos_ += static_cast<std::size_t>(end - begin);
     if (!std::isfinite(v)) fail("non-finite coordinate (NaN or infinity)");

@@ -10,6 +10,7 @@
 #include "fdml/error.hpp"
 #include "fdml/geometry/workspace.hpp"
 #include "support/cgal_validity.hpp"
+#include "io/number.hpp"
 #include "test_support.hpp"
 
 namespace fdml {
@@ -174,6 +175,36 @@ TEST(Workspace, WhatItAcceptsCgalAcceptsOnRandomAndAdversarialRings) {
   // Both kinds came up often enough to mean something.
   EXPECT_GT(accepted, 100);
   EXPECT_GT(rejected, 100);
+}
+
+// Map files are read with std::from_chars (the process locale cannot turn "1.5" into 1), keeping
+// what strtod accepted: a leading '+', "nan"/"inf", and overflow to infinity, underflow to 0.
+TEST(Workspace, NumbersInMapFilesIgnoreTheLocale) {
+  auto parse = [](const std::string& t, double& v) {
+    return static_cast<std::size_t>(detail::parse_number(t.data(), t.data() + t.size(), v) - t.data());
+  };
+  double v = 0;
+  EXPECT_EQ(parse("1.5", v), 3u);
+  EXPECT_EQ(v, 1.5);
+  EXPECT_EQ(parse("+2.25e1", v), 7u);
+  EXPECT_EQ(v, 22.5);
+  EXPECT_EQ(parse("-0.125", v), 6u);
+  EXPECT_EQ(v, -0.125);
+  EXPECT_EQ(parse("1e999", v), 5u);
+  EXPECT_EQ(v, std::numeric_limits<double>::infinity());
+  EXPECT_EQ(parse("-1e999", v), 6u);
+  EXPECT_EQ(v, -std::numeric_limits<double>::infinity());
+  EXPECT_EQ(parse("1e-999", v), 6u);
+  EXPECT_EQ(v, 0.0);
+  EXPECT_EQ(parse("nan", v), 3u);
+  EXPECT_TRUE(std::isnan(v));
+  EXPECT_EQ(parse("1,5", v), 1u) << "a decimal comma is not a decimal point";
+  EXPECT_EQ(parse("x", v), 0u);
+  EXPECT_EQ(parse("+", v), 0u);
+  EXPECT_EQ(parse("+-1", v), 0u);
+  const Workspace w = parse_poly("0 0\n+4 0\n4 4e0\n0 4.0\n", "plus.poly");
+  EXPECT_EQ(w.bbox().xmax, 4.0);
+  expect_error<IoError>("0 0\n4,5 0\n4 4\n", {"room.poly:2", "non-numeric", "4,5"});
 }
 
 TEST(SceneGenerator, SeededAndValid) {
