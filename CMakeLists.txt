@@ -17,6 +17,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3")  # assertions stay on (FDML_ASSERT); never -f
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
+include(GNUInstallDirs)
 find_package(CGAL REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
@@ -105,6 +106,19 @@ add_custom_target(fdml_data ALL
   COMMENT "Copying the bundled maps to share/fdml")
 add_dependencies(fdml_cli fdml_data)
 
+# A man page made from --help and --version (help2man, when installed).
+find_program(HELP2MAN_EXECUTABLE help2man)
+if(HELP2MAN_EXECUTABLE)
+  add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/share/man/man1/fdml.1
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/share/man/man1
+    COMMAND ${HELP2MAN_EXECUTABLE} --no-info --no-discard-stderr --section 1 --version-string "fdml ${PROJECT_VERSION}"
+            --name "certified robot localization from a few distance measurements"
+            --output ${PROJECT_BINARY_DIR}/share/man/man1/fdml.1 $<TARGET_FILE:fdml_cli>
+    DEPENDS fdml_cli VERBATIM)
+  add_custom_target(fdml_man ALL DEPENDS ${PROJECT_BINARY_DIR}/share/man/man1/fdml.1)
+  install(FILES ${PROJECT_BINARY_DIR}/share/man/man1/fdml.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+endif()
+
 if(FDML_WITH_PYTHON)
   find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
@@ -117,7 +131,6 @@ if(FDML_WITH_PYTHON)
 endif()
 
 # Install: headers, library, executable and a relocatable package config.
-include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS fdml EXPORT fdmlTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -19,6 +19,10 @@ grep -qx "bundled maps: $prefix/share/fdml/maps" version.txt || { echo "FAIL: ma
 test -f "$prefix/share/fdml/maps/ros/LICENSE.Apache-2.0" || { echo "FAIL: the maps' licences are not installed"; exit 1; }
 test -f "$prefix/share/doc/fdml/LICENSE" || { echo "FAIL: LICENSE is not installed"; exit 1; }
 
+if command -v help2man >/dev/null; then
+  grep -q "localize" "$prefix/share/man/man1/fdml.1" || { echo "FAIL: no man page"; exit 1; }
+  man -l "$prefix/share/man/man1/fdml.1" 2>/dev/null | grep -q "fdml" || { echo "FAIL: man cannot read the page"; exit 1; }
+fi
 "$prefix/bin/fdml" demo > demo.txt
 grep -q "truth's voxel in the certified cloud: yes" demo.txt || { cat demo.txt; echo "FAIL: demo"; exit 1; }
 "$prefix/bin/fdml" localize --map depot --measurements <("$prefix/bin/fdml" simulate --map depot --seed 2) --json > depot.json
