@@ -60,7 +60,7 @@ fdml_test(test_occupancy_worlds verification/test_occupancy_worlds.cpp)
 target_link_libraries(test_hypotheses PRIVATE ${GMPXX_LIBRARY} ${GMP_LIBRARY})
 fdml_test(test_suggest localize/test_suggest.cpp)
 # The installed prefix stands alone (moved, used from elsewhere): maps, demo, pkg-config, Python.
-set(FDML_INSTALL_CHECK_ARGS ${PROJECT_BINARY_DIR})
+set(FDML_INSTALL_CHECK_ARGS ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 if(FDML_WITH_PYTHON)
   list(APPEND FDML_INSTALL_CHECK_ARGS with-python)
 endif()

@@ -1,11 +1,17 @@
 #!/usr/bin/env bash
 # What is installed stands alone: install into a fresh prefix, move the prefix elsewhere, and use
 # it from a folder outside both trees: the tool finds its bundled maps under the prefix (and says
-# so), `fdml demo` keeps the truth, pkg-config compiles and links a program, and Python imports
-# the module from the prefix.
-# Usage: check_install.sh BUILD_DIR [with-python]
+# so), `fdml demo` keeps the truth, pkg-config compiles and links the README's C++ block, and
+# Python imports the module from the prefix and runs the README's Python block.
+# Both blocks run as written, from the source tree's root.
+# Usage: check_install.sh SOURCE_DIR BUILD_DIR [with-python]
 set -euo pipefail
-build="$1"
+source_dir="$1" build="$2"
+# The first ```LANG block of the README after "## Using the library".
+readme_block() {
+  awk -v lang="$1" '/^## Using the library/ { on = 1 } on && $0 == "```" lang { grab = 1; next }
+                    grab && /^```/ { exit } grab { print }' "$source_dir/README.md"
+}
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 cmake --install "$build" --prefix "$work/first" >/dev/null
@@ -28,33 +34,17 @@ grep -q "truth's voxel in the certified cloud: yes" demo.txt || { cat demo.txt; 
 "$prefix/bin/fdml" localize --map depot --measurements <("$prefix/bin/fdml" simulate --map depot --seed 2) --json > depot.json
 grep -q '"status"' depot.json || { echo "FAIL: a bundled ROS map by name"; exit 1; }
 
-cat > probe.cpp <<'CPP'
-#include <cstdio>
-#include "fdml/fdml.hpp"
-int main() {
-  const fdml::Workspace w = fdml::Workspace::from_rings({{{0, 0}, {4, 0}, {4, 4}, {0, 4}}});
-  fdml::Localizer L(w);
-  std::vector<fdml::Measurement> rs;
-  for (int i = 0; i < 4; ++i) {
-    fdml::Measurement m;
-    m.motion = {0, 0, i * 1.5707963267948966};
-    m.distance = L.predicted_reading({1, 1, 0}, m.motion);
-    m.tolerance = 1e-3;
-    rs.push_back(m);
-  }
-  fdml::LocalizeOptions o;
-  o.resolution = 64;
-  const fdml::Result r = L.localize(rs, o);
-  std::printf("%zu voxels\n", r.cloud.size());
-  return r.cloud.size() > 0 ? 0 : 1;
-}
-CPP
 export PKG_CONFIG_PATH="$prefix/lib/pkgconfig"
+readme_block cpp > readme.cpp
+test -s readme.cpp || { echo "FAIL: no C++ block in the README"; exit 1; }
 # shellcheck disable=SC2046
-g++ probe.cpp -o probe $(pkg-config --cflags --libs fdml)
-./probe
+g++ readme.cpp -o readme_cpp $(pkg-config --cflags --libs fdml)
+(cd "$source_dir" && "$work/elsewhere/readme_cpp")
 
-if [ "${2:-}" = with-python ]; then
+if [ "${3:-}" = with-python ]; then
+  readme_block python > readme.py
+  test -s readme.py || { echo "FAIL: no Python block in the README"; exit 1; }
+  (cd "$source_dir" && PYTHONPATH="$(ls -d "$prefix"/lib/python3*/dist-packages)" /usr/bin/python3 "$work/elsewhere/readme.py")
   PYTHONPATH="$(ls -d "$prefix"/lib/python3*/dist-packages)" /usr/bin/python3 -c \
     "import fdml, os; assert fdml.__file__.startswith(os.environ['PYTHONPATH']), fdml.__file__; print('python:', fdml.__file__)"
 fi
