@@ -89,11 +89,19 @@ class Progress {
   void step(const std::string& what) {
     ++done_;
     const double secs = std::chrono::duration<double>(Clock::now() - start_).count();
-    if (secs < 1 || !isatty(2)) return;
+    if (secs < 1 || !isatty(2)) return;  // not a terminal: cell_done() writes lines instead
     const int width = 30, filled = static_cast<int>(width * done_ / total_);
     std::fprintf(stderr, "\r[%s%s] %3ld%%  %-40s eta %4.0fs", std::string(filled, '=').c_str(),
                  std::string(width - filled, ' ').c_str(), 100 * done_ / total_, what.c_str(),
                  secs / done_ * (total_ - done_));
+  }
+  // A flushed line per finished cell when stderr is not a terminal (a log, a CI job).
+  void cell_done(const std::string& what, long cells_done, long cells) const {
+    if (isatty(2)) return;
+    const double secs = std::chrono::duration<double>(Clock::now() - start_).count();
+    std::fprintf(stderr, "bench: cell %ld/%ld done (%s), %.0f s elapsed, about %.0f s left\n", cells_done, cells,
+                 what.c_str(), secs, done_ > 0 ? secs / done_ * (total_ - done_) : 0.0);
+    std::fflush(stderr);
   }
   ~Progress() {
     if (isatty(2) && std::chrono::duration<double>(Clock::now() - start_).count() >= 1) std::fprintf(stderr, "\n");
@@ -273,12 +281,14 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
       truth_in += r.cloud.contains(g.cell_x(s.truth->x), g.cell_y(s.truth->y), g.cell_theta(s.truth->theta));
     }
     const double rss = peak_rss_kib() / 1024.0;
+    if (!isatty(2)) std::fprintf(stderr, "bench: n = %d done (%d poses)\n", n, poses);
+    std::fflush(stderr);
     std::printf("%6d %10.2f %10.2f %10.2f %10.0f %12.0f %7.1f%% %10.1f\n", n, percentile(t, 0.5), percentile(t, 0.9),
                 percentile(t, 1.0), percentile(boxes, 0.5), percentile(voxels, 0.5), 100.0 * truth_in / sets.size(), rss);
     if (out)
       out << name << "," << n << "," << percentile(t, 0.5) << "," << percentile(t, 0.9) << "," << percentile(t, 1.0)
           << "," << percentile(boxes, 0.5) << "," << percentile(voxels, 0.5) << "," << 1.0 * truth_in / sets.size()
-          << "," << rss << "\n";
+          << "," << rss << "\n" << std::flush;
   }
   if (dense_n > 0) {
     LocalizeOptions o;
@@ -547,8 +557,10 @@ int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, 
         ms.insert(ms.end(), run.suggest_ms.begin(), run.suggest_ms.end());
         if (run.fewest_at_third >= 0) fewest.push_back(run.fewest_at_third);
         if (out) out << scene << "," << to_string(policy) << "," << t << "," << run.readings << "," << run.unique
-                     << "," << run.twins << "," << run.truth_always << "," << mean(run.suggest_ms) << "\n";
+                     << "," << run.twins << "," << run.truth_always << "," << mean(run.suggest_ms) << "\n" << std::flush;
       }
+      if (!isatty(2)) std::fprintf(stderr, "bench: %s %s: %d trials done\n", scene.c_str(), to_string(policy), trials);
+      std::fflush(stderr);
       std::printf("%-11s %-7s %7.1f %7.2f %6.0f%% %6d %6d %7.0f%% %11.1f %11.1f   ", scene.c_str(),
                   to_string(policy), percentile(counts, 0.5), mean(counts), 100.0 * (unique + twins) / trials,
                   unique, twins, 100.0 * truth / trials, percentile(ms, 0.5), percentile(ms, 1.0));
@@ -654,7 +666,16 @@ int run_bench(int, const std::vector<std::string>& args) {
   const std::vector<std::string> scene_list = split(scenes), mode_list = split(modes);
   const std::vector<int> res_list = parse_resolutions(resolutions);
   std::vector<Cell> cells;
-  Progress progress(static_cast<long>(scene_list.size()) * res_list.size() * mode_list.size() * trials);
+  const long n_cells = static_cast<long>(scene_list.size() * res_list.size() * mode_list.size());
+  Progress progress(n_cells * trials);
+  // The CSV gets each cell's row as soon as it is measured: an interrupted run keeps them.
+  std::ofstream csv_out;
+  if (!csv.empty()) {
+    csv_out.open(csv);
+    if (!csv_out) throw IoError(csv + ": cannot write");
+    csv_out << "scene,mode,n,trials,w_success,l_success,mean_w_error,mean_estimates,truth_in_cloud,budget_exceeded,"
+               "median_ms,p95_ms,peak_rss_mib,ub\n" << std::flush;
+  }
   for (const std::string& scene : scene_list) {
     const bool random = scene == "random";
     std::unique_ptr<Localizer> fixed;
@@ -698,7 +719,13 @@ int run_bench(int, const std::vector<std::string>& args) {
           progress.step(scene + " n=" + std::to_string(n) + " " + mode);
         }
         c.peak_kib = peak_rss_kib();
+        if (csv_out)
+          csv_out << c.scene << "," << c.mode << "," << c.n << "," << c.trials << "," << 1.0 * c.w_success / c.trials
+                  << "," << 1.0 * c.l_success / c.trials << "," << mean(c.w_err) << "," << mean(c.estimates) << ","
+                  << 1.0 * c.truth_in / c.trials << "," << c.budget << "," << percentile(c.time_ms, 0.5) << ","
+                  << percentile(c.time_ms, 0.95) << "," << c.peak_kib / 1024.0 << "," << ub(c.n) << "\n" << std::flush;
         cells.push_back(std::move(c));
+        progress.cell_done(scene + " n=" + std::to_string(n) + " " + mode, static_cast<long>(cells.size()), n_cells);
       }
     }
   }
@@ -719,16 +746,6 @@ int run_bench(int, const std::vector<std::string>& args) {
       header = true;
       std::printf("%-12s n=%4d  %8.1fx\n", key.first.c_str(), key.second, m.at("heuristic") / m.at("certified"));
     }
-  if (!csv.empty()) {
-    std::ofstream out(csv);
-    out << "scene,mode,n,trials,w_success,l_success,mean_w_error,mean_estimates,truth_in_cloud,budget_exceeded,"
-           "median_ms,p95_ms,peak_rss_mib,ub\n";
-    for (const Cell& c : cells)
-      out << c.scene << "," << c.mode << "," << c.n << "," << c.trials << "," << 1.0 * c.w_success / c.trials << ","
-          << 1.0 * c.l_success / c.trials << "," << mean(c.w_err) << "," << mean(c.estimates) << ","
-          << 1.0 * c.truth_in / c.trials << "," << c.budget << "," << percentile(c.time_ms, 0.5) << ","
-          << percentile(c.time_ms, 0.95) << "," << c.peak_kib / 1024.0 << "," << ub(c.n) << "\n";
-  }
   if (!plots.empty()) {
     std::vector<Point> points;
     for (const Cell& c : cells)

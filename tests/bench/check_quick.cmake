@@ -6,6 +6,12 @@ execute_process(COMMAND ${FDML} bench --quick --csv ${OUT}/quick.csv --plots ${O
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "fdml bench --quick failed (${rc}): ${err}")
 endif()
+# stderr is not a terminal here: one flushed progress line per cell.
+string(REGEX MATCHALL "bench: cell [0-9]+/16 done" progress "${err}")
+list(LENGTH progress n_progress)
+if(NOT n_progress EQUAL 16)
+  message(FATAL_ERROR "expected 16 progress lines on stderr, found ${n_progress}: ${err}")
+endif()
 file(STRINGS "${OUT}/quick.csv" rows)
 list(POP_FRONT rows header)
 if(NOT header STREQUAL "scene,mode,n,trials,w_success,l_success,mean_w_error,mean_estimates,truth_in_cloud,budget_exceeded,median_ms,p95_ms,peak_rss_mib,ub")
