@@ -56,6 +56,7 @@ add_library(fdml
   src/cspace/heuristic.cpp
   src/cloud/voxel_cloud.cpp
   src/localize/localizer.cpp
+  src/localize/session.cpp
   src/io/poly.cpp
   src/io/wkt.cpp
   src/io/measurements_json.cpp

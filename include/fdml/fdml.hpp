@@ -16,4 +16,5 @@
 #include "fdml/io/map.hpp"
 #include "fdml/io/measurements.hpp"
 #include "fdml/localize/localizer.hpp"
+#include "fdml/localize/session.hpp"
 #include "fdml/version.hpp"

@@ -286,6 +286,75 @@ PYBIND11_MODULE(fdml, m) {
       }, py::arg("x"), py::arg("y"), py::arg("theta"), py::arg("dx") = 0.0, py::arg("dy") = 0.0, py::arg("dtheta") = 0.0,
       "h((x, y, theta) ⊕ (dx, dy, dtheta)); NaN outside the workspace or for a pose that is not finite");
 
+  using Triple = std::tuple<double, double, double>;
+  auto pose_of = [](const Triple& t) { return fdml::Pose<double>{std::get<0>(t), std::get<1>(t), std::get<2>(t)}; };
+  auto triple_of = [](const fdml::Pose<double>& p) { return Triple{p.x, p.y, p.theta}; };
+  m.def("compose", [=](const Triple& a, const Triple& b) { return triple_of(fdml::compose_poses(pose_of(a), pose_of(b))); },
+        py::arg("a"), py::arg("b"), "SE(2) product a*b: pose b, given in a's frame, in a's parent frame");
+  m.def("inverse", [=](const Triple& a) { return triple_of(fdml::inverse(pose_of(a))); }, py::arg("a"));
+  m.def("between", [=](const Triple& a, const Triple& b) { return triple_of(fdml::between(pose_of(a), pose_of(b))); },
+        py::arg("a"), py::arg("b"), "a^-1 * b: pose b in a's frame");
+
+  py::class_<fdml::Session>(m, "Session",
+                            "Readings with the odometry pose of the base at each and a fixed sensor mounting "
+                            "(base -> sensor); localize() gives hypotheses of the base now (REP-103)")
+      .def(py::init([=](const fdml::Localizer& L, const Triple& mounting) { return fdml::Session(L, pose_of(mounting)); }),
+           py::arg("localizer"), py::arg("mounting") = Triple{0, 0, 0}, py::keep_alive<1, 2>())
+      .def("add",
+           [=](fdml::Session& s, const Triple& odom, double range, const py::object& tolerance, double max_range) {
+             s.add(pose_of(odom), range, tolerance.is_none() ? std::nan("") : tolerance.cast<double>(), max_range);
+           },
+           py::arg("odom"), py::arg("range"), py::arg("tolerance") = py::none(),
+           py::arg("max_range") = std::numeric_limits<double>::infinity(),
+           "a reading taken with the base at odom (x, y, theta); range NaN or inf: no return")
+      .def("__len__", &fdml::Session::size)
+      .def("clear", &fdml::Session::clear)
+      .def_property_readonly("measurements", [](const fdml::Session& s) {
+        const std::vector<fdml::Measurement> ms = s.measurements();
+        py::array_t<double> a({static_cast<py::ssize_t>(ms.size()), py::ssize_t{4}});
+        auto v = a.mutable_unchecked<2>();
+        for (std::size_t i = 0; i < ms.size(); ++i) {
+          v(i, 0) = ms[i].motion.dx;
+          v(i, 1) = ms[i].motion.dy;
+          v(i, 2) = ms[i].motion.dtheta;
+          v(i, 3) = ms[i].distance;
+        }
+        return a;
+      }, "(k, 4) array dx, dy, dtheta, distance: motions from the sensor's pose at the first reading")
+      .def("localize",
+           [](const fdml::Session& s, int resolution, double tolerance) {
+             fdml::LocalizeOptions o;
+             o.resolution = resolution;
+             o.tolerance = tolerance;
+             fdml::SessionAnswer a;
+             {
+               py::gil_scoped_release release;
+               a = s.localize(o);
+             }
+             const auto m = static_cast<py::ssize_t>(a.hypotheses.size());
+             py::array_t<double> poses({m, py::ssize_t{3}}), boxes({m, py::ssize_t{6}}), cov({m, py::ssize_t{3}, py::ssize_t{3}});
+             auto pv = poses.mutable_unchecked<2>();
+             auto bv = boxes.mutable_unchecked<2>();
+             auto cv = cov.mutable_unchecked<3>();
+             for (py::ssize_t i = 0; i < m; ++i) {
+               const fdml::BaseHypothesis& h = a.hypotheses[static_cast<std::size_t>(i)];
+               pv(i, 0) = h.pose.x;
+               pv(i, 1) = h.pose.y;
+               pv(i, 2) = h.pose.theta;
+               for (int c = 0; c < 6; ++c) bv(i, c) = h.box[c];
+               for (int r = 0; r < 3; ++r)
+                 for (int c = 0; c < 3; ++c) cv(i, r, c) = h.covariance[3 * r + c];
+             }
+             PyResult result{std::move(a.result), s.localizer().workspace().bbox()};
+             py::dict hyp;
+             hyp["poses"] = poses;
+             hyp["boxes"] = boxes;
+             hyp["covariances"] = cov;
+             return py::make_tuple(result, hyp);
+           },
+           py::arg("resolution") = 200, py::arg("tolerance") = 0.0,
+           "(Result of the sensor's first pose, {poses: (m, 3) base now, boxes: (m, 6), covariances: (m, 3, 3)})");
+
   m.def("localize", [](const fdml::Workspace& w, const py::object& measurements, int resolution, const std::string& mode,
                        double tolerance) {
     const fdml::Localizer L(w);

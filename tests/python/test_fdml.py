@@ -159,3 +159,24 @@ def test_rays_that_are_not_finite_are_refused_not_traced():
         assert math.isnan(loc.predict(*pose))
         with pytest.raises(ValueError, match="finite"):
             ws.h(*pose)
+
+
+def test_session_composes_odometry_and_mounting_and_returns_the_base():
+    a, b = (1.0, 2.0, 0.5), (-0.3, 0.7, -2.0)
+    assert fdml.between(a, fdml.compose(a, b)) == pytest.approx(b)
+    assert fdml.compose(a, fdml.inverse(a)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    loc = fdml.Localizer(fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly")))
+    mounting, odom_frame = (0.1, -0.05, 0.3), (30.0, -12.0, 1.0)  # base -> sensor; map -> odom
+    base0 = (0.8825, 0.3716, -1.5744)
+    session = fdml.Session(loc, mounting=mounting)
+    for i in range(6):
+        base = fdml.compose(base0, (0.0, 0.0, i * math.pi / 4))
+        sensor = fdml.compose(base, mounting)
+        session.add(fdml.compose(odom_frame, base), loc.predict(*sensor), tolerance=1e-3)
+    assert len(session) == 6 and session.measurements.shape == (6, 4)
+    result, hyp = session.localize(resolution=128)
+    assert hyp["poses"].shape == (result.components, 3) and hyp["covariances"].shape == (result.components, 3, 3)
+    held = [b[0] <= base[0] <= b[1] and b[2] <= base[1] <= b[3] for b in hyp["boxes"]]
+    assert any(held), "the base's true pose is in no hypothesis' box"
+    with pytest.raises(fdml.InvalidMeasurement, match="range"):
+        session.add((0.0, 0.0, 0.0), -1.0)
