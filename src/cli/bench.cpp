@@ -650,11 +650,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   if (real_maps) {
     const std::vector<int> ns = default_res ? std::vector<int>{256} : parse_resolutions(resolutions);
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
-    const std::vector<std::string> mode_list = split(modes);
-    for (const std::string& m : mode_list)
-      if (m != "certified" && m != "heuristic")
-        throw InvalidMeasurement("bench --modes: expected certified or heuristic, found '" + m + "'");
-    const bool heuristic = std::find(mode_list.begin(), mode_list.end(), "heuristic") != mode_list.end();
+    bool heuristic = false;
+    for (const std::string& m : split(modes)) heuristic = heuristic || parse_mode(m) == Mode::Heuristic;
     return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, polish, heuristic, csv);
   }
   if (speed)
