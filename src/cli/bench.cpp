@@ -388,6 +388,9 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
     const OccupancyGrid grid = read_occupancy_yaml(path);
     const MapInterval interval = occupancy_to_map(grid);
     const Localizer L(interval);
+    OccupancyOptions closed_options;
+    closed_options.unknown = UnknownPixels::Obstacle;
+    const Localizer closed(occupancy_to_map(grid, closed_options));
     L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, kPi / 4, 0, 0, 0)
                     .measurements},
                o);  // the per-resolution masks and tables, built once per map
@@ -400,12 +403,13 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
     }();
     std::vector<std::unique_ptr<Localizer>> worlds;
     for (int q = 0; q < 4; ++q) worlds.push_back(std::make_unique<Localizer>(occupancy_world(grid, q, seed)));
-    QueryStats cert, heur, exact;
+    QueryStats cert, cert_closed, heur, exact;
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];
       const MeasurementSet set =
           simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, kPi / 4, noise, noise, s);
       timed_query(L, set, o, cert);
+      timed_query(closed, set, o, cert_closed);
       if (heuristic) {
         LocalizeOptions h = o;
         h.mode = Mode::Heuristic;
@@ -415,11 +419,16 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
     }
     const std::size_t eo = interval.outer().edges().size(), ei = interval.inner().edges().size();
     row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert);
+    row(stem + " (grid, U=obst)", closed.map().outer().edges().size(), closed.map().inner().edges().size(), 0, "certified",
+        n, cert_closed);
     if (heuristic) row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
     row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact);
     std::printf("%-22s load %.0f ms (%zu + %zu edges); grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),
                 load_ms, eo, ei, percentile(cert.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
                 percentile(cert.components, 0.5) / std::max(1.0, percentile(exact.components, 0.5)));
+    std::printf("%-22s unknown as obstacle: grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),
+                percentile(cert_closed.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
+                percentile(cert_closed.components, 0.5) / std::max(1.0, percentile(exact.components, 0.5)));
   }
   return 0;
 }

@@ -24,7 +24,8 @@ std::string data_dir();
 std::string resolve_map(const std::string& map);
 Workspace load_workspace(const std::string& map);
 /// Any map (polygon or occupancy grid) as an interval; `tolerance` offsets walls by ±δ.
-MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed);
+MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed,
+                         const std::string& unknown = "may-be-free");
 
 /// Uniform random pose in W (rejection sampling in the bounding box), deterministic per seed;
 /// with `map`, only where it lets the robot stand (MapInterval::may_stand_at).

@@ -66,10 +66,11 @@ Workspace load_workspace(const std::string& map) {
   return w;
 }
 
-MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed) {
+MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed, const std::string& unknown) {
   const std::string path = resolve_map(map);
   MapOptions mo;
   mo.tolerance = tolerance;
+  mo.unknown = parse_unknown_pixels(unknown);
   if (!seed.empty()) {
     std::stringstream in(seed);
     Point2 p;
@@ -267,6 +268,11 @@ int main(int argc, char** argv) {
   loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
   loc->add_option("--map-tolerance", map_tol, "walls may be off by up to this (m): certified for every such map");
   loc->add_option("--map-seed", map_seed, "occupancy grids: x,y of a free point (default: largest free region)");
+  std::string map_unknown = "may-be-free", sug_unknown = "may-be-free", conv_unknown = "may-be-free";
+  const char* unknown_help =
+      "occupancy grids: may-be-free (map_server's meaning) | obstacle (AMCL's: rays stop at unknown pixels; holds "
+      "when the map has no unexplored space a ray could reach)";
+  loc->add_option("--unknown", map_unknown, unknown_help)->capture_default_str();
   loc->add_flag("--no-timings", no_timings, "leave timing_ms empty, so that equal inputs give equal bytes");
   loc->add_option("--measurements", meas_file, "measurement JSON")->required();
   loc->add_option("--resolution", resolution, "grid cells per axis");
@@ -355,6 +361,7 @@ int main(int argc, char** argv) {
   sug->add_option("--max-hypotheses", sug_hyp, "voxel centres shared by the components as hypotheses of the truth");
   sug->add_option("--map-tolerance", sug_tol, "walls may be off by up to this (m)");
   sug->add_option("--map-seed", sug_seed, "occupancy grids: x,y of a free point");
+  sug->add_option("--unknown", sug_unknown, unknown_help)->capture_default_str();
 
   // convert
   auto* conv = app.add_subcommand("convert", "convert a map (.poly, .wkt, .yaml) to .poly or .wkt");
@@ -364,6 +371,7 @@ int main(int argc, char** argv) {
   conv->add_option("--out", conv_out, "output FILE.poly or FILE.wkt; a map interval writes FILE.inner.EXT and FILE.outer.EXT")->required();
   conv->add_option("--map-tolerance", conv_tol, "offset the walls by this much (m) both ways");
   conv->add_option("--map-seed", conv_seed, "occupancy grids: x,y of a free point");
+  conv->add_option("--unknown", conv_unknown, unknown_help)->capture_default_str();
 
   // bench
   auto* bench = app.add_subcommand("bench", "Table I reproduction, --speed, --active (fdml bench --help)");
@@ -381,7 +389,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*loc) {
-      MapInterval w = load_map_cli(map, map_tol, map_seed);
+      MapInterval w = load_map_cli(map, map_tol, map_seed, map_unknown);
       MeasurementSet set = read_measurements(meas_file);
       LocalizeOptions o = options_for(set);
       o.mode = parse_mode(mode);
@@ -465,7 +473,7 @@ int main(int argc, char** argv) {
     }
     if (*sug) {
       const MeasurementSet set = read_measurements(sug_meas);
-      Localizer L(load_map_cli(sug_map, sug_tol, sug_seed));
+      Localizer L(load_map_cli(sug_map, sug_tol, sug_seed, sug_unknown));
       LocalizeOptions o = options_for(set);
       o.resolution = sug_n;
       o.subdivision = sug_sub;
@@ -504,7 +512,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*conv) {
-      const MapInterval m = load_map_cli(conv_in, conv_tol, conv_seed);
+      const MapInterval m = load_map_cli(conv_in, conv_tol, conv_seed, conv_unknown);
       const std::filesystem::path out(conv_out);
       const std::string ext = out.extension().string();
       if (ext != ".poly" && ext != ".wkt") throw IoError(conv_out + ": unknown map format '" + ext + "' (expected .poly or .wkt)");

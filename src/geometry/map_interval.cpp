@@ -210,7 +210,23 @@ PixelMask complement(const PixelMask& m) {
 
 }  // namespace
 
-MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) {
+UnknownPixels parse_unknown_pixels(const std::string& name) {
+  if (name == "may-be-free") return UnknownPixels::MayBeFree;
+  if (name == "obstacle") return UnknownPixels::Obstacle;
+  throw InvalidWorkspace("unknown pixels: expected may-be-free or obstacle, found '" + name + "'");
+}
+
+const char* to_string(UnknownPixels u) { return u == UnknownPixels::Obstacle ? "obstacle" : "may-be-free"; }
+
+MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions& o) {
+  // C6′ is C6 on the grid whose unknown pixels are occupied.
+  const bool unknown_blocks = o.unknown == UnknownPixels::Obstacle;
+  OccupancyGrid closed;
+  if (unknown_blocks) {
+    closed = given;
+    std::replace(closed.cells.begin(), closed.cells.end(), Occupancy::Unknown, Occupancy::Occupied);
+  }
+  const OccupancyGrid& g = unknown_blocks ? closed : given;
   if (g.width <= 0 || g.height <= 0 || g.cells.size() != static_cast<std::size_t>(g.width) * g.height)
     throw InvalidWorkspace(g.name + ": empty or inconsistent occupancy grid");
   // Masks, component labels and the half-pixel lattice of the nominal map: about 48 bytes a pixel.
@@ -335,8 +351,10 @@ MapInterval occupancy_to_map(const OccupancyGrid& g, const OccupancyOptions& o) 
   wo.set_name(g.name);
   wn.set_name(g.name);
   return MapInterval(std::move(wn), std::move(wi), std::move(wo), std::move(raster),
-                     "the free pixels, and the occupied pixels bordering them, connected to " + where +
-                         " (unknown pixels hold no position)",
+                     unknown_blocks ? "the free pixels, and the occupied or unknown pixels bordering them, connected to " +
+                                          where + " (unknown pixels read as obstacles, AMCL's convention)"
+                                    : "the free pixels, and the occupied pixels bordering them, connected to " + where +
+                                          " (unknown pixels hold no position)",
                      std::move(walls));
 }
 

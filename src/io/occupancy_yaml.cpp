@@ -270,10 +270,12 @@ MapInterval load_map_interval(const std::string& path, const MapOptions& o) {
   const std::string ext = std::filesystem::path(path).extension().string();
   if (ext != ".yaml" && ext != ".yml") {
     if (o.seed) throw IoError(path + ": a seed point applies to occupancy grids (.yaml) only");
+    if (o.unknown != UnknownPixels::MayBeFree) throw IoError(path + ": unknown pixels apply to occupancy grids (.yaml) only");
     return offset_map(load_map(path), o.tolerance);
   }
   OccupancyOptions oo;
   oo.seed = o.seed;
+  oo.unknown = o.unknown;
   MapInterval m = occupancy_to_map(read_occupancy_yaml(path), oo);
   if (o.tolerance == 0) return m;
   Workspace inner = offset_map(m.inner(), o.tolerance).inner();

@@ -294,6 +294,16 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   expect_one_line_error(run_cli("convert lab_lidar --out x.svg"), "unknown map format '.svg'");
   expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --map-tolerance -1"), "map tolerance");
   expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --map-seed 1,2"), "seed");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --unknown obstacle"), "occupancy grids");
+  expect_one_line_error(run_cli("localize --map " + yaml + " --measurements " + mf + " --unknown free"),
+                        "expected may-be-free or obstacle");
+  // Unknown pixels read as obstacles: the result says which meaning it assumed.
+  const CliRun may = run_cli("localize --map " + yaml + " --measurements " + mf + " --resolution 64 --json");
+  const CliRun obst = run_cli("localize --map " + yaml + " --measurements " + mf + " --resolution 64 --json --unknown obstacle");
+  ASSERT_EQ(may.code, 0) << may.err;
+  ASSERT_EQ(obst.code, 0) << obst.err;
+  EXPECT_NE(obst.out.find("read as obstacles"), std::string::npos);
+  EXPECT_EQ(may.out.find("read as obstacles"), std::string::npos);
   const std::string bad_yaml = write_temp("bad.yaml", "image: none.pgm\n");
   expect_one_line_error(run_cli("localize --map " + bad_yaml + " --measurements " + mf), "missing key 'resolution'");
 }

@@ -115,6 +115,11 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
     assert fdml.Localizer(ws).exact_map
     with pytest.raises(fdml.InvalidWorkspace):
         fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), map_tolerance=50.0)
+    closed = fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), unknown="obstacle")
+    assert "read as obstacles" in closed.positions
+    assert "read as obstacles" not in fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml")).positions
+    with pytest.raises(fdml.InvalidWorkspace):
+        fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), unknown="free")
 
 
 def test_suggest_ranks_motions_that_tell_the_components_apart():

@@ -10,6 +10,7 @@
 #include <queue>
 
 #include "fdml/cspace/grid.hpp"
+#include "fdml/error.hpp"
 #include "fdml/geometry/map_interval.hpp"
 #include "fdml/io/map.hpp"
 #include "test_support.hpp"
@@ -29,9 +30,10 @@ struct World {
   Occupancy pixel(int i, int j) const { return g->at(i / kSub, g->height - 1 - j / kSub); }
 };
 
-// Free pixels grown by `steps` sub-pixels (L∞) into occupied pixels; unknown pixels are obstacles.
-// Keeps the 4-connected part holding sub-pixel `seed`.
-World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed) {
+// Free pixels grown by `steps` sub-pixels (L∞) into occupied pixels (and unknown ones when
+// `into_unknown`: C6′ lets a face lie there too); unknown pixels are obstacles. Keeps the
+// 4-connected part holding sub-pixel `seed`.
+World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed, bool into_unknown) {
   World wd{&g, g.width * kSub, g.height * kSub, {}};
   std::vector<std::uint8_t> on(std::size_t(wd.w) * wd.h, 0);
   std::vector<int> dist(on.size(), 1 << 20);
@@ -51,7 +53,8 @@ World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed) {
     for (int dj = -1; dj <= 1; ++dj)
       for (int di = -1; di <= 1; ++di) {
         const int a = i + di, b = j + dj;
-        if (a < 0 || b < 0 || a >= wd.w || b >= wd.h || wd.pixel(a, b) != Occupancy::Occupied) continue;
+        if (a < 0 || b < 0 || a >= wd.w || b >= wd.h || wd.pixel(a, b) == Occupancy::Free) continue;
+        if (wd.pixel(a, b) == Occupancy::Unknown && !into_unknown) continue;
         const std::size_t k = std::size_t(b) * wd.w + a;
         if (dist[k] <= d + 1) continue;
         dist[k] = d + 1;
@@ -102,10 +105,18 @@ Real cast(const World& wd, Real x, Real y, Real dx, Real dy) {
   }
 }
 
+OccupancyOptions reading_unknown_as(UnknownPixels u) {
+  OccupancyOptions o;
+  o.unknown = u;
+  return o;
+}
+
 struct MapCase {
   OccupancyGrid grid;
+  UnknownPixels unknown;
   Localizer localizer;
-  explicit MapCase(OccupancyGrid g) : grid(std::move(g)), localizer(occupancy_to_map(grid)) {}
+  explicit MapCase(OccupancyGrid g, UnknownPixels u = UnknownPixels::MayBeFree)
+      : grid(std::move(g)), unknown(u), localizer(occupancy_to_map(grid, reading_unknown_as(u))) {}
 };
 
 // A 20 × 20 px room at 5 cm whose walls (one pixel thick) hold a pillar of 2 × 2 px.
@@ -124,12 +135,16 @@ OccupancyGrid mid_pixel_room() {
   return g;
 }
 
-// Whether the world meets the model: its pixels lie in the region of pixels not occupied that
-// holds pixel (pi, pj), 8-connected, or in an occupied pixel touching that region. Growth from
+// Whether the world meets the model: its pixels lie in the region of pixels not occupied (C6′:
+// free) that holds pixel (pi, pj), 8-connected, or in a pixel touching that region. Growth from
 // both sides of a one-pixel wall can join two regions, which the model rules out.
-bool meets_model(const World& wd, int pi, int pj) {
+bool meets_model(const World& wd, int pi, int pj, UnknownPixels unknown) {
   const OccupancyGrid& g = *wd.g;
-  auto open = [&](int i, int j) { return i >= 0 && j >= 0 && i < g.width && j < g.height && g.at(i, g.height - 1 - j) != Occupancy::Occupied; };
+  auto open = [&](int i, int j) {
+    if (i < 0 || j < 0 || i >= g.width || j >= g.height) return false;
+    const Occupancy c = g.at(i, g.height - 1 - j);
+    return unknown == UnknownPixels::Obstacle ? c == Occupancy::Free : c != Occupancy::Occupied;
+  };
   std::vector<std::uint8_t> region(std::size_t(g.width) * g.height, 0);
   std::queue<std::pair<int, int>> q;
   q.push({pi, pj});
@@ -177,18 +192,20 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
       ++skipped;
       continue;
     }
-    const World wd = make_world(g, steps, {si, sj});
-    if (!meets_model(wd, si / kSub, sj / kSub)) {
+    const bool closed = m.unknown == UnknownPixels::Obstacle;
+    const World wd = make_world(g, steps, {si, sj}, closed);
+    if (!meets_model(wd, si / kSub, sj / kSub, m.unknown)) {
       ++skipped;
       continue;
     }
     // The robot stands in the free pixels or in front of a wall face: a random sub-pixel of the
-    // world that is not in an unknown pixel.
+    // world that is not in an unknown pixel (C6′: unknown pixels hold faces, so it may).
     std::vector<std::size_t> cells;
-    for (std::size_t k = 0; k < wd.free.size(); ++k)
-      if (wd.free[k] && wd.pixel(int(k % wd.w), int(k / wd.w)) != Occupancy::Unknown &&
-          (!in_front_of_faces || wd.pixel(int(k % wd.w), int(k / wd.w)) == Occupancy::Occupied))
+    for (std::size_t k = 0; k < wd.free.size(); ++k) {
+      const Occupancy c = wd.pixel(int(k % wd.w), int(k / wd.w));
+      if (wd.free[k] && (closed || c != Occupancy::Unknown) && (!in_front_of_faces || c != Occupancy::Free))
         cells.push_back(k);
+    }
     if (cells.empty()) {
       ++skipped;
       continue;
@@ -236,6 +253,49 @@ TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
   std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", in_cloud, total, skipped);
   EXPECT_EQ(in_cloud, total);
   EXPECT_GE(total, test::scaled(70, 8));
+}
+
+// C6′ (unknown pixels read as obstacles): faces may lie in the unknown pixels bordering free space
+// too, and the robot may stand in front of them. The maps with unknown space, and a room whose
+// walls are unknown pixels with occupied dots in them.
+TEST(OccupancyWorlds, UnknownAsObstacleKeepsTheTruthWhenFacesLieInUnknownPixels) {
+  Rng rng(31);
+  int in_cloud = 0, total = 0, skipped = 0;
+  OccupancyGrid dotted = mid_pixel_room();
+  for (std::size_t p = 0; p < dotted.cells.size(); ++p)
+    if (dotted.cells[p] == Occupancy::Occupied && p % 3 != 0) dotted.cells[p] = Occupancy::Unknown;
+  const MapCase room(dotted, UnknownPixels::Obstacle);
+  run(room, test::scaled(20, 4), test::resolution(64, 24), rng, in_cloud, total, skipped);
+  run(room, test::scaled(20, 4), test::resolution(64, 24), rng, in_cloud, total, skipped, true);
+  for (const char* name : {"tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
+    const MapCase m(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")), UnknownPixels::Obstacle);
+    run(m, test::scaled(4, 1), test::resolution(128, 32), rng, in_cloud, total, skipped);
+    run(m, test::scaled(2, 1), test::resolution(128, 32), rng, in_cloud, total, skipped, true);
+    if (HasFatalFailure()) return;
+  }
+  std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", in_cloud, total, skipped);
+  EXPECT_EQ(in_cloud, total);
+  EXPECT_GE(total, test::scaled(40, 6));
+}
+
+// What C6′ adds must be able to fail: read as map_server's meaning, a room closed only by unknown
+// pixels leaves rays unbounded beyond them; read as obstacles, they bound every ray within about
+// a pixel of the free space.
+TEST(OccupancyWorlds, UnknownAsObstacleBoundsRaysThatMayBeFreeWouldNot) {
+  OccupancyGrid g = mid_pixel_room();
+  g.width = g.height = 40;
+  g.cells.assign(1600, Occupancy::Unknown);
+  for (int r = 10; r < 30; ++r)
+    for (int c = 10; c < 30; ++c) g.cells[r * 40 + c] = Occupancy::Free;
+  for (int c = 0; c < 40; ++c) g.cells[c] = g.cells[39 * 40 + c] = Occupancy::Occupied;
+  const MapInterval open = occupancy_to_map(g), closed = occupancy_to_map(g, reading_unknown_as(UnknownPixels::Obstacle));
+  const double side = g.resolution * 20;
+  EXPECT_GT(open.outer().bbox().width(), 1.5 * side);
+  EXPECT_LE(closed.outer().bbox().width(), side + 2 * g.resolution + 1e-9);
+  EXPECT_LE(closed.outer().bbox().height(), side + 2 * g.resolution + 1e-9);
+  EXPECT_NE(closed.positions_note().find("obstacle"), std::string::npos);
+  EXPECT_THROW(parse_unknown_pixels("free"), InvalidWorkspace);
+  EXPECT_EQ(parse_unknown_pixels(to_string(UnknownPixels::Obstacle)), UnknownPixels::Obstacle);
 }
 
 }  // namespace

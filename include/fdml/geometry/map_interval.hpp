@@ -91,9 +91,22 @@ struct OccupancyGrid {
   Occupancy at(int col, int row) const { return cells[static_cast<std::size_t>(row) * width + col]; }
 };
 
+/// What an unknown pixel may hold (proofs/04 C6, C6′).
+enum class UnknownPixels : std::uint8_t {
+  MayBeFree,  ///< map_server's meaning: never observed, so free space or obstacle
+  Obstacle,   ///< AMCL's convention (its rays stop at unknown cells): obstacle like an occupied pixel
+};
+
+/// "may-be-free" or "obstacle". \throws InvalidWorkspace naming the value and the choices.
+UnknownPixels parse_unknown_pixels(const std::string& name);
+const char* to_string(UnknownPixels u);
+
 struct OccupancyOptions {
   /// A point of the certainly-free space W⁻ must contain; default: its largest component.
   std::optional<Point2> seed;
+  /// The stronger UnknownPixels::Obstacle holds when the map covers every place a ray can reach
+  /// (no unexplored room behind a gap); it makes clouds far smaller where outlines are dotted.
+  UnknownPixels unknown = UnknownPixels::MayBeFree;
   /// Largest distance, in pixels, by which simplification may move W⁻ inward and W⁺ outward.
   int simplify_pixels = 1;
 };
@@ -110,6 +123,8 @@ struct OccupancyOptions {
 ///   middle of their pixels), for predictions only;
 /// - walls = the pixel edges between two occupied pixels of W⁺ that no pixel of the region
 ///   touches both of (the seams of walls two or more pixels thick), merged into runs.
+/// With UnknownPixels::Obstacle every unknown pixel is read as occupied (C6′): a wall face may
+/// lie inside the unknown pixels bordering free space too, and no ray goes farther into them.
 /// W⁻ and W⁺ are traced on pixel edges and simplified only inward and outward. Pixel (col, row)
 /// covers origin + R(yaw)·([col, col+1]·res, [height−row−1, height−row]·res).
 /// \throws InvalidWorkspace naming the map if there is no free pixel, or the seed is not free.
