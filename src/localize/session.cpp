@@ -50,7 +50,12 @@ Session::Session(const Localizer& localizer, Pose<double> mounting) : localizer_
 }
 
 void Session::add(const Pose<double>& odom, double range, double tolerance, double max_range) {
+  add_beam(odom, 0, range, tolerance, max_range);
+}
+
+void Session::add_beam(const Pose<double>& odom, double beam_angle, double range, double tolerance, double max_range) {
   if (!finite(odom)) throw InvalidMeasurement("session: an odometry pose is not finite");
+  if (!std::isfinite(beam_angle)) throw InvalidMeasurement("session: a beam angle is not finite");
   Measurement m;
   if (std::isnan(range) || std::isinf(range)) {
     m.distance = std::numeric_limits<double>::quiet_NaN();  // no return
@@ -62,20 +67,22 @@ void Session::add(const Pose<double>& odom, double range, double tolerance, doub
   m.tolerance = tolerance;
   m.max_range = max_range;
   odom_.push_back(odom);
+  beam_.push_back(compose_poses(mounting_, {0, 0, wrap_angle(beam_angle)}));
   readings_.push_back(m);
 }
 
 void Session::clear() {
   odom_.clear();
+  beam_.clear();
   readings_.clear();
 }
 
 std::vector<Measurement> Session::measurements() const {
   std::vector<Measurement> out = readings_;
   if (out.empty()) return out;
-  const Pose<double> first = compose_poses(odom_.front(), mounting_);
+  const Pose<double> first = compose_poses(odom_.front(), beam_.front());
   for (std::size_t i = 0; i < out.size(); ++i) {
-    const Pose<double> g = between(first, compose_poses(odom_[i], mounting_));
+    const Pose<double> g = between(first, compose_poses(odom_[i], beam_[i]));
     out[i].motion = {g.x, g.y, g.theta};
   }
   out.front().motion = {0, 0, 0};
@@ -87,7 +94,7 @@ SessionAnswer Session::localize(const LocalizeOptions& options) const {
   SessionAnswer a;
   a.result = localizer_->localize(measurements(), options);
   // The base now, from the sensor's pose at the first reading.
-  const Pose<double> to_base = between(compose_poses(odom_.front(), mounting_), odom_.back());
+  const Pose<double> to_base = between(compose_poses(odom_.front(), beam_.front()), odom_.back());
   for (const Estimate& e : a.result.estimates) {
     BaseHypothesis h;
     h.pose = compose_poses(e.pose, to_base);

@@ -305,12 +305,15 @@ PYBIND11_MODULE(fdml, m) {
       .def(py::init([=](const fdml::Localizer& L, const Triple& mounting) { return fdml::Session(L, pose_of(mounting)); }),
            py::arg("localizer"), py::arg("mounting") = Triple{0, 0, 0}, py::keep_alive<1, 2>())
       .def("add",
-           [=](fdml::Session& s, const Triple& odom, double range, const py::object& tolerance, double max_range) {
-             s.add(pose_of(odom), range, tolerance.is_none() ? std::nan("") : tolerance.cast<double>(), max_range);
+           [=](fdml::Session& s, const Triple& odom, double range, const py::object& tolerance, double max_range,
+               double beam_angle) {
+             s.add_beam(pose_of(odom), beam_angle, range, tolerance.is_none() ? std::nan("") : tolerance.cast<double>(),
+                        max_range);
            },
            py::arg("odom"), py::arg("range"), py::arg("tolerance") = py::none(),
-           py::arg("max_range") = std::numeric_limits<double>::infinity(),
-           "a reading taken with the base at odom (x, y, theta); range NaN or inf: no return")
+           py::arg("max_range") = std::numeric_limits<double>::infinity(), py::arg("beam_angle") = 0.0,
+           "a reading taken with the base at odom (x, y, theta); range NaN or inf: no return; beam_angle: the "
+           "beam's angle from the sensor's heading (a LaserScan's beam)")
       .def("__len__", &fdml::Session::size)
       .def("clear", &fdml::Session::clear)
       .def_property_readonly("measurements", [](const fdml::Session& s) {

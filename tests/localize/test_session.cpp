@@ -104,6 +104,45 @@ TEST(Session, TheTrueBaseIsInAHypothesisWhateverTheOdometryFrameAndMounting) {
   EXPECT_GT(unique, 5) << "too few unique answers to check the estimates";
 }
 
+// One LaserScan's beams: no motion of the base, each beam rotated from the sensor's heading.
+TEST(Session, BeamsOfOneScanLocalizeTheBase) {
+  const Localizer L(load_map(FDML_DATA_DIR "/maps/lab_lidar.poly"));
+  const BBox2 b = L.workspace().bbox();
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> ux(b.xmin, b.xmax), uy(b.ymin, b.ymax), t(-kPi, kPi), off(-0.2, 0.2);
+  int trials = 0;
+  while (trials < 15) {
+    const Pose<double> mounting{off(rng), off(rng), t(rng)}, base{ux(rng), uy(rng), t(rng)};
+    if (L.workspace().locate({base.x, base.y}) != Location::Inside) continue;
+    const Pose<double> sensor = compose_poses(base, mounting);
+    if (L.workspace().locate({sensor.x, sensor.y}) != Location::Inside) continue;
+    Session session(L, mounting);
+    const double angle_min = -3 * kPi / 4, step = kPi / 4;  // 6 of the beams, as a node picks them
+    std::vector<Pose<double>> beams;
+    bool ok = true;
+    for (int i = 0; i < 6 && ok; ++i) {
+      const double a = angle_min + i * step;
+      const double d = L.predicted_reading(compose_poses(sensor, {0, 0, a}), {0, 0, 0});
+      ok = std::isfinite(d) && d > 0.01;
+      session.add_beam({1, 2, 3}, a, d, 1e-3);
+      beams.push_back(compose_poses(sensor, {0, 0, a}));
+    }
+    if (!ok) continue;
+    ++trials;
+    const std::vector<Measurement> ms = session.measurements();
+    for (std::size_t i = 0; i < ms.size(); ++i)
+      expect_near({ms[i].motion.dx, ms[i].motion.dy, ms[i].motion.dtheta}, between(beams[0], beams[i]), 1e-9, "beam");
+    LocalizeOptions o;
+    o.resolution = 128;
+    const SessionAnswer a = session.localize(o);
+    bool held = false;
+    for (const BaseHypothesis& h : a.hypotheses) held = held || in_box(h, base);
+    EXPECT_TRUE(held) << "trial " << trials << ": the base's true pose is in no hypothesis' box";
+  }
+  Session s(L);
+  EXPECT_THROW(s.add_beam({0, 0, 0}, std::nan(""), 1), InvalidMeasurement);
+}
+
 TEST(Session, BadReadingsAreRefusedAndNoReturnIsKept) {
   const Localizer L(Workspace::from_rings({{{0, 0}, {4, 0}, {4, 4}, {0, 4}}}));
   EXPECT_THROW(Session(L, {std::nan(""), 0, 0}), InvalidMeasurement);

@@ -53,6 +53,11 @@ class Session {
   /// \throws InvalidMeasurement for a pose that is not finite or a range ≤ 0.
   void add(const Pose<double>& odom, double range, double tolerance = std::numeric_limits<double>::quiet_NaN(),
            double max_range = std::numeric_limits<double>::infinity());
+  /// A reading along a beam at `beam_angle` (radians, counter-clockwise) from the sensor's
+  /// heading, as one of a LaserScan's beams (angle_min + i·angle_increment); otherwise as add.
+  void add_beam(const Pose<double>& odom, double beam_angle, double range,
+                double tolerance = std::numeric_limits<double>::quiet_NaN(),
+                double max_range = std::numeric_limits<double>::infinity());
   std::size_t size() const { return odom_.size(); }
   const Localizer& localizer() const { return *localizer_; }
   void clear();
@@ -66,6 +71,7 @@ class Session {
   const Localizer* localizer_;
   Pose<double> mounting_;
   std::vector<Pose<double>> odom_;
+  std::vector<Pose<double>> beam_;  // the beam's pose in the base frame: mounting · rotation
   std::vector<Measurement> readings_;
 };
 
