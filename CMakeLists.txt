@@ -107,6 +107,71 @@ add_custom_target(fdml_data ALL
   COMMENT "Copying the bundled maps to share/fdml")
 add_dependencies(fdml_cli fdml_data)
 
+# ROS 1 (Debian's roscpp, tf2 and rosbag): the node fdml_node, and `fdml localize --bag`. Their
+# message headers compile as C++17 only, so those files are C++17 and reach fdml through
+# src/ros/bridge.hpp, which holds types of the standard library only.
+set(FDML_WITH_ROS AUTO CACHE STRING "Build the ROS 1 node and the bag reader: AUTO (when found), ON or OFF")
+set(FDML_HAVE_ROS OFF)
+if(NOT FDML_WITH_ROS STREQUAL "OFF")
+  find_package(PkgConfig QUIET)
+  if(PkgConfig_FOUND)
+    pkg_check_modules(FDML_ROSCPP QUIET IMPORTED_TARGET roscpp tf2_ros)
+  endif()
+  find_library(FDML_ROSBAG_STORAGE_LIBRARY rosbag_storage)
+  find_library(FDML_ROSLZ4_LIBRARY roslz4)
+  find_library(FDML_CONSOLE_BRIDGE_LIBRARY console_bridge)
+  find_path(FDML_ROS_MSGS_INCLUDE_DIR sensor_msgs/LaserScan.h)
+  find_path(FDML_ROS_NAV_INCLUDE_DIR nav_msgs/OccupancyGrid.h)
+  find_path(FDML_ROS_SRVS_INCLUDE_DIR std_srvs/Trigger.h)
+  find_path(FDML_ROSBAG_INCLUDE_DIR rosbag/bag.h)
+  # rosbag/bag.h includes Debian's (ROS 2 era) pluginlib, which includes class_loader and rcpputils.
+  find_path(FDML_PLUGINLIB_INCLUDE_DIR pluginlib/class_loader.hpp PATH_SUFFIXES pluginlib)
+  find_path(FDML_CLASS_LOADER_INCLUDE_DIR class_loader/multi_library_class_loader.hpp PATH_SUFFIXES class_loader)
+  find_path(FDML_RCPPUTILS_INCLUDE_DIR rcpputils/shared_library.hpp PATH_SUFFIXES rcpputils)
+  find_path(FDML_RCUTILS_INCLUDE_DIR rcutils/types.h PATH_SUFFIXES rcutils)
+  find_path(FDML_AMENT_INDEX_INCLUDE_DIR ament_index_cpp/get_package_prefix.hpp PATH_SUFFIXES ament_index_cpp)
+  set(FDML_ROS_PARTS FDML_ROSCPP_FOUND FDML_ROSBAG_STORAGE_LIBRARY FDML_ROSLZ4_LIBRARY FDML_CONSOLE_BRIDGE_LIBRARY
+      FDML_ROS_MSGS_INCLUDE_DIR FDML_ROS_NAV_INCLUDE_DIR FDML_ROS_SRVS_INCLUDE_DIR FDML_ROSBAG_INCLUDE_DIR
+      FDML_PLUGINLIB_INCLUDE_DIR FDML_CLASS_LOADER_INCLUDE_DIR FDML_RCPPUTILS_INCLUDE_DIR FDML_RCUTILS_INCLUDE_DIR
+      FDML_AMENT_INDEX_INCLUDE_DIR)
+  set(FDML_ROS_MISSING "")
+  foreach(part IN LISTS FDML_ROS_PARTS)
+    if(NOT ${part})
+      list(APPEND FDML_ROS_MISSING ${part})
+    endif()
+  endforeach()
+  if(FDML_ROS_MISSING STREQUAL "")
+    set(FDML_HAVE_ROS ON)
+  elseif(FDML_WITH_ROS STREQUAL "ON")
+    message(FATAL_ERROR "fdml: FDML_WITH_ROS=ON but ROS 1 parts are missing: ${FDML_ROS_MISSING} (scripts/install-deps --ros)")
+  else()
+    message(STATUS "fdml: ROS 1 not found (${FDML_ROS_MISSING}); building without fdml_node and --bag")
+  endif()
+endif()
+if(FDML_HAVE_ROS)
+  add_library(fdml_ros_bridge STATIC src/ros/bridge.cpp)
+  target_include_directories(fdml_ros_bridge PUBLIC ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(fdml_ros_bridge PRIVATE fdml::fdml)
+  target_compile_options(fdml_ros_bridge PRIVATE -Wall -Wextra)
+
+  add_library(fdml_rosbag STATIC src/ros/bag_reader.cpp)
+  set_target_properties(fdml_rosbag PROPERTIES CXX_STANDARD 17)
+  target_include_directories(fdml_rosbag PRIVATE ${FDML_ROSBAG_INCLUDE_DIR} ${FDML_PLUGINLIB_INCLUDE_DIR}
+    ${FDML_CLASS_LOADER_INCLUDE_DIR} ${FDML_RCPPUTILS_INCLUDE_DIR} ${FDML_RCUTILS_INCLUDE_DIR} ${FDML_AMENT_INDEX_INCLUDE_DIR})
+  target_link_libraries(fdml_rosbag PUBLIC fdml_ros_bridge ${FDML_ROSBAG_STORAGE_LIBRARY} ${FDML_ROSLZ4_LIBRARY}
+    PkgConfig::FDML_ROSCPP ${FDML_CONSOLE_BRIDGE_LIBRARY})
+  target_compile_options(fdml_rosbag PRIVATE -Wall -Wextra)
+  target_link_libraries(fdml_cli PRIVATE fdml_rosbag)
+  target_compile_definitions(fdml_cli PRIVATE FDML_HAVE_ROSBAG)
+
+  add_executable(fdml_node src/ros/fdml_node.cpp)
+  set_target_properties(fdml_node PROPERTIES CXX_STANDARD 17)
+  target_link_libraries(fdml_node PRIVATE fdml_ros_bridge fdml::fdml PkgConfig::FDML_ROSCPP)
+  target_compile_options(fdml_node PRIVATE -Wall -Wextra)
+  install(TARGETS fdml_node RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(FILES launch/fdml.launch DESTINATION ${CMAKE_INSTALL_DATADIR}/fdml/launch)
+endif()
+
 # A man page made from --help and --version (help2man, when installed).
 find_program(HELP2MAN_EXECUTABLE help2man)
 if(HELP2MAN_EXECUTABLE)

@@ -21,6 +21,10 @@
 #include "fdml/io/map.hpp"
 #include "fdml/io/render.hpp"
 #include "fdml/cspace/grid.hpp"
+#include "fdml/localize/session.hpp"
+#ifdef FDML_HAVE_ROSBAG
+#include "ros/bag_reader.hpp"
+#endif
 
 namespace fdml::cli {
 
@@ -236,6 +240,54 @@ std::string write_picture(const Localizer& L, const MeasurementSet& set, const L
   return out;
 }
 
+struct BagSettings {
+  std::string scan_topic = "/scan", odom_topic, base_frame = "base_link", odom_frame = "odom", mode = "scan";
+  int beams = 6, scan_index = 0;
+  double turn_step = std::numbers::pi / 4, tolerance = 0.02;
+};
+
+// A bag's readings through a Session (motions from the sensor at the first reading, the base's
+// hypotheses at the last); `note` says what was read.
+MeasurementSet bag_measurements(const std::string& path, const BagSettings& b, const Localizer& L,
+                                std::optional<Session>& session, nlohmann::json& note) {
+#ifdef FDML_HAVE_ROSBAG
+  if (!std::isfinite(b.tolerance) || b.tolerance < 0)
+    throw InvalidMeasurement("--tolerance: must be finite and >= 0, found " + std::to_string(b.tolerance));
+  ros_bridge::BagOptions o;
+  o.scan_topic = b.scan_topic;
+  o.odom_topic = b.odom_topic;
+  o.base_frame = b.base_frame;
+  o.odom_frame = b.odom_frame;
+  o.mode = b.mode;
+  o.beams = b.beams;
+  o.scan_index = b.scan_index;
+  o.turn_step = b.turn_step;
+  ros_bridge::BagReadings got;
+  try {
+    got = ros_bridge::read_bag(path, o);
+  } catch (const std::runtime_error& e) {
+    throw IoError(e.what());
+  }
+  session.emplace(L, Pose<double>{got.mounting.x, got.mounting.y, got.mounting.theta});
+  for (const ros_bridge::BagReading& r : got.readings) {
+    const bool no_return = std::isinf(r.range) || (r.range_max > 0 && r.range > r.range_max);
+    session->add_beam({r.odom.x, r.odom.y, r.odom.theta}, r.beam_angle,
+                      no_return ? std::numeric_limits<double>::quiet_NaN() : r.range, b.tolerance,
+                      r.range_max > 0 ? r.range_max : std::numeric_limits<double>::infinity());
+  }
+  note = {{"file", path}, {"scan_topic", b.scan_topic}, {"scans", got.scans}, {"readings", got.readings.size()},
+          {"sensor_frame", got.sensor_frame}, {"mounting", {got.mounting.x, got.mounting.y, got.mounting.theta}},
+          {"first_stamp", got.readings.front().stamp}, {"last_stamp", got.readings.back().stamp}};
+  MeasurementSet set;
+  set.measurements = session->measurements();
+  set.tolerance = b.tolerance;
+  return set;
+#else
+  (void)b, (void)L, (void)session, (void)note;
+  throw IoError(path + ": this fdml was built without ROS 1 (rosbag), so --bag is not available");
+#endif
+}
+
 LocalizeOptions options_for(const MeasurementSet& set) {
   LocalizeOptions o;
   o.tolerance = set.tolerance;
@@ -274,7 +326,20 @@ int main(int argc, char** argv) {
       "when the map has no unexplored space a ray could reach)";
   loc->add_option("--unknown", map_unknown, unknown_help)->capture_default_str();
   loc->add_flag("--no-timings", no_timings, "leave timing_ms empty, so that equal inputs give equal bytes");
-  loc->add_option("--measurements", meas_file, "measurement JSON")->required();
+  auto* meas_opt = loc->add_option("--measurements", meas_file, "measurement JSON");
+  std::string bag_file;
+  auto* bag_opt = loc->add_option("--bag", bag_file, "a ROS 1 bag: readings from its scans, motions from /tf or --odom-topic");
+  bag_opt->excludes(meas_opt);
+  BagSettings bag_settings;
+  loc->add_option("--scan-topic", bag_settings.scan_topic, "--bag: the sensor_msgs/LaserScan topic");
+  loc->add_option("--odom-topic", bag_settings.odom_topic, "--bag: a nav_msgs/Odometry topic (default: odom -> base from /tf)");
+  loc->add_option("--base-frame", bag_settings.base_frame, "--bag: the robot's base frame");
+  loc->add_option("--odom-frame", bag_settings.odom_frame, "--bag: the odometry frame");
+  loc->add_option("--bag-mode", bag_settings.mode, "--bag: scan (beams of one scan) | turn (the beam ahead, once per --turn-step)");
+  loc->add_option("--beams", bag_settings.beams, "--bag: readings to take");
+  loc->add_option("--scan-index", bag_settings.scan_index, "--bag, scan mode: which scan (0 = the first with its transforms)");
+  loc->add_option("--turn-step", bag_settings.turn_step, "--bag, turn mode: rotation of the base between readings (rad)");
+  loc->add_option("--tolerance", bag_settings.tolerance, "--bag: each reading's tolerance (m)");
   loc->add_option("--resolution", resolution, "grid cells per axis");
   loc->add_option("--mode", mode, "certified | heuristic");
   loc->add_option("--subdivide", subdivision, "certified: keep a voxel only if one of its S^3 sub-voxels fits every reading (1-8)");
@@ -389,8 +454,13 @@ int main(int argc, char** argv) {
 
   try {
     if (*loc) {
+      if (meas_file.empty() && bag_file.empty()) throw InvalidMeasurement("localize: --measurements or --bag is required");
       MapInterval w = load_map_cli(map, map_tol, map_seed, map_unknown);
-      MeasurementSet set = read_measurements(meas_file);
+      const BBox2 box = w.outer().bbox();
+      Localizer L(std::move(w));
+      std::optional<Session> session;
+      nlohmann::json bag_note;
+      MeasurementSet set = bag_file.empty() ? read_measurements(meas_file) : bag_measurements(bag_file, bag_settings, L, session, bag_note);
       LocalizeOptions o = options_for(set);
       o.mode = parse_mode(mode);
       if (device == "opencl") o.device = Device::OpenCl;
@@ -405,13 +475,27 @@ int main(int argc, char** argv) {
       o.motion_tolerance_theta = mtol_th;
       o.time_budget_ms = time_budget;
       o.memory_budget_mib = mem_budget;
-      const BBox2 box = w.outer().bbox();
-      Localizer L(std::move(w));
-      Result r = L.localize(set.measurements, o);
+      std::optional<SessionAnswer> answer;
+      if (session) answer = session->localize(o);
+      Result r = answer ? answer->result : L.localize(set.measurements, o);
       if (no_timings) r.timing = Timing{};
       if (!cloud_file.empty()) write_text_file(cloud_file, cloud_to_text(r.cloud, box, r.status));
-      if (as_json) std::cout << result_to_json(r, set.truth, -1, !no_timings) << "\n";
-      else print_result(r, set.truth, box);
+      if (as_json && !answer) std::cout << result_to_json(r, set.truth, -1, !no_timings) << "\n";
+      if (as_json && answer) {
+        nlohmann::json j = nlohmann::json::parse(result_to_json(r, set.truth, -1, !no_timings));
+        j["bag"] = bag_note;
+        j["base_estimates"] = nlohmann::json::array();
+        for (const BaseHypothesis& h : answer->hypotheses)
+          j["base_estimates"].push_back({{"pose", {h.pose.x, h.pose.y, h.pose.theta}}, {"box", h.box}, {"covariance", h.covariance}});
+        std::cout << j.dump() << "\n";
+      }
+      if (!as_json) print_result(r, set.truth, box);
+      if (!as_json && answer) {
+        std::printf("bag: %s\n", bag_note.dump().c_str());
+        for (std::size_t i = 0; i < answer->hypotheses.size() && i < 10; ++i)
+          std::printf("base #%-3zu x = %.4f  y = %.4f  theta = %+.4f  (at the last reading)\n", i + 1,
+                      answer->hypotheses[i].pose.x, answer->hypotheses[i].pose.y, answer->hypotheses[i].pose.theta);
+      }
       return 0;
     }
     if (*sim) {

@@ -1,0 +1,24 @@
+<!-- fdml_node beside AMCL: certified global localization on the map AMCL uses.
+     roslaunch fdml.launch               (then: rosservice call /fdml_node/global_localization)
+     The node reads /map (latched, from map_server), /scan and tf (odom -> base_link -> laser). -->
+<launch>
+  <arg name="mode" default="scan"/>          <!-- scan: beams of one scan; turn: one beam per turn_step while the robot turns -->
+  <arg name="beams" default="6"/>
+  <arg name="resolution" default="256"/>
+  <arg name="tolerance" default="0.02"/>     <!-- metres, each reading -->
+  <arg name="unknown" default="may-be-free"/> <!-- or obstacle: AMCL's reading of unknown cells -->
+  <arg name="base_frame" default="base_link"/>
+  <arg name="odom_frame" default="odom"/>
+  <arg name="scan" default="scan"/>
+  <arg name="node_exe" default="fdml_node"/>
+  <node pkg="fdml" type="$(arg node_exe)" name="fdml_node" output="screen">
+    <param name="mode" value="$(arg mode)"/>
+    <param name="beams" value="$(arg beams)"/>
+    <param name="resolution" value="$(arg resolution)"/>
+    <param name="tolerance" value="$(arg tolerance)"/>
+    <param name="unknown" value="$(arg unknown)"/>
+    <param name="base_frame" value="$(arg base_frame)"/>
+    <param name="odom_frame" value="$(arg odom_frame)"/>
+    <remap from="scan" to="$(arg scan)"/>
+  </node>
+</launch>

@@ -1,0 +1,127 @@
+#include "ros/bag_reader.hpp"
+
+#include <nav_msgs/Odometry.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <sensor_msgs/LaserScan.h>
+#include <tf2/buffer_core.h>
+#include <tf2/exceptions.h>
+#include <tf2/utils.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <stdexcept>
+
+namespace fdml::ros_bridge {
+namespace {
+
+double wrapped(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+struct OdomSample {
+  double t;
+  Pose2 pose;
+};
+
+// Odometry at time t, linear between the samples around it (angles the short way).
+std::optional<Pose2> odom_at(const std::vector<OdomSample>& s, double t) {
+  if (s.empty() || t < s.front().t || t > s.back().t) return std::nullopt;
+  const auto hi = std::lower_bound(s.begin(), s.end(), t, [](const OdomSample& a, double v) { return a.t < v; });
+  if (hi->t == t || hi == s.begin()) return hi->pose;
+  const auto lo = hi - 1;
+  const double u = (t - lo->t) / (hi->t - lo->t);
+  return Pose2{lo->pose.x + u * (hi->pose.x - lo->pose.x), lo->pose.y + u * (hi->pose.y - lo->pose.y),
+               wrapped(lo->pose.theta + u * wrapped(hi->pose.theta - lo->pose.theta))};
+}
+
+bool usable(float r, float range_min) { return !std::isnan(r) && r != -INFINITY && (std::isinf(r) || r >= range_min); }
+
+}  // namespace
+
+BagReadings read_bag(const std::string& path, const BagOptions& o) {
+  if (o.mode != "scan" && o.mode != "turn") throw std::runtime_error(path + ": bag mode must be scan or turn, found '" + o.mode + "'");
+  if (o.beams < 1) throw std::runtime_error(path + ": at least one beam is needed");
+  rosbag::Bag bag;
+  try {
+    bag.open(path, rosbag::bagmode::Read);
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error(path + ": not a readable ROS 1 bag: " + e.what());
+  }
+  // Every transform of the bag, then the scans against them.
+  tf2::BufferCore tf(ros::Duration(1e6));
+  std::vector<OdomSample> odom;
+  std::size_t transforms = 0;
+  for (const rosbag::MessageInstance& m : rosbag::View(bag)) {
+    if (m.getTopic() == "/tf" || m.getTopic() == "/tf_static") {
+      if (const auto t = m.instantiate<tf2_msgs::TFMessage>())
+        for (const auto& x : t->transforms) {
+          tf.setTransform(x, "bag", m.getTopic() == "/tf_static");
+          ++transforms;
+        }
+    } else if (!o.odom_topic.empty() && m.getTopic() == o.odom_topic) {
+      if (const auto od = m.instantiate<nav_msgs::Odometry>())
+        odom.push_back({od->header.stamp.toSec(),
+                        {od->pose.pose.position.x, od->pose.pose.position.y, tf2::getYaw(od->pose.pose.orientation)}});
+    }
+  }
+  std::sort(odom.begin(), odom.end(), [](const OdomSample& a, const OdomSample& b) { return a.t < b.t; });
+  if (!o.odom_topic.empty() && odom.empty()) throw std::runtime_error(path + ": no nav_msgs/Odometry on " + o.odom_topic);
+
+  BagReadings out;
+  int with_transform = 0;
+  std::string why;
+  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(o.scan_topic))) {
+    const auto s = m.instantiate<sensor_msgs::LaserScan>();
+    if (!s) throw std::runtime_error(path + ": " + o.scan_topic + " does not hold sensor_msgs/LaserScan");
+    ++out.scans;
+    if (o.mode == "scan" && !out.readings.empty()) continue;
+    std::optional<Pose2> base, mounting;
+    try {
+      mounting = [&] {
+        const auto t = tf.lookupTransform(o.base_frame, s->header.frame_id, s->header.stamp).transform;
+        return Pose2{t.translation.x, t.translation.y, tf2::getYaw(t.rotation)};
+      }();
+      if (o.odom_topic.empty()) {
+        const auto t = tf.lookupTransform(o.odom_frame, o.base_frame, s->header.stamp).transform;
+        base = Pose2{t.translation.x, t.translation.y, tf2::getYaw(t.rotation)};
+      } else {
+        base = odom_at(odom, s->header.stamp.toSec());
+        if (!base) why = "the scan at " + std::to_string(s->header.stamp.toSec()) + " s is outside the odometry's time span";
+      }
+    } catch (const tf2::TransformException& e) {
+      why = e.what();
+    }
+    if (!base || !mounting) continue;
+    if (out.readings.empty()) {
+      out.mounting = *mounting;
+      out.sensor_frame = s->header.frame_id;
+    }
+    const int n = static_cast<int>(s->ranges.size());
+    if (o.mode == "scan") {
+      if (with_transform++ < o.scan_index) continue;
+      int last = -1;
+      for (int i : pick_beams(n, o.beams)) {
+        int j = std::max(i, last + 1);
+        while (j < n && !usable(s->ranges[j], s->range_min)) ++j;
+        if (j >= n) break;
+        last = j;
+        out.readings.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp.toSec()});
+      }
+    } else {
+      if (!out.readings.empty() && std::abs(wrapped(base->theta - out.readings.back().odom.theta)) < o.turn_step) continue;
+      if (s->angle_increment == 0) continue;
+      const int j = static_cast<int>(std::lround(-s->angle_min / s->angle_increment));
+      if (j < 0 || j >= n || !usable(s->ranges[j], s->range_min)) continue;
+      out.readings.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp.toSec()});
+      if (static_cast<int>(out.readings.size()) == o.beams) break;
+    }
+  }
+  if (out.scans == 0) throw std::runtime_error(path + ": no message on " + o.scan_topic);
+  if (out.readings.empty())
+    throw std::runtime_error(path + ": no scan on " + o.scan_topic + " with its transforms (" + std::to_string(transforms) +
+                             " transforms in /tf and /tf_static)" + (why.empty() ? "" : ": " + why));
+  return out;
+}
+
+}  // namespace fdml::ros_bridge

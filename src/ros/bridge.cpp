@@ -1,0 +1,136 @@
+#include "ros/bridge.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "fdml/error.hpp"
+#include "fdml/geometry/map_interval.hpp"
+#include "fdml/io/map.hpp"
+#include "fdml/localize/session.hpp"
+
+namespace fdml::ros_bridge {
+
+struct Localization::Impl {
+  Settings settings;
+  std::unique_ptr<Localizer> localizer;
+  std::unique_ptr<Session> session;
+};
+
+namespace {
+
+OccupancyGrid to_grid(const GridMessage& m) {
+  if (m.width <= 0 || m.height <= 0 || m.data.size() != static_cast<std::size_t>(m.width) * m.height)
+    throw std::runtime_error(m.name + ": the OccupancyGrid's data has " + std::to_string(m.data.size()) +
+                             " cells, not width x height = " + std::to_string(m.width) + " x " + std::to_string(m.height));
+  if (!(m.resolution > 0) || !std::isfinite(m.resolution))
+    throw std::runtime_error(m.name + ": the OccupancyGrid's resolution must be > 0");
+  OccupancyGrid g;
+  g.width = m.width;
+  g.height = m.height;
+  g.resolution = m.resolution;
+  g.origin_x = m.origin.x;
+  g.origin_y = m.origin.y;
+  g.origin_yaw = m.origin.theta;
+  g.name = m.name;
+  g.cells.resize(m.data.size());
+  for (int row = 0; row < m.height; ++row)  // ROS row 0 is at the origin; fdml's row 0 is the top
+    for (int col = 0; col < m.width; ++col) {
+      const int v = m.data[static_cast<std::size_t>(row) * m.width + col];
+      Occupancy c = Occupancy::Unknown;
+      if (v >= 0 && v > 100 * m.occupied_thresh) c = Occupancy::Occupied;
+      if (v >= 0 && v < 100 * m.free_thresh) c = Occupancy::Free;
+      g.cells[static_cast<std::size_t>(m.height - 1 - row) * m.width + col] = c;
+    }
+  return g;
+}
+
+template <class F>
+auto translated(F&& f) {
+  try {
+    return f();
+  } catch (const fdml::Error& e) {
+    throw std::runtime_error(e.what());
+  }
+}
+
+}  // namespace
+
+Localization::Localization(const GridMessage& map, const Settings& settings) : impl_(std::make_unique<Impl>()) {
+  translated([&] {
+    OccupancyOptions o;
+    o.unknown = parse_unknown_pixels(settings.unknown);
+    impl_->settings = settings;
+    impl_->localizer = std::make_unique<Localizer>(occupancy_to_map(to_grid(map), o));
+    impl_->session = std::make_unique<Session>(*impl_->localizer);
+    return 0;
+  });
+}
+
+Localization::Localization(const std::string& map_file, const Settings& settings) : impl_(std::make_unique<Impl>()) {
+  translated([&] {
+    MapOptions o;
+    o.unknown = parse_unknown_pixels(settings.unknown);
+    impl_->settings = settings;
+    impl_->localizer = std::make_unique<Localizer>(load_map_interval(map_file, o));
+    impl_->session = std::make_unique<Session>(*impl_->localizer);
+    return 0;
+  });
+}
+
+Localization::~Localization() = default;
+Localization::Localization(Localization&&) noexcept = default;
+Localization& Localization::operator=(Localization&&) noexcept = default;
+
+void Localization::start(const Pose2& mounting) {
+  translated([&] {
+    impl_->session = std::make_unique<Session>(*impl_->localizer, Pose<double>{mounting.x, mounting.y, mounting.theta});
+    return 0;
+  });
+}
+
+void Localization::add_beam(const Pose2& odom, double beam_angle, double range, double range_max) {
+  if (std::isnan(range) || !(range > 0)) throw std::runtime_error("a beam's range must be > 0 or +inf, found " + std::to_string(range));
+  const bool no_return = std::isinf(range) || (range_max > 0 && range > range_max);
+  translated([&] {
+    impl_->session->add_beam({odom.x, odom.y, odom.theta}, beam_angle,
+                             no_return ? std::numeric_limits<double>::quiet_NaN() : range, impl_->settings.tolerance,
+                             range_max > 0 ? range_max : std::numeric_limits<double>::infinity());
+    return 0;
+  });
+}
+
+std::size_t Localization::size() const { return impl_->session->size(); }
+
+std::string Localization::positions() const { return impl_->localizer->map().positions_note(); }
+
+Answer Localization::localize() const {
+  return translated([&] {
+    LocalizeOptions o;
+    o.resolution = impl_->settings.resolution;
+    o.tolerance = impl_->settings.tolerance;
+    o.max_outliers = impl_->settings.max_outliers;
+    o.time_budget_ms = impl_->settings.time_budget_ms;
+    const auto t0 = std::chrono::steady_clock::now();
+    const SessionAnswer s = impl_->session->localize(o);
+    Answer a;
+    a.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    a.status = to_string(s.result.status);
+    for (const BaseHypothesis& h : s.hypotheses)
+      a.hypotheses.push_back({{h.pose.x, h.pose.y, h.pose.theta}, h.covariance, h.loss, h.voxels});
+    a.summary = a.status + ": " + std::to_string(a.hypotheses.size()) + " hypothesis(es) from " +
+                std::to_string(impl_->session->size()) + " readings, " + std::to_string(s.result.cloud.size()) +
+                " voxels at n = " + std::to_string(o.resolution) + ", " + std::to_string(static_cast<long>(a.ms)) + " ms";
+    return a;
+  });
+}
+
+std::vector<int> pick_beams(int n, int k) {
+  std::vector<int> out;
+  if (n <= 0 || k <= 0) return out;
+  if (k > n) k = n;
+  for (int i = 0; i < k; ++i) out.push_back(static_cast<int>(static_cast<long long>(i) * n / k));
+  return out;
+}
+
+}  // namespace fdml::ros_bridge

@@ -1,0 +1,84 @@
+#pragma once
+/// \file
+/// What the ROS 1 node and the bag reader need of fdml, in types of the standard library only:
+/// ROS 1's generated message headers do not compile as C++20 (std::allocator<void>::rebind), so
+/// the files that include them are C++17 and reach fdml through this header. A ROS 2 node would
+/// call fdml::Session directly.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace fdml::ros_bridge {
+
+struct Pose2 {
+  double x = 0, y = 0, theta = 0;
+};
+
+/// A nav_msgs/OccupancyGrid's content: `data` row-major from the cell at the origin, rows along
+/// +y (ROS order), values −1 (unknown) or 0–100 (occupancy in percent).
+struct GridMessage {
+  int width = 0, height = 0;
+  double resolution = 0;
+  Pose2 origin;
+  std::vector<std::int8_t> data;
+  std::string name = "map";
+  /// map_server's thresholds: a cell is occupied above occupied_thresh·100, free below
+  /// free_thresh·100, unknown otherwise and at −1 (the YAML reader's meaning).
+  double occupied_thresh = 0.65, free_thresh = 0.196;
+};
+
+struct Settings {
+  int resolution = 256;
+  double tolerance = 0.02;  ///< metres, each reading
+  std::string unknown = "may-be-free";
+  int max_outliers = 0;
+  double time_budget_ms = 20000;
+};
+
+struct Hypothesis {
+  Pose2 pose;                       ///< the base in the map frame, at the latest reading
+  std::array<double, 9> covariance{};  ///< row-major (x, y, θ)
+  double loss = 0;
+  std::size_t voxels = 0;
+};
+
+struct Answer {
+  std::string status;  ///< unique, ambiguous, inconsistent, budget_exceeded
+  std::vector<Hypothesis> hypotheses;
+  double ms = 0;
+  std::string summary;  ///< one line for logs and ~status
+};
+
+/// A map, and the readings of one localization. \throws std::runtime_error with fdml's message.
+class Localization {
+ public:
+  Localization(const GridMessage& map, const Settings& settings);
+  /// A map file (.yaml, .poly, .wkt, or a bundled scene's name), as the command line reads it.
+  Localization(const std::string& map_file, const Settings& settings);
+  ~Localization();
+  Localization(Localization&&) noexcept;
+  Localization& operator=(Localization&&) noexcept;
+
+  /// Forgets the readings; `mounting` is the sensor's pose in the base frame.
+  void start(const Pose2& mounting);
+  /// A beam at `beam_angle` from the sensor's heading, the base at `odom`; a range of +∞ or
+  /// above range_max is no return (REP 117). \throws std::runtime_error for NaN or a range ≤ 0
+  /// (the caller drops REP 117's invalid beams).
+  void add_beam(const Pose2& odom, double beam_angle, double range, double range_max);
+  std::size_t size() const;
+  Answer localize() const;
+  /// Where the answers assume the robot stands, in words.
+  std::string positions() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// k beam indices spread evenly over a scan of n beams (fewer when n < k); first at index 0.
+std::vector<int> pick_beams(int n, int k);
+
+}  // namespace fdml::ros_bridge

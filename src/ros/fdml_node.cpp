@@ -1,0 +1,263 @@
+// fdml_node: certified global localization for a ROS 1 robot, the answer AMCL cannot give at
+// start-up or after a kidnapping. A thin adapter: ROS messages and tf in, fdml::Session (through
+// ros/bridge.hpp) in the middle, a PoseArray of every hypothesis and, when the answer is unique,
+// an initialpose for AMCL out. C++17, because ROS 1's message headers are.
+#include <geometry_msgs/PoseArray.h>
+#include <geometry_msgs/PoseWithCovarianceStamped.h>
+#include <nav_msgs/OccupancyGrid.h>
+#include <ros/ros.h>
+#include <sensor_msgs/LaserScan.h>
+#include <sensor_msgs/Range.h>
+#include <std_msgs/String.h>
+#include <std_srvs/Trigger.h>
+#include <tf2/utils.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <optional>
+
+#include "ros/bridge.hpp"
+
+namespace {
+
+using fdml::ros_bridge::Pose2;
+
+Pose2 pose_of(const geometry_msgs::Transform& t) { return {t.translation.x, t.translation.y, tf2::getYaw(t.rotation)}; }
+Pose2 pose_of(const geometry_msgs::Pose& p) { return {p.position.x, p.position.y, tf2::getYaw(p.orientation)}; }
+
+geometry_msgs::Pose to_msg(const Pose2& p) {
+  geometry_msgs::Pose m;
+  m.position.x = p.x;
+  m.position.y = p.y;
+  m.orientation.z = std::sin(p.theta / 2);
+  m.orientation.w = std::cos(p.theta / 2);
+  return m;
+}
+
+double wrapped(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+struct Reading {
+  Pose2 odom, mounting;
+  double beam_angle = 0, range = 0, range_max = 0;
+  ros::Time stamp;
+};
+
+class FdmlNode {
+ public:
+  FdmlNode() : listener_(tf_) {
+    pnh_.param<std::string>("mode", mode_, "scan");
+    pnh_.param("beams", beams_, 6);
+    pnh_.param("turn_step", turn_step_, M_PI / 4);
+    pnh_.param("collect_timeout", collect_timeout_, 60.0);
+    pnh_.param<std::string>("base_frame", base_frame_, "base_link");
+    pnh_.param<std::string>("odom_frame", odom_frame_, "odom");
+    pnh_.param("publish_initialpose", publish_initialpose_, true);
+    pnh_.param("resolution", settings_.resolution, 256);
+    pnh_.param("tolerance", settings_.tolerance, 0.02);
+    pnh_.param<std::string>("unknown", settings_.unknown, "may-be-free");
+    pnh_.param("max_outliers", settings_.max_outliers, 0);
+    pnh_.param("time_budget_ms", settings_.time_budget_ms, 20000.0);
+    pnh_.param("occupied_thresh", occupied_thresh_, 0.65);
+    pnh_.param("free_thresh", free_thresh_, 0.196);
+    if (mode_ != "scan" && mode_ != "turn") {
+      ROS_FATAL("fdml_node: ~mode must be scan or turn, found '%s'", mode_.c_str());
+      ros::shutdown();
+      return;
+    }
+    hypotheses_pub_ = pnh_.advertise<geometry_msgs::PoseArray>("hypotheses", 1, true);
+    status_pub_ = pnh_.advertise<std_msgs::String>("status", 1, true);
+    initialpose_pub_ = nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("initialpose", 1);
+    map_sub_ = nh_.subscribe("map", 1, &FdmlNode::on_map, this);
+    scan_sub_ = nh_.subscribe("scan", 5, &FdmlNode::on_scan, this);
+    range_sub_ = nh_.subscribe("range", 5, &FdmlNode::on_range, this);
+    // Private: AMCL advertises its own global_localization (which scatters its particles).
+    service_ = pnh_.advertiseService("global_localization", &FdmlNode::on_service, this);
+    publish_status("waiting for a map");
+  }
+
+ private:
+  void publish_status(const std::string& s) {
+    std_msgs::String m;
+    m.data = s;
+    status_pub_.publish(m);
+    ROS_INFO("fdml_node: %s", s.c_str());
+  }
+
+  void on_map(const nav_msgs::OccupancyGrid::ConstPtr& msg) {
+    fdml::ros_bridge::GridMessage g;
+    g.width = static_cast<int>(msg->info.width);
+    g.height = static_cast<int>(msg->info.height);
+    g.resolution = msg->info.resolution;
+    g.origin = pose_of(msg->info.origin);
+    g.data = msg->data;
+    g.name = "map (" + msg->header.frame_id + ")";
+    g.occupied_thresh = occupied_thresh_;
+    g.free_thresh = free_thresh_;
+    try {
+      auto loc = std::make_unique<fdml::ros_bridge::Localization>(g, settings_);
+      std::lock_guard<std::mutex> lock(localizer_mutex_);
+      localization_ = std::move(loc);
+      map_frame_ = msg->header.frame_id.empty() ? "map" : msg->header.frame_id;
+      publish_status("map " + std::to_string(g.width) + " x " + std::to_string(g.height) + " at " +
+                     std::to_string(g.resolution) + " m; positions: " + localization_->positions());
+    } catch (const std::exception& e) {
+      publish_status(std::string("map refused: ") + e.what());
+    }
+  }
+
+  std::optional<Pose2> lookup(const std::string& target, const std::string& source, const ros::Time& stamp) {
+    try {
+      return pose_of(tf_.lookupTransform(target, source, stamp, ros::Duration(0.5)).transform);
+    } catch (const tf2::TransformException& e) {
+      ROS_WARN_THROTTLE(5, "fdml_node: no transform %s -> %s: %s", target.c_str(), source.c_str(), e.what());
+      return std::nullopt;
+    }
+  }
+
+  // In turn mode a reading is kept when the base has turned by turn_step since the last one kept.
+  bool keep_turn_reading(const Pose2& odom) {
+    if (!readings_.empty() && std::abs(wrapped(odom.theta - readings_.back().odom.theta)) < turn_step_) return false;
+    return true;
+  }
+
+  // REP 117: +inf is no return, -inf and NaN are not readings.
+  static bool usable(float r, float range_min) { return !std::isnan(r) && r != -INFINITY && (std::isinf(r) || r >= range_min); }
+
+  void on_scan(const sensor_msgs::LaserScan::ConstPtr& s) {
+    std::unique_lock<std::mutex> lock(collect_mutex_);
+    if (!collecting_) return;
+    const auto mounting = lookup(base_frame_, s->header.frame_id, s->header.stamp);
+    if (!mounting) return;
+    const int n = static_cast<int>(s->ranges.size());
+    if (mode_ == "scan") {
+      const Pose2 odom = lookup(odom_frame_, base_frame_, s->header.stamp).value_or(Pose2{});
+      int last = -1;
+      for (int i : fdml::ros_bridge::pick_beams(n, beams_)) {
+        int j = std::max(i, last + 1);  // the next usable beam, if this one is not
+        while (j < n && !usable(s->ranges[j], s->range_min)) ++j;
+        if (j >= n) break;
+        last = j;
+        readings_.push_back({odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp});
+      }
+      collecting_ = false;
+    } else {
+      const auto odom = lookup(odom_frame_, base_frame_, s->header.stamp);
+      if (!odom || !keep_turn_reading(*odom) || s->angle_increment == 0) return;
+      const int j = static_cast<int>(std::lround(-s->angle_min / s->angle_increment));  // the beam straight ahead
+      if (j < 0 || j >= n || !usable(s->ranges[j], s->range_min)) return;
+      readings_.push_back({*odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp});
+      if (static_cast<int>(readings_.size()) >= beams_) collecting_ = false;
+    }
+    if (!collecting_) collected_.notify_all();
+  }
+
+  void on_range(const sensor_msgs::Range::ConstPtr& r) {
+    std::unique_lock<std::mutex> lock(collect_mutex_);
+    if (!collecting_ || mode_ != "turn" || !usable(r->range, r->min_range)) return;
+    const auto mounting = lookup(base_frame_, r->header.frame_id, r->header.stamp);
+    const auto odom = lookup(odom_frame_, base_frame_, r->header.stamp);
+    if (!mounting || !odom || !keep_turn_reading(*odom)) return;
+    readings_.push_back({*odom, *mounting, 0.0, r->range, r->max_range, r->header.stamp});
+    if (static_cast<int>(readings_.size()) >= beams_) {
+      collecting_ = false;
+      collected_.notify_all();
+    }
+  }
+
+  bool on_service(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
+    std::unique_lock<std::mutex> busy(localizer_mutex_, std::try_to_lock);
+    if (!busy.owns_lock()) {
+      res.success = false;
+      res.message = "a global localization is already running";
+      return true;
+    }
+    if (!localization_) {
+      res.success = false;
+      res.message = "no map received on " + map_sub_.getTopic();
+      publish_status(res.message);
+      return true;
+    }
+    std::vector<Reading> got;
+    {
+      std::unique_lock<std::mutex> lock(collect_mutex_);
+      readings_.clear();
+      collecting_ = true;
+      publish_status(mode_ == "scan" ? "waiting for a scan" : "collecting readings while the robot turns");
+      collected_.wait_for(lock, std::chrono::duration<double>(collect_timeout_), [&] { return !collecting_; });
+      collecting_ = false;
+      got.swap(readings_);
+    }
+    if (got.empty() || (mode_ == "turn" && static_cast<int>(got.size()) < beams_)) {
+      res.success = false;
+      res.message = "timed out after " + std::to_string(collect_timeout_) + " s with " + std::to_string(got.size()) +
+                    " readings (is the robot turning, and are scan/range and tf published?)";
+      publish_status(res.message);
+      return true;
+    }
+    try {
+      localization_->start(got.front().mounting);
+      for (const Reading& r : got) localization_->add_beam(r.odom, r.beam_angle, r.range, r.range_max);
+      const fdml::ros_bridge::Answer a = localization_->localize();
+      publish_answer(a, got.back());
+      res.success = a.status == "unique" || a.status == "ambiguous";
+      res.message = a.summary;
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.message = e.what();
+    }
+    publish_status(res.message);
+    return true;
+  }
+
+  // Hypotheses are of the base at the latest reading, in the map frame; `odom` is at that reading.
+  void publish_answer(const fdml::ros_bridge::Answer& a, const Reading& last) {
+    geometry_msgs::PoseArray poses;
+    poses.header.frame_id = map_frame_;
+    poses.header.stamp = last.stamp;
+    for (const auto& h : a.hypotheses) poses.poses.push_back(to_msg(h.pose));
+    hypotheses_pub_.publish(poses);
+    if (a.status != "unique" || !publish_initialpose_ || a.hypotheses.empty()) return;
+    geometry_msgs::PoseWithCovarianceStamped init;
+    init.header = poses.header;
+    init.pose.pose = poses.poses.front();
+    const auto& c = a.hypotheses.front().covariance;  // (x, y, θ) into (x, y, z, roll, pitch, yaw)
+    const int at[3] = {0, 1, 5};
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) init.pose.covariance[6 * at[r] + at[k]] = c[3 * r + k];
+    initialpose_pub_.publish(init);
+  }
+
+  ros::NodeHandle nh_, pnh_{"~"};
+  tf2_ros::Buffer tf_;
+  tf2_ros::TransformListener listener_;
+  ros::Publisher hypotheses_pub_, status_pub_, initialpose_pub_;
+  ros::Subscriber map_sub_, scan_sub_, range_sub_;
+  ros::ServiceServer service_;
+
+  std::string mode_, base_frame_, odom_frame_, map_frame_ = "map";
+  int beams_ = 6;
+  double turn_step_ = M_PI / 4, collect_timeout_ = 60, occupied_thresh_ = 0.65, free_thresh_ = 0.196;
+  bool publish_initialpose_ = true;
+  fdml::ros_bridge::Settings settings_;
+
+  std::mutex localizer_mutex_;  // the map's localizer: one global localization at a time
+  std::unique_ptr<fdml::ros_bridge::Localization> localization_;
+  std::mutex collect_mutex_;
+  std::condition_variable collected_;
+  bool collecting_ = false;
+  std::vector<Reading> readings_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "fdml_node");
+  FdmlNode node;
+  ros::AsyncSpinner spinner(3);  // scans arrive while the service waits for them
+  spinner.start();
+  ros::waitForShutdown();
+  return 0;
+}
