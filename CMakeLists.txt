@@ -168,8 +168,10 @@ if(FDML_HAVE_ROS)
   set_target_properties(fdml_node PROPERTIES CXX_STANDARD 17)
   target_link_libraries(fdml_node PRIVATE fdml_ros_bridge fdml::fdml PkgConfig::FDML_ROSCPP)
   target_compile_options(fdml_node PRIVATE -Wall -Wextra)
-  install(TARGETS fdml_node RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-  install(FILES launch/fdml.launch DESTINATION ${CMAKE_INSTALL_DATADIR}/fdml/launch)
+  # Where roslaunch finds it (Debian's ROS layout: lib/PKG/NODE, share/PKG/package.xml).
+  install(TARGETS fdml_node RUNTIME DESTINATION lib/fdml)
+  install(FILES src/ros/package.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/fdml)
+  install(FILES src/ros/fdml.launch DESTINATION ${CMAKE_INSTALL_DATADIR}/fdml/launch)
 endif()
 
 # A man page made from --help and --version (help2man, when installed).

@@ -66,3 +66,14 @@ if(FDML_WITH_PYTHON)
 endif()
 add_test(NAME installed_prefix COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/check_install.sh ${FDML_INSTALL_CHECK_ARGS})
 fdml_test(test_session localize/test_session.cpp)
+# ROS 1, with the real parts: a bag written by rosbag and read by `fdml localize --bag`; fdml_node
+# under a roscore of its own on the loopback, and its launch file under roslaunch.
+if(FDML_HAVE_ROS AND FDML_WITH_PYTHON)
+  add_test(NAME ros_bag COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/ros/test_bag.py)
+  set_tests_properties(ros_bag PROPERTIES ENVIRONMENT
+    "PYTHONPATH=${PROJECT_BINARY_DIR}/python;FDML_CLI=$<TARGET_FILE:fdml_cli>;FDML_MAPS=${PROJECT_SOURCE_DIR}/data/maps")
+  add_test(NAME ros_node COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/ros/test_node.py)
+  set_tests_properties(ros_node PROPERTIES ENVIRONMENT
+    "PYTHONPATH=${PROJECT_BINARY_DIR}/python;FDML_NODE=$<TARGET_FILE:fdml_node>;FDML_MAPS=${PROJECT_SOURCE_DIR}/data/maps;FDML_LAUNCH=${PROJECT_SOURCE_DIR}/src/ros/fdml.launch;FDML_PACKAGE_XML=${PROJECT_SOURCE_DIR}/src/ros/package.xml"
+    TIMEOUT 600)
+endif()

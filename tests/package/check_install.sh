@@ -24,6 +24,11 @@ unset FDML_DATA_DIR
 grep -qx "bundled maps: $prefix/share/fdml/maps" version.txt || { echo "FAIL: maps not found under the prefix"; exit 1; }
 test -f "$prefix/share/fdml/maps/ros/LICENSE.Apache-2.0" || { echo "FAIL: the maps' licences are not installed"; exit 1; }
 test -f "$prefix/share/doc/fdml/LICENSE" || { echo "FAIL: LICENSE is not installed"; exit 1; }
+if test -x "$build/bin/fdml_node"; then  # built with ROS 1: where roslaunch looks for it
+  test -x "$prefix/lib/fdml/fdml_node" || { echo "FAIL: fdml_node is not installed in lib/fdml"; exit 1; }
+  grep -q "<name>fdml</name>" "$prefix/share/fdml/package.xml" || { echo "FAIL: no package.xml for rospack"; exit 1; }
+  test -f "$prefix/share/fdml/launch/fdml.launch" || { echo "FAIL: the launch file is not installed"; exit 1; }
+fi
 
 if command -v help2man >/dev/null; then
   grep -q "localize" "$prefix/share/man/man1/fdml.1" || { echo "FAIL: no man page"; exit 1; }

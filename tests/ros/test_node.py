@@ -1,0 +1,263 @@
+"""fdml_node against a real roscore on the loopback (its own port): a map published as AMCL's
+map_server does (latched nav_msgs/OccupancyGrid), a laser mounted off the base's axis (tf), scans
+from the lab polygon; the service's PoseArray must hold the true base pose."""
+import math
+import os
+import socket
+import subprocess
+import threading
+import time
+
+import pytest
+import yaml
+
+NODE = os.environ["FDML_NODE"]
+DATA = os.environ["FDML_MAPS"]
+MOUNT = (0.1, 0.04, -0.4)  # base_link -> laser
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ros(tmp_path_factory):
+    home = str(tmp_path_factory.mktemp("ros_home"))
+    port = free_port()
+    os.environ.update(ROS_MASTER_URI="http://127.0.0.1:%d" % port, ROS_HOSTNAME="127.0.0.1", ROS_IP="127.0.0.1",
+                      ROS_HOME=home, ROS_LOG_DIR=home)
+    core = subprocess.Popen(["roscore", "-p", str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    import rosgraph
+    deadline = time.time() + 60
+    while not rosgraph.Master("/fdml_test").is_online():
+        assert core.poll() is None and time.time() < deadline, "roscore did not start"
+        time.sleep(0.2)
+    import rospy
+    rospy.init_node("fdml_test", anonymous=True, disable_signals=True)
+    yield rospy
+    rospy.signal_shutdown("done")
+    core.terminate()
+    core.wait(timeout=30)
+
+
+def start_node(name, params):
+    args = [NODE, "__name:=" + name] + ["_%s:=%s" % kv for kv in params.items()]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def stop(proc):
+    proc.terminate()
+    try:
+        out, _ = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return out
+
+
+def occupancy_grid(yaml_path):
+    """The map as map_server publishes it: trinary 0 / 100 / -1, row 0 at the origin."""
+    from nav_msgs.msg import OccupancyGrid
+    meta = yaml.safe_load(open(yaml_path))
+    raw = open(os.path.join(os.path.dirname(yaml_path), meta["image"]), "rb").read()
+    fields, pos = [], 0
+    while len(fields) < 4:  # P5 header: magic, width, height, maxval, with comments
+        while raw[pos:pos + 1].isspace():
+            pos += 1
+        if raw[pos:pos + 1] == b"#":
+            pos = raw.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while not raw[end:end + 1].isspace():
+            end += 1
+        fields.append(raw[pos:end])
+        pos = end
+    assert fields[0] == b"P5"
+    w, h = int(fields[1]), int(fields[2])
+    pixels = raw[pos + 1:pos + 1 + w * h]
+    g = OccupancyGrid()
+    g.header.frame_id = "map"
+    g.info.width, g.info.height, g.info.resolution = w, h, meta["resolution"]
+    g.info.origin.position.x, g.info.origin.position.y = meta["origin"][0], meta["origin"][1]
+    g.info.origin.orientation.w = 1.0
+    data = []
+    for row in range(h - 1, -1, -1):
+        for col in range(w):
+            occ = (255 - pixels[row * w + col]) / 255.0
+            data.append(100 if occ > meta["occupied_thresh"] else 0 if occ < meta["free_thresh"] else -1)
+    g.data = data
+    return g
+
+
+class World:
+    """Publishes /tf_static, /tf (odom -> base_link) and /scan of a base that may turn."""
+
+    def __init__(self, rospy, base0, odom_frame=(2.0, -1.0, 0.7), turn_rate=0.0):
+        import fdml
+        from sensor_msgs.msg import LaserScan
+        from tf2_msgs.msg import TFMessage
+        self.rospy, self.fdml, self.LaserScan, self.TFMessage = rospy, fdml, LaserScan, TFMessage
+        self.lab = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
+        self.base0, self.odom_frame, self.turn_rate = base0, odom_frame, turn_rate
+        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=50)
+        self.static_pub = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
+        self.scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
+        self.t0 = time.time()
+        self.running = True
+        self.static_pub.publish(TFMessage([self.transform(rospy.Time.now(), "base_link", "laser", MOUNT)]))
+        self.thread = threading.Thread(target=self.loop, daemon=True)
+        self.thread.start()
+
+    def base_at(self, t):
+        return self.fdml.compose(self.base0, (0, 0, self.turn_rate * (t - self.t0)))
+
+    def transform(self, stamp, parent, child, pose):
+        from geometry_msgs.msg import TransformStamped
+        t = TransformStamped()
+        t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, parent, child
+        t.transform.translation.x, t.transform.translation.y = pose[0], pose[1]
+        t.transform.rotation.z, t.transform.rotation.w = math.sin(pose[2] / 2), math.cos(pose[2] / 2)
+        return t
+
+    def loop(self):
+        while self.running and not self.rospy.is_shutdown():
+            now = time.time()
+            stamp = self.rospy.Time.from_sec(now)
+            base = self.base_at(now)
+            self.tf_pub.publish(self.TFMessage([self.transform(stamp, "odom", "base_link",
+                                                               self.fdml.between(self.odom_frame, base))]))
+            sensor = self.fdml.compose(base, MOUNT)
+            s = self.LaserScan()
+            s.header.stamp, s.header.frame_id = stamp, "laser"
+            s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, math.pi / 180, 0.05, 30.0
+            s.angle_max = s.angle_min + 359 * s.angle_increment
+            s.ranges = [self.lab.h(sensor[0], sensor[1], sensor[2] + s.angle_min + i * s.angle_increment) for i in range(360)]
+            self.scan_pub.publish(s)
+            time.sleep(0.05)
+
+    def stop(self):
+        self.running = False
+        self.thread.join()
+
+
+def wait_for(pred, seconds, what):
+    deadline = time.time() + seconds
+    while not pred():
+        assert time.time() < deadline, "timed out waiting for " + what
+        time.sleep(0.1)
+
+
+def latest(rospy, topic, cls):
+    box = {}
+    sub = rospy.Subscriber(topic, cls, lambda m: box.__setitem__("m", m))
+    return box, sub
+
+
+def yaw(q):
+    return 2 * math.atan2(q.z, q.w)
+
+
+def near(pose, truth, xy=0.1, theta=0.1):
+    d = math.atan2(math.sin(yaw(pose.orientation) - truth[2]), math.cos(yaw(pose.orientation) - truth[2]))
+    return math.hypot(pose.position.x - truth[0], pose.position.y - truth[1]) <= xy and abs(d) <= theta
+
+
+def compact(poses):
+    return [(round(p.position.x, 3), round(p.position.y, 3), round(yaw(p.orientation), 3)) for p in poses]
+
+
+def call(rospy, name):
+    from std_srvs.srv import Trigger
+    rospy.wait_for_service(name, timeout=30)
+    return rospy.ServiceProxy(name, Trigger)()
+
+
+def test_one_scan_gives_hypotheses_that_hold_the_truth_and_an_initialpose(ros):
+    from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+    from nav_msgs.msg import OccupancyGrid
+    from std_msgs.msg import String
+    rospy = ros
+    truth = (0.8825, 0.3716, -1.5744)
+    node = start_node("fdml_scan", {"beams": 12, "resolution": 128, "tolerance": 0.02, "collect_timeout": 20})
+    try:
+        status, _s = latest(rospy, "/fdml_scan/status", String)
+        hyps, _h = latest(rospy, "/fdml_scan/hypotheses", PoseArray)
+        init, _i = latest(rospy, "/initialpose", PoseWithCovarianceStamped)
+        # Before any map, the service says so.
+        r = call(rospy, "/fdml_scan/global_localization")
+        assert not r.success and "map" in r.message
+        map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+        map_pub.publish(occupancy_grid(os.path.join(DATA, "lab_occupancy.yaml")))
+        wait_for(lambda: "m" in status and status["m"].data.startswith("map "), 60, "the map to be read")
+        world = World(rospy, truth)
+        try:
+            r = call(rospy, "/fdml_scan/global_localization")
+        finally:
+            world.stop()
+        assert r.success, r.message
+        wait_for(lambda: "m" in hyps, 10, "~hypotheses")
+        poses = hyps["m"].poses
+        assert hyps["m"].header.frame_id == "map" and len(poses) >= 1
+        assert any(near(p, truth) for p in poses), (r.message, compact(poses))
+        # Twelve beams of one noise-free scan tell this pose apart: AMCL gets its initial pose.
+        assert r.message.startswith("unique"), r.message
+        wait_for(lambda: "m" in init, 10, "initialpose")
+        assert init["m"].header.frame_id == "map" and near(init["m"].pose.pose, truth)
+        c = init["m"].pose.covariance
+        assert c[0] > 0 and c[7] > 0 and c[35] > 0 and c[14] == 0
+    finally:
+        stop(node)
+
+
+def test_turning_in_place_collects_one_beam_per_turn_step(ros):
+    from geometry_msgs.msg import PoseArray
+    from nav_msgs.msg import OccupancyGrid
+    from std_msgs.msg import String
+    rospy = ros
+    base0 = (0.5, 1.0, 0.4)
+    node = start_node("fdml_turn", {"mode": "turn", "beams": 8, "turn_step": 0.6, "resolution": 128,
+                                    "tolerance": 0.01, "collect_timeout": 30, "publish_initialpose": False})
+    try:
+        status, _s = latest(rospy, "/fdml_turn/status", String)
+        hyps, _h = latest(rospy, "/fdml_turn/hypotheses", PoseArray)
+        map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+        map_pub.publish(occupancy_grid(os.path.join(DATA, "lab_occupancy.yaml")))
+        wait_for(lambda: "m" in status and status["m"].data.startswith("map "), 60, "the map to be read")
+        world = World(rospy, base0, turn_rate=0.8)
+        try:
+            r = call(rospy, "/fdml_turn/global_localization")
+        finally:
+            world.stop()
+        assert r.success, r.message
+        wait_for(lambda: "m" in hyps, 10, "~hypotheses")
+        stamp = hyps["m"].header.stamp.to_sec()
+        truth = world.base_at(stamp)  # the base at the last reading
+        assert any(near(p, truth, 0.2, 0.12) for p in hyps["m"].poses), (r.message, truth, compact(hyps["m"].poses))
+        assert not any(near(p, base0, 0.2, 0.12) for p in hyps["m"].poses)
+    finally:
+        stop(node)
+
+
+def test_the_launch_file_starts_the_node_with_its_parameters(ros, tmp_path):
+    rospy = ros
+    pkg = tmp_path / "fdml"
+    pkg.mkdir()
+    (pkg / "package.xml").write_text(open(os.environ["FDML_PACKAGE_XML"]).read())
+    os.symlink(os.path.abspath(NODE), str(pkg / "fdml_node"))
+    env = dict(os.environ, ROS_PACKAGE_PATH=str(tmp_path))
+    launch = subprocess.Popen(["roslaunch", os.environ["FDML_LAUNCH"], "beams:=9", "unknown:=obstacle"], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        rospy.wait_for_service("/fdml_node/global_localization", timeout=60)
+        assert rospy.get_param("/fdml_node/beams") == 9
+        assert rospy.get_param("/fdml_node/unknown") == "obstacle"
+        assert rospy.get_param("/fdml_node/resolution") == 256
+    finally:
+        launch.send_signal(2)
+        try:
+            launch.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            launch.kill()
+            launch.communicate()
