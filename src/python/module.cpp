@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <filesystem>
 #include <limits>
 
 #include "fdml/fdml.hpp"
@@ -62,6 +63,12 @@ struct PyResult {
   fdml::BBox2 box;
 };
 
+fdml::Workspace load_workspace(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  if (ext == ".yaml" || ext == ".yml") return fdml::load_map_interval(path).nominal();
+  return fdml::load_map(path);
+}
+
 PyResult run_localize(const fdml::Localizer& L, const py::object& measurements, const fdml::LocalizeOptions& o) {
   const std::vector<fdml::Measurement> rs = readings_from(measurements);
   PyResult out;
@@ -69,13 +76,13 @@ PyResult run_localize(const fdml::Localizer& L, const py::object& measurements, 
     py::gil_scoped_release release;
     out.r = L.localize(rs, o);
   }
-  out.box = L.workspace().bbox();
+  out.box = L.map().outer().bbox();  // the grid spans W⁺ (Localizer::localize)
   return out;
 }
 
 py::dict run_suggest(const fdml::Localizer& L, const PyResult& p, const py::object& measurements, const py::object& candidates,
                      double tolerance, int top, int max_hypotheses) {
-  const fdml::BBox2 box = L.workspace().bbox();
+  const fdml::BBox2 box = L.map().outer().bbox();
   if (p.box.xmin != box.xmin || p.box.xmax != box.xmax || p.box.ymin != box.ymin || p.box.ymax != box.ymax)
     throw fdml::InvalidMeasurement("suggest: the result comes from another map");
   fdml::SuggestOptions so;
@@ -125,7 +132,9 @@ py::dict run_suggest(const fdml::Localizer& L, const PyResult& p, const py::obje
 }  // namespace
 
 PYBIND11_MODULE(fdml, m) {
-  m.doc() = "Certified robot localization from a few distance measurements";
+  m.doc() =
+      "Certified robot localization from a few distance measurements. Units: metres and radians (REP-103); "
+      "every box lists its axes in turn: (xmin, xmax, ymin, ymax[, thetamin, thetamax]); arrays are numpy arrays.";
   m.attr("__version__") = fdml::version_string;
 
   auto base = py::register_exception<fdml::Error>(m, "Error", PyExc_RuntimeError);
@@ -135,13 +144,15 @@ PYBIND11_MODULE(fdml, m) {
   py::register_exception<fdml::ResourceLimit>(m, "ResourceLimit", base.ptr());
 
   py::class_<fdml::Workspace>(m, "Workspace", "A validated polygon with holes")
-      .def_static("load", &fdml::load_map, py::arg("path"), "Reads a .poly or .wkt file")
+      .def_static("load", &load_workspace, py::arg("path"),
+                  "Reads a .poly or .wkt file, or a map_server .yaml as its nominal polygon (walls in the middle of "
+                  "their pixels: for drawing and simulating; Localizer(path) reads a grid with map_server's meaning)")
       .def_static("from_rings", &workspace_from_rings, py::arg("rings"), py::arg("name") = "<array>",
                   "Outer ring first, then holes: a list of (N, 2) arrays")
       .def_property_readonly("bbox", [](const fdml::Workspace& w) {
         const fdml::BBox2 b = w.bbox();
-        return py::make_tuple(b.xmin, b.ymin, b.xmax, b.ymax);
-      })
+        return py::make_tuple(b.xmin, b.xmax, b.ymin, b.ymax);
+      }, "(xmin, xmax, ymin, ymax): every box in fdml lists its axes' intervals in turn")
       .def_property_readonly("area", &fdml::Workspace::area)
       .def_property_readonly("rings", [](const fdml::Workspace& w) {
         py::list out;
@@ -202,10 +213,11 @@ PYBIND11_MODULE(fdml, m) {
         return a;
       })
       .def_property_readonly("voxels", [](const PyResult& p) {
-        std::vector<std::size_t> v;
-        for (const fdml::Estimate& e : p.r.estimates) v.push_back(e.voxels);
-        return v;
-      })
+        py::array_t<std::int64_t> a(static_cast<py::ssize_t>(p.r.estimates.size()));
+        auto v = a.mutable_unchecked<1>();
+        for (std::size_t i = 0; i < p.r.estimates.size(); ++i) v(i) = static_cast<std::int64_t>(p.r.estimates[i].voxels);
+        return a;
+      }, "(m,) voxels of each estimate's component")
       .def_property_readonly("boxes", [](const PyResult& p) {
         py::array_t<double> a({static_cast<py::ssize_t>(p.r.estimates.size()), py::ssize_t{6}});
         auto v = a.mutable_unchecked<2>();
@@ -252,6 +264,12 @@ PYBIND11_MODULE(fdml, m) {
       .def_property_readonly("positions", [](const fdml::Localizer& L) { return L.map().positions_note(); },
                              "where the answers assume the robot stands")
       .def_property_readonly("exact_map", [](const fdml::Localizer& L) { return L.map().exact(); })
+      .def_property_readonly("workspace", [](const fdml::Localizer& L) { return L.workspace(); },
+                             "the nominal map (the map itself when it is exact)")
+      .def_property_readonly("bbox", [](const fdml::Localizer& L) {
+        const fdml::BBox2 b = L.map().outer().bbox();
+        return py::make_tuple(b.xmin, b.xmax, b.ymin, b.ymax);
+      }, "(xmin, xmax, ymin, ymax) of the grid the cloud's voxels divide (W+ for a map known up to an interval)")
       .def("localize",
            [](const fdml::Localizer& L, const py::object& measurements, int resolution, const std::string& mode,
               double tolerance, double relative_tolerance, int max_outliers, double motion_tolerance_xy,
@@ -352,7 +370,7 @@ PYBIND11_MODULE(fdml, m) {
                for (int r = 0; r < 3; ++r)
                  for (int c = 0; c < 3; ++c) cv(i, r, c) = h.covariance[3 * r + c];
              }
-             PyResult result{std::move(a.result), s.localizer().workspace().bbox()};
+             PyResult result{std::move(a.result), s.localizer().map().outer().bbox()};
              py::dict hyp;
              hyp["poses"] = poses;
              hyp["boxes"] = boxes;

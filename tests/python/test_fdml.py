@@ -185,3 +185,24 @@ def test_session_composes_odometry_and_mounting_and_returns_the_base():
     assert any(held), "the base's true pose is in no hypothesis' box"
     with pytest.raises(fdml.InvalidMeasurement, match="range"):
         session.add((0.0, 0.0, 0.0), -1.0)
+
+
+def test_one_box_order_every_format_and_arrays_out():
+    ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
+    xmin, xmax, ymin, ymax = ws.bbox
+    assert xmin < xmax and ymin < ymax and all(xmin <= x <= xmax for x in ws.rings[0][:, 0])
+    grid = fdml.Workspace.load(os.path.join(DATA, "lab_occupancy.yaml"))  # its nominal polygon
+    assert grid.area > 0.5 * ws.area
+    truth = (0.8825, 0.3716, -1.5744)
+    loc = fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"))
+    assert loc.bbox != loc.workspace.bbox  # the grid spans W+, wider than the nominal walls
+    n = 64
+    r = loc.localize(readings(ws, truth), resolution=n)
+    assert isinstance(r.voxels, np.ndarray) and r.voxels.shape == (r.estimates.shape[0],)
+    assert r.voxels.sum() == r.cloud.shape[0]
+    # The cloud's voxels are cells of the localizer's grid.
+    bx0, bx1, by0, by1 = loc.bbox
+    i = (r.cloud[:, 0] - bx0) / ((bx1 - bx0) / n)
+    j = (r.cloud[:, 2] - by0) / ((by1 - by0) / n)
+    assert np.allclose(i, np.round(i), atol=1e-6) and np.allclose(j, np.round(j), atol=1e-6)
+    assert holds(r.cloud, truth)
