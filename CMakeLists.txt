@@ -56,6 +56,9 @@ add_library(fdml
   src/cspace/heuristic.cpp
   src/cloud/voxel_cloud.cpp
   src/localize/localizer.cpp
+  src/localize/polish.cpp
+  src/localize/estimates.cpp
+  src/localize/suggest.cpp
   src/localize/session.cpp
   src/io/poly.cpp
   src/io/wkt.cpp

@@ -37,6 +37,7 @@ target_compile_definitions(test_cli PRIVATE FDML_CLI="$<TARGET_FILE:fdml_cli>")
 add_dependencies(test_cli fdml_cli)
 fdml_test(test_heuristic cspace/test_heuristic.cpp)
 add_test(NAME proof_links COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/proofs/check_links.cmake)
+add_test(NAME layers_include_downwards COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/light/check_layers.cmake)
 add_test(NAME light_public_headers COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/light/check_headers.cmake)
 
 if(FDML_WITH_PYTHON)

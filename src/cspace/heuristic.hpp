@@ -8,7 +8,8 @@
 
 #include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
-#include "fdml/localize/localizer.hpp"
+#include "fdml/geometry/pose.hpp"
+#include "fdml/geometry/workspace.hpp"
 
 namespace fdml::detail {
 

@@ -1,0 +1,152 @@
+#include "localize/localizer_impl.hpp"
+
+namespace fdml {
+using namespace query;
+
+// Each component: its certified box (index ranges, the θ range the complement of its largest
+// circular gap), an estimate seeded by the best feasible voxel centre, then local least squares
+// for the best refine_estimates of them; sorted by loss.
+void Localizer::Impl::estimate_components(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o,
+                                          const Grid& grid) const {
+  const auto t3 = Clock::now();
+  const BBox2& b = grid.box();
+  const int n = res.resolution;
+  const std::vector<int>& label = res.labels;
+  struct Acc {
+    double sx = 0, sy = 0, sc = 0, ss = 0;
+    int i0 = INT32_MAX, i1 = -1, j0 = INT32_MAX, j1 = -1;
+    std::vector<char> ks;
+    std::size_t count = 0;
+  };
+  std::vector<Acc> acc(res.components);
+  const double ct = 2 * std::numbers::pi / n;
+  for (std::size_t v = 0; v < res.cloud.size(); ++v) {
+    const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[v]);
+    Acc& a = acc[label[v]];
+    a.sx += grid.x_at(idx.i + 0.5);
+    a.sy += grid.y_at(idx.j + 0.5);
+    const double th = grid.theta_at(idx.k + 0.5);
+    a.sc += std::cos(th);
+    a.ss += std::sin(th);
+    a.i0 = std::min(a.i0, idx.i);
+    a.i1 = std::max(a.i1, idx.i);
+    a.j0 = std::min(a.j0, idx.j);
+    a.j1 = std::max(a.j1, idx.j);
+    if (a.ks.empty()) a.ks.assign(n, 0);
+    a.ks[idx.k] = 1;
+    ++a.count;
+  }
+  res.estimates.resize(res.components);
+  for (int c = 0; c < res.components; ++c) {
+    Acc& a = acc[c];
+    Estimate& e = res.estimates[c];
+    e.voxels = a.count;
+    e.component = c;
+    // θ extent: the complement of the largest circular gap of empty θ cells.
+    int best_gap = 0, gap_end = 0, run = 0;
+    for (int k = 0; k < 2 * n; ++k) {
+      if (a.ks[k % n]) run = 0;
+      else if (++run > best_gap) {
+        best_gap = std::min(run, n);
+        gap_end = k % n;
+      }
+    }
+    int k_first, k_count;
+    if (best_gap == 0) {
+      k_first = 0;
+      k_count = n;
+    } else {
+      k_first = (gap_end + 1) % n;
+      k_count = n - best_gap;
+    }
+    const double th0 = -std::numbers::pi + k_first * ct;
+    e.box = {b.xmin + a.i0 * b.width() / n, b.xmin + (a.i1 + 1) * b.width() / n,
+             b.ymin + a.j0 * b.height() / n, b.ymin + (a.j1 + 1) * b.height() / n, th0, th0 + k_count * ct};
+    e.pose = {a.sx / a.count, a.sy / a.count, std::atan2(a.ss, a.sc)};  // centre, circular mean in θ
+  }
+  // Seed each component's estimate with the best of its centre and (a sample of) its voxel
+  // centres: a long or curved component's centre can sit far from where the readings fit.
+  std::vector<std::vector<std::uint32_t>> members(res.components);
+  for (std::size_t v = 0; v < res.cloud.size(); ++v) members[label[v]].push_back(static_cast<std::uint32_t>(v));
+  const std::size_t per_component =
+      std::max<std::size_t>(8, 20000 / std::max<std::size_t>(1, static_cast<std::size_t>(res.components)));
+  // Compass search inside a component's box: each axis a step either way, steps halved when no
+  // move is `better`, until `done`.
+  auto compass_search = [](Pose<double> q, const std::array<double, 6>& box, std::array<double, 3> step,
+                           int iterations, auto&& better, auto&& done) {
+    for (int it = 0; it < iterations && !done(); ++it) {
+      bool improved = false;
+      for (int axis = 0; axis < 3; ++axis)
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+          Pose<double> t = q;
+          double* v = axis == 0 ? &t.x : axis == 1 ? &t.y : &t.theta;
+          *v += sgn * step[axis];
+          if (t.x < box[0] || t.x > box[1] || t.y < box[2] || t.y > box[3]) continue;
+          const double dth = angle_difference(t.theta, box[4]);
+          if ((dth < 0 ? dth + 2 * std::numbers::pi : dth) > box[5] - box[4]) continue;
+          t.theta = wrap_angle(t.theta);
+          if (better(t)) {
+            q = t;
+            improved = true;
+          }
+        }
+      if (!improved)
+        for (double& s : step) s *= 0.5;
+    }
+    return q;
+  };
+  // A thin component along a wall may have no feasible voxel centre: a search in its box on the
+  // distance outside W finds a pose in a sliver that samples miss; failing that, the centre.
+  auto feasible_in_box = [&](const Pose<double>& from, const std::array<double, 6>& box) {
+    double out = outside_by(from, rs);
+    const Pose<double> q = compass_search(
+        from, box, {0.25 * (box[1] - box[0]), 0.25 * (box[3] - box[2]), 0.25 * (box[5] - box[4])}, 64,
+        [&](const Pose<double>& t) {
+          const double o = outside_by(t, rs);
+          return o < out ? (out = o, true) : false;
+        },
+        [&] { return out == 0; });
+    return out > 0 ? from : q;
+  };
+  // Feasibility is asked only of a pose that would improve the estimate.
+  auto improves = [&](const Pose<double>& q, double& best) {
+    const double l = loss(q, rs);
+    if (!(l < best) || !feasible(q, rs)) return false;
+    best = l;
+    return true;
+  };
+  detail::parallel_for(0, res.components, [&](int c) {
+    Estimate& e = res.estimates[c];
+    const Pose<double> centre = e.pose;
+    e.loss = INFINITY;
+    improves(centre, e.loss);
+    const auto& mem = members[c];
+    const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
+    for (std::size_t t = 0; t < mem.size(); t += stride) {
+      const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
+      const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
+      if (improves(q, e.loss)) e.pose = q;
+    }
+    if (std::isinf(e.loss)) {
+      e.pose = feasible_in_box(centre, e.box);
+      e.loss = loss(e.pose, rs);
+    }
+  });
+  // Local least squares (compass search inside the component's box) for the best candidates.
+  std::vector<int> order(res.components);
+  for (int c = 0; c < res.components; ++c) order[c] = c;
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
+  const int nref = std::min<int>(o.refine_estimates, res.components);
+  detail::parallel_for(0, nref, [&](int r) {
+    Estimate& e = res.estimates[order[r]];
+    double l = e.loss;
+    e.pose = compass_search(e.pose, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
+                            [&](const Pose<double>& t) { return improves(t, l); }, [] { return false; });
+    e.loss = l;
+  });
+  std::stable_sort(res.estimates.begin(), res.estimates.end(),
+                   [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });
+  res.timing.estimates_ms = ms_since(t3);
+}
+
+}  // namespace fdml

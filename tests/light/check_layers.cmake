@@ -1,0 +1,20 @@
+# The layers include only downwards (DESIGN's architecture): geometry, interval, cspace and cloud
+# never include localize, io, cli, ros or python, so that the algorithms build and test without
+# the layers that use them (cmake -DROOT=... -P).
+set(lower geometry interval cspace cloud)
+set(bad "")
+foreach(layer IN LISTS lower)
+  file(GLOB_RECURSE files ${ROOT}/src/${layer}/*.cpp ${ROOT}/src/${layer}/*.hpp ${ROOT}/include/fdml/${layer}/*.hpp)
+  foreach(f IN LISTS files)
+    file(STRINGS ${f} lines REGEX "^#include \"(fdml/)?(localize|io|cli|ros|python)/")
+    foreach(line IN LISTS lines)
+      file(RELATIVE_PATH rel ${ROOT} ${f})
+      list(APPEND bad "${rel}: ${line}")
+    endforeach()
+  endforeach()
+endforeach()
+if(bad)
+  string(REPLACE ";" "\n" bad "${bad}")
+  message(FATAL_ERROR "a lower layer includes a higher one:\n${bad}")
+endif()
+message(STATUS "geometry, interval, cspace and cloud include no higher layer")
