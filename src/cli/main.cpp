@@ -214,6 +214,7 @@ std::string write_picture(const Localizer& L, const MeasurementSet& set, const L
   in.cloud = r.cloud;
   in.estimates = r.estimates;
   in.truth = set.truth;
+  in.readings = set.measurements;
   in.title = "fdml: " + std::string(to_string(r.status)) + ", n = " + std::to_string(r.resolution);
   for (const Measurement& m : set.measurements) {
     LocalizeOptions one = o;
@@ -446,6 +447,7 @@ int main(int argc, char** argv) {
 
   try {
     app.parse(argc, argv);
+    if (*loc && meas_file.empty() && bag_file.empty()) throw CLI::RequiredError("--measurements or --bag");
   } catch (const CLI::ParseError& e) {
     return exit_after_parse(app, e);
   }
@@ -454,7 +456,6 @@ int main(int argc, char** argv) {
 
   try {
     if (*loc) {
-      if (meas_file.empty() && bag_file.empty()) throw InvalidMeasurement("localize: --measurements or --bag is required");
       MapInterval w = load_map_cli(map, map_tol, map_seed, map_unknown);
       const BBox2 box = w.outer().bbox();
       Localizer L(std::move(w));

@@ -26,9 +26,9 @@ constexpr const char* kPalette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", 
 
 struct Frame {
   BBox2 box;
-  double scale, margin, width, height;
-  double px(double x) const { return margin + (x - box.xmin) * scale; }
-  double py(double y) const { return margin + (box.ymax - y) * scale; }  // SVG y grows downwards
+  double scale = 1, ox = 0, oy = 0;  // pixels per metre; pixel of (xmin, ymax)
+  double px(double x) const { return ox + (x - box.xmin) * scale; }
+  double py(double y) const { return oy + (box.ymax - y) * scale; }  // SVG y grows downwards
 };
 
 std::string fmt(double v) {
@@ -96,83 +96,174 @@ double nice_length(double target) {
 
 }  // namespace
 
-std::string render_svg(const RenderInput& in, double width_px) {
+namespace {
+
+void ring_path(std::ostringstream& s, const Ring& ring, const Frame& f) {
+  for (std::size_t v = 0; v < ring.size(); ++v) s << (v ? "L" : "M") << fmt(f.px(ring[v].x)) << "," << fmt(f.py(ring[v].y));
+  s << "Z";
+}
+
+// Free space white, holes grey, walls black; a map interval's W⁻ and W⁺ dashed.
+void draw_map(std::ostringstream& s, const RenderInput& in, const Frame& f, double wall, const char* cls) {
   const Workspace& w = *in.workspace;
-  Frame f;
-  f.box = (in.outer ? in.outer : in.workspace)->bbox();
-  f.margin = 20;
-  const double legend_w = 190;
-  f.scale = (width_px - 2 * f.margin - legend_w) / std::max(f.box.width(), 1e-300);
-  f.width = width_px;
-  f.height = std::max(2 * f.margin + f.box.height() * f.scale + 40, 260.0);
-  std::ostringstream s;
-  s << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
-  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << fmt(f.width) << "\" height=\"" << fmt(f.height)
-    << "\" viewBox=\"0 0 " << fmt(f.width) << " " << fmt(f.height) << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
-  s << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  if (!in.title.empty()) s << "<title>" << in.title << "</title>\n";
-  // Free space light, holes filled grey, walls black.
   for (std::size_t r = 0; r < w.rings().size(); ++r) {
-    s << "<path class=\"ring\" d=\"";
-    const Ring& ring = w.rings()[r];
-    for (std::size_t v = 0; v < ring.size(); ++v) s << (v ? "L" : "M") << fmt(f.px(ring[v].x)) << "," << fmt(f.py(ring[v].y));
-    s << "Z\" fill=\"" << (r == 0 ? "#f7f7f7" : "#666666") << "\" stroke=\"black\" stroke-width=\"1.5\"/>\n";
+    s << "<path class=\"" << cls << "\" d=\"";
+    ring_path(s, w.rings()[r], f);
+    s << "\" fill=\"" << (r == 0 ? "#ffffff" : "#8c8c8c") << "\" stroke=\"black\" stroke-width=\"" << wall << "\"/>\n";
   }
   for (const auto& [bound, colour] : {std::pair{in.inner, "#2ca02c"}, std::pair{in.outer, "#1f77b4"}}) {
     if (!bound) continue;
     for (const Ring& ring : bound->rings()) {
       s << "<path class=\"map-bound\" d=\"";
-      for (std::size_t v = 0; v < ring.size(); ++v) s << (v ? "L" : "M") << fmt(f.px(ring[v].x)) << "," << fmt(f.py(ring[v].y));
-      s << "Z\" fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"1\" stroke-dasharray=\"4,3\"/>\n";
+      ring_path(s, ring, f);
+      s << "\" fill=\"none\" stroke=\"" << colour << "\" stroke-width=\"0.8\" stroke-dasharray=\"4,3\"/>\n";
     }
   }
-  std::optional<double> slice = in.slice_theta;
-  if (!slice && !in.estimates.empty()) slice = in.estimates[0].pose.theta;
-  for (std::size_t i = 0; i < in.preimages.size(); ++i)
-    projection(s, in.preimages[i], f, "preimage", kPalette[i % 8], 0.05);
-  if (slice)
-    for (std::size_t i = 0; i < in.preimages.size(); ++i)
-      projection(s, in.preimages[i], f, "preimage-slice", kPalette[i % 8], 0.6, slice);
-  projection(s, in.cloud, f, "cloud", "#d62728", 0.9, {}, "#7f0000");
-  const double len = 0.04 * std::hypot(f.box.width(), f.box.height()) * f.scale;
-  for (std::size_t e = in.estimates.size(); e-- > 0;) {
+}
+
+void label(std::ostringstream& s, double x, double y, const std::string& text, const char* colour, int size = 11) {
+  s << "<text x=\"" << fmt(x) << "\" y=\"" << fmt(y) << "\" fill=\"" << colour << "\" font-size=\"" << size
+    << "\" stroke=\"white\" stroke-width=\"3\" paint-order=\"stroke\">" << text << "</text>\n";
+}
+
+}  // namespace
+
+std::string render_svg(const RenderInput& in, double width_px) {
+  constexpr double margin = 20, side = 260;  // the side column: legend and the preimages' inset
+  Frame f;
+  f.box = (in.outer ? in.outer : in.workspace)->bbox();
+  f.scale = (width_px - 3 * margin - side) / std::max(f.box.width(), 1e-300);
+  f.ox = margin;
+  f.oy = margin + 18;
+  const double map_h = f.box.height() * f.scale;
+  Frame inset;
+  inset.box = f.box;
+  inset.scale = (side - 10) / std::max(f.box.width(), 1e-300);
+  const double inset_h = f.box.height() * inset.scale;
+  const std::size_t rows = 5 + in.readings.size();
+  const double legend_h = 18.0 * rows + 30;
+  const double height = std::max(f.oy + map_h + 45, margin + legend_h + inset_h + 60);
+  inset.ox = width_px - side - margin + 5;
+  inset.oy = margin + legend_h + 30;
+
+  std::ostringstream s;
+  s << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << fmt(width_px) << "\" height=\"" << fmt(height)
+    << "\" viewBox=\"0 0 " << fmt(width_px) << " " << fmt(height) << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
+  s << "<rect width=\"100%\" height=\"100%\" fill=\"#eeeeee\"/>\n";
+  if (!in.title.empty()) s << "<title>" << in.title << "</title>\n";
+
+  // Where can I be? The map, the certified cloud, each component's box and estimate.
+  draw_map(s, in, f, 1.5, "ring");
+  projection(s, in.cloud, f, "cloud", "#d62728", 0.35, {}, "none");
+  const double len = std::clamp(0.035 * std::hypot(f.box.width(), f.box.height()) * f.scale, 20.0, 45.0);
+  // The best kMaxDrawn components: more would hide the map (the legend gives the count).
+  constexpr std::size_t kMaxDrawn = 40;
+  const std::size_t drawn = std::min(in.estimates.size(), kMaxDrawn);
+  for (std::size_t e = drawn; e-- > 1;) {
+    const auto& b = in.estimates[e].box;
+    s << "<rect class=\"component-box\" x=\"" << fmt(f.px(b[0])) << "\" y=\"" << fmt(f.py(b[3])) << "\" width=\""
+      << fmt((b[1] - b[0]) * f.scale) << "\" height=\"" << fmt((b[3] - b[2]) * f.scale)
+      << "\" fill=\"none\" stroke=\"#666666\" stroke-width=\"0.8\" stroke-dasharray=\"3,2\"/>\n";
+  }
+  // Each reading's ray, drawn from the best estimate: where its wall should be.
+  if (!in.estimates.empty()) {
+    const Pose<double>& q = in.estimates[0].pose;
+    s << "<g class=\"rays\">\n";
+    for (std::size_t i = 0; i < in.readings.size(); ++i) {
+      const Measurement& m = in.readings[i];
+      const Pose<double> sp = compose(q, m.motion);
+      const bool none = m.no_return();
+      const double d = none ? m.max_range : m.distance;
+      if (!std::isfinite(d)) continue;
+      const double x1 = sp.x + d * std::cos(sp.theta), y1 = sp.y + d * std::sin(sp.theta);
+      s << "<g class=\"ray\" stroke=\"" << kPalette[i % 8] << "\" fill=\"" << kPalette[i % 8] << "\"><line x1=\""
+        << fmt(f.px(sp.x)) << "\" y1=\"" << fmt(f.py(sp.y)) << "\" x2=\"" << fmt(f.px(x1)) << "\" y2=\"" << fmt(f.py(y1))
+        << "\" stroke-width=\"1.6\"" << (none ? " stroke-dasharray=\"5,3\"" : "") << "/><circle cx=\"" << fmt(f.px(x1))
+        << "\" cy=\"" << fmt(f.py(y1)) << "\" r=\"3\"/></g>\n";
+      label(s, f.px(x1) + 4, f.py(y1) - 4, std::to_string(i + 1), kPalette[i % 8], 10);
+    }
+    s << "</g>\n";
+  }
+  if (in.truth) {
+    // A ring around the true position, its arrow, and its name on the far side from the best estimate.
+    arrow(s, f, *in.truth, 0.8 * len, "#2ca02c", 1.8, "truth", "truth");
+    const double tx = f.px(in.truth->x), ty = f.py(in.truth->y);
+    s << "<circle class=\"truth-ring\" cx=\"" << fmt(tx) << "\" cy=\"" << fmt(ty) << "\" r=\"11\" fill=\"none\" stroke=\"#2ca02c\" stroke-width=\"2.5\"/>\n";
+    // Behind the truth's heading, so that neither its arrow nor #1's covers the name.
+    label(s, tx - 24 * std::cos(in.truth->theta) - 14, ty + 24 * std::sin(in.truth->theta) + 4, "truth", "#1a7f1a", 12);
+  }
+  for (std::size_t e = drawn; e-- > 0;) {
     const bool best = e == 0;
-    char label[128];
-    std::snprintf(label, sizeof label, "#%zu x=%.4f y=%.4f theta=%.4f loss=%.3g voxels=%zu", e + 1,
+    char text[128];
+    std::snprintf(text, sizeof text, "#%zu x=%.4f y=%.4f theta=%.4f loss=%.3g voxels=%zu", e + 1,
                   in.estimates[e].pose.x, in.estimates[e].pose.y, in.estimates[e].pose.theta, in.estimates[e].loss,
                   in.estimates[e].voxels);
-    arrow(s, f, in.estimates[e].pose, best ? 1.4 * len : len, best ? "#000000" : "#555555", best ? 2.5 : 1.2,
-          best ? "estimate best" : "estimate", label);
+    arrow(s, f, in.estimates[e].pose, best ? len : 0.7 * len, best ? "#000000" : "#555555", best ? 2.5 : 1.2,
+          best ? "estimate best" : "estimate", text);
+    const double th = in.estimates[e].pose.theta;  // the label beside the arrow, not on it
+    if (e < 9)
+      label(s, f.px(in.estimates[e].pose.x) + 14 * std::sin(th) - 6, f.py(in.estimates[e].pose.y) + 14 * std::cos(th) + 4,
+            "#" + std::to_string(e + 1), best ? "#000000" : "#555555", best ? 12 : 10);
   }
-  if (in.truth) arrow(s, f, *in.truth, 1.2 * len, "#2ca02c", 2, "truth", "truth");
   // Scale bar.
   const double bar = nice_length(0.25 * f.box.width());
-  const double by = f.margin + f.box.height() * f.scale + 25;
-  s << "<g class=\"scale\"><line x1=\"" << fmt(f.margin) << "\" y1=\"" << fmt(by) << "\" x2=\"" << fmt(f.margin + bar * f.scale)
-    << "\" y2=\"" << fmt(by) << "\" stroke=\"black\" stroke-width=\"3\"/><text x=\"" << fmt(f.margin + bar * f.scale + 6)
+  const double by = f.oy + map_h + 25;
+  s << "<g class=\"scale\"><line x1=\"" << fmt(f.ox) << "\" y1=\"" << fmt(by) << "\" x2=\"" << fmt(f.ox + bar * f.scale)
+    << "\" y2=\"" << fmt(by) << "\" stroke=\"black\" stroke-width=\"3\"/><text x=\"" << fmt(f.ox + bar * f.scale + 6)
     << "\" y=\"" << fmt(by + 4) << "\">" << bar << " m</text></g>\n";
-  // Legend.
-  const double lx = f.width - legend_w + 10;
-  double ly = f.margin + 10;
+
+  // The side column: what the picture says, then the legend.
+  const double lx = width_px - side - margin + 5;
+  double ly = margin + 6;
   s << "<g class=\"legend\">\n";
-  auto entry = [&](const std::string& colour, double opacity, const std::string& text) {
-    s << "<rect x=\"" << fmt(lx) << "\" y=\"" << fmt(ly - 9) << "\" width=\"14\" height=\"10\" fill=\"" << colour
-      << "\" fill-opacity=\"" << opacity << "\"/><text x=\"" << fmt(lx + 20) << "\" y=\"" << fmt(ly) << "\">" << text
-      << "</text>\n";
+  if (!in.title.empty()) {
+    s << "<text x=\"" << fmt(lx) << "\" y=\"" << fmt(ly) << "\" font-size=\"13\" font-weight=\"bold\">" << in.title << "</text>\n";
+    ly += 22;
+  }
+  auto swatch = [&](const std::string& shape, const std::string& text) {
+    s << shape << "<text x=\"" << fmt(lx + 24) << "\" y=\"" << fmt(ly) << "\">" << text << "</text>\n";
     ly += 18;
   };
-  for (std::size_t i = 0; i < in.preimages.size(); ++i) entry(kPalette[i % 8], 0.6, "reading " + std::to_string(i + 1));
-  if (slice && !in.preimages.empty()) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "(strong: at heading %.2f rad)", *slice);
-    s << "<text x=\"" << fmt(lx) << "\" y=\"" << fmt(ly) << "\" font-size=\"10\">" << buf << "</text>\n";
-    ly += 18;
+  auto line_swatch = [&](const char* colour, double width, const char* dash) {
+    return "<line x1=\"" + fmt(lx) + "\" y1=\"" + fmt(ly - 4) + "\" x2=\"" + fmt(lx + 16) + "\" y2=\"" + fmt(ly - 4) +
+           "\" stroke=\"" + colour + "\" stroke-width=\"" + fmt(width) + "\"" + (dash[0] ? std::string(" stroke-dasharray=\"") + dash + "\"" : "") + "/>";
+  };
+  if (!in.estimates.empty()) swatch(line_swatch("#000000", 2.5, ""), "#1 best estimate (heading arrow)");
+  if (in.estimates.size() > 1)
+    swatch(line_swatch("#666666", 1, "3,2"),
+           std::to_string(in.estimates.size() - 1) + " other component(s)" +
+               (in.estimates.size() > drawn ? ", " + std::to_string(drawn - 1) + " drawn" : std::string()));
+  if (in.truth) swatch(line_swatch("#2ca02c", 2, ""), "truth");
+  swatch("<rect x=\"" + fmt(lx) + "\" y=\"" + fmt(ly - 9) + "\" width=\"16\" height=\"10\" fill=\"#d62728\" fill-opacity=\"0.35\"/>",
+         "certified cloud (" + std::to_string(in.cloud.size()) + (in.cloud.size() == 1 ? " voxel)" : " voxels)"));
+  for (std::size_t i = 0; i < in.readings.size(); ++i) {
+    const Measurement& m = in.readings[i];
+    char text[96];
+    if (m.no_return()) std::snprintf(text, sizeof text, "reading %zu: no return (max %.2f m)", i + 1, m.max_range);
+    else std::snprintf(text, sizeof text, "reading %zu: %.3f m, from #1", i + 1, m.distance);
+    swatch(line_swatch(kPalette[i % 8], 1.6, m.no_return() ? "5,3" : ""), text);
   }
-  entry("#d62728", 0.85, "cloud (" + std::to_string(in.cloud.size()) + " voxels)");
-  entry("#000000", 1, "best estimate");
-  if (in.estimates.size() > 1) entry("#555555", 1, "other estimates (" + std::to_string(in.estimates.size() - 1) + ")");
-  if (in.truth) entry("#2ca02c", 1, "truth");
-  s << "</g>\n</svg>\n";
+  s << "</g>\n";
+
+  // Inset: each reading's preimage, faint over all headings, strong at the best estimate's.
+  std::optional<double> slice = in.slice_theta;
+  if (!slice && !in.estimates.empty()) slice = in.estimates[0].pose.theta;
+  if (!in.preimages.empty()) {
+    s << "<g class=\"inset\">\n";
+    char caption[96];
+    if (slice) std::snprintf(caption, sizeof caption, "each reading's preimage at heading %.2f rad", *slice);
+    else std::snprintf(caption, sizeof caption, "each reading's preimage");
+    s << "<text x=\"" << fmt(inset.ox) << "\" y=\"" << fmt(inset.oy - 8) << "\" font-size=\"11\">" << caption << "</text>\n";
+    draw_map(s, in, inset, 0.8, "inset-ring");
+    for (std::size_t i = 0; i < in.preimages.size(); ++i)
+      projection(s, in.preimages[i], inset, "preimage", kPalette[i % 8], 0.5, slice);
+    if (!in.estimates.empty())
+      s << "<circle cx=\"" << fmt(inset.px(in.estimates[0].pose.x)) << "\" cy=\"" << fmt(inset.py(in.estimates[0].pose.y))
+        << "\" r=\"3\" fill=\"black\"/>\n";
+    s << "</g>\n";
+  }
+  s << "</svg>\n";
   return s.str();
 }
 

@@ -179,7 +179,8 @@ TEST(Cli, BadInputGetsOneLineNamingTheFileAndProblem) {
   expect_one_line_error(run_cli("simulate --map lab --pose 1,x,0"), "--pose");
   // Usage errors too: one line, not CLI11's two.
   expect_one_line_error(run_cli("simulate --map lab --pose 1,1,0 --seed 3"), "--pose excludes --seed");
-  expect_one_line_error(run_cli("localize --map lab"), "--measurements is required");
+  expect_one_line_error(run_cli("localize --map lab"), "--measurements or --bag is required");
+  EXPECT_EQ(run_cli("localize --map lab").code, 106);
   expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --frobnicate"), "--frobnicate");
   expect_one_line_error(run_cli("bench --frobnicate"), "--frobnicate");
   EXPECT_EQ(run_cli("localize --help").code, 0);

@@ -69,6 +69,7 @@ class RenderTest : public ::testing::Test {
     in.cloud = r.cloud;
     in.estimates = r.estimates;
     in.truth = truth;
+    in.readings = ms;
     LocalizeOptions o24;
     o24.resolution = 24;
     for (const Measurement& m : ms) in.preimages.push_back(L.localize({m}, o24).cloud);
@@ -90,6 +91,33 @@ TEST_F(RenderTest, SvgIsWellFormedAndShowsEverything) {
   EXPECT_EQ(count(svg, "class=\"truth\""), 1u);
   EXPECT_EQ(count(svg, "class=\"scale\""), 1u);
   EXPECT_EQ(count(svg, "class=\"legend\""), 1u);
+  // What a reader looks for: every reading's ray from the best estimate, the preimages apart in
+  // their inset, the truth ringed.
+  EXPECT_EQ(count(svg, "<g class=\"ray\""), in.readings.size());
+  EXPECT_EQ(count(svg, "<g class=\"inset\""), 1u);
+  EXPECT_LT(svg.find("<g class=\"cloud\""), svg.find("<g class=\"inset\""));
+  EXPECT_GT(svg.find("<g class=\"preimage\""), svg.find("<g class=\"inset\""));
+  EXPECT_EQ(count(svg, "class=\"truth-ring\""), 1u);
+}
+
+// A ray ends where the reading says, from the sensor of the best estimate: its end is the
+// estimate's sensor position plus d along its heading (in the picture's pixels).
+TEST_F(RenderTest, RaysStartAtTheBestEstimateAndHaveTheReadingsLength) {
+  const std::string svg = render_svg(in);
+  const std::regex line("<g class=\"ray\"[^>]*><line x1=\"([-0-9.]+)\" y1=\"([-0-9.]+)\" x2=\"([-0-9.]+)\" y2=\"([-0-9.]+)\"");
+  std::vector<double> lengths;
+  double x0 = 0, y0 = 0;
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), line); it != std::sregex_iterator(); ++it) {
+    x0 = std::stod((*it)[1]);
+    y0 = std::stod((*it)[2]);
+    lengths.push_back(std::hypot(std::stod((*it)[3]) - x0, std::stod((*it)[4]) - y0));
+  }
+  ASSERT_EQ(lengths.size(), in.readings.size());
+  // Pixels per metre from the scale bar: its line and its label in metres.
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(svg, m, std::regex("<g class=\"scale\"><line x1=\"([0-9.]+)\" y1=\"[0-9.]+\" x2=\"([0-9.]+)\"[^>]*/><text[^>]*>([0-9.]+) m")));
+  const double scale = (std::stod(m[2]) - std::stod(m[1])) / std::stod(m[3]);
+  for (std::size_t i = 0; i < lengths.size(); ++i) EXPECT_NEAR(lengths[i] / scale, in.readings[i].distance, 0.02) << i;
 }
 
 TEST_F(RenderTest, ProjectedCloudCoversTheTruth) {

@@ -19,6 +19,7 @@ struct RenderInput {
   std::vector<VoxelCloud> preimages;  ///< one cloud per reading (may be empty or coarser)
   VoxelCloud cloud;                   ///< the intersection cloud
   std::vector<Estimate> estimates;    ///< ranked, best first
+  std::vector<Measurement> readings;  ///< drawn as rays from the best estimate
   std::optional<Pose<double>> truth;
   std::string title;
   /// Draw each preimage's slice at this heading (±1 cell) strongly, over its faint projection;
@@ -26,10 +27,12 @@ struct RenderInput {
   std::optional<double> slice_theta;
 };
 
-/// SVG picture (y up, metres): walls black, holes filled, one translucent colour per reading
-/// (faint: projection over all headings; strong: the slice at `slice_theta`),
-/// the cloud, estimates as arrows (best highlighted), the truth, a scale bar and a legend.
-/// Elements carry classes for tools and tests: `ring`, `preimage`, `cloud`, `estimate`, `truth`.
+/// SVG picture of "where can I be?" (y up, metres): the map (walls black, holes grey), the
+/// certified cloud faint, each component as a heading arrow at its estimate (the best one black
+/// and labelled #1, the others boxed), the truth ringed in green and named, each reading's ray
+/// drawn from the best estimate, a scale bar, a legend, and an inset of the readings' preimages
+/// (faint over all headings, strong at `slice_theta`). Elements carry classes for tools and
+/// tests: `ring`, `cloud`, `estimate`, `truth`, `ray`, `inset`, `preimage`, `preimage-slice`.
 std::string render_svg(const RenderInput& in, double width_px = 900);
 
 /// The clouds as coloured cubes: x and y in metres, θ scaled by max(width, height)/(2π) so the
