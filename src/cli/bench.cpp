@@ -308,8 +308,9 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
 // Per-query figures of one mode over the poses of a map.
 struct QueryStats {
   std::vector<double> ms, voxels, components;
-  int truth_in = 0, over_budget = 0;
+  int truth_in = 0, over_budget = 0, unique = 0;
   void add(const Result& r, double t, bool truth) {
+    unique += r.status == Status::Unique;
     ms.push_back(t);
     voxels.push_back(static_cast<double>(r.cloud.size()));
     components.push_back(r.components);
@@ -338,7 +339,8 @@ Result timed_query(const Localizer& L, const MeasurementSet& set, const Localize
 // 0, 1/4, 1/2 or 3/4 pixel inside the occupied pixels (occupancy_world), localized on the grid
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
-int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, bool heuristic, const std::string& csv) {
+int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, int polish, bool heuristic,
+                  const std::string& csv) {
   const double noise = 0.01;
   LocalizeOptions o;
   o.resolution = n;
@@ -353,9 +355,9 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
   auto row = [&](const std::string& map, std::size_t eo, std::size_t ei, double load_ms, const char* mode, int nn,
                  const QueryStats& st) {
     const double rss = peak_rss_kib() / 1024.0;
-    std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %8.1f\n", map.c_str(), mode, nn, percentile(st.ms, 0.5),
-                percentile(st.ms, 0.95), percentile(st.voxels, 0.5), percentile(st.components, 0.5),
-                100.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()), st.over_budget, rss);
+    std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %4d %8.1f\n", map.c_str(), mode, nn,
+                percentile(st.ms, 0.5), percentile(st.ms, 0.95), percentile(st.voxels, 0.5), percentile(st.components, 0.5),
+                100.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()), st.over_budget, st.unique, rss);
     std::fflush(stdout);
     if (out)
       out << map << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
@@ -363,10 +365,10 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
           << "\n" << std::flush;
   };
-  std::printf("k = %d turns of pi/4, noise +-%.2f m (tolerance %.2f), %d poses per map; median/p95 ms per warm query\n", k,
-              noise, noise, poses);
-  std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %8s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels", "comps",
-              "truth", "bx", "peakMiB");
+  std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map; median/p95 ms per warm "
+              "query\n", k, turn, noise, noise, poses);
+  std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
+              "comps", "truth", "bx", "uniq", "peakMiB");
   {
     // The reference: the lab scan, exact, n = 200.
     const Workspace lab = load_workspace("lab");
@@ -375,7 +377,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
     lo.resolution = 200;
     QueryStats st;
     std::vector<MeasurementSet> sets;
-    for (int s = 0; s < poses; ++s) sets.push_back(simulate_readings(lab, random_pose(lab, 1000 + s), k, kPi / 4, noise, noise, s));
+    for (int s = 0; s < poses; ++s) sets.push_back(simulate_readings(lab, random_pose(lab, 1000 + s), k, turn, noise, noise, s));
     L.localize(sets[0].measurements, lo);
     for (const MeasurementSet& set : sets) timed_query(L, set, lo, st);
     row("lab (exact)", lab.edges().size(), lab.edges().size(), 0, "certified", 200, st);
@@ -391,7 +393,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
     OccupancyOptions closed_options;
     closed_options.unknown = UnknownPixels::Obstacle;
     const Localizer closed(occupancy_to_map(grid, closed_options));
-    L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, kPi / 4, 0, 0, 0)
+    L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, turn, 0, 0, 0)
                     .measurements},
                o);  // the per-resolution masks and tables, built once per map
     const double load_ms = ms_of(t0);
@@ -407,7 +409,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, int polish, 
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];
       const MeasurementSet set =
-          simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, kPi / 4, noise, noise, s);
+          simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, turn, noise, noise, s);
       timed_query(L, set, o, cert);
       timed_query(closed, set, o, cert_closed);
       if (heuristic) {
@@ -602,6 +604,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   const CLI::Option* resolutions_given = app.add_option("--resolutions", resolutions, "comma-separated n values");
   const CLI::Option* trials_given = app.add_option("--trials", trials, "trials per cell")->check(CLI::Range(1, 1000000));
   app.add_option("--k", k, "readings per trial");
+  double turn = kPi / 4;
+  app.add_option("--turn", turn, "--real-maps: turn between readings (rad); 2*pi/k: the beams of one scan");
   app.add_option("--modes", modes, "certified,heuristic");
   app.add_option("--seed", seed, "seed of poses and random scenes");
   app.add_option("--csv", csv, "write the per-cell table as CSV");
@@ -661,7 +665,7 @@ int run_bench(int, const std::vector<std::string>& args) {
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
     bool heuristic = false;
     for (const std::string& m : split(modes)) heuristic = heuristic || parse_mode(m) == Mode::Heuristic;
-    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, polish, heuristic, csv);
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, polish, heuristic, csv);
   }
   if (speed)
     return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish, csv);
