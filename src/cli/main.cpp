@@ -244,6 +244,7 @@ std::string write_picture(const Localizer& L, const MeasurementSet& set, const L
 struct BagSettings {
   std::string scan_topic = "/scan", odom_topic, base_frame = "base_link", odom_frame = "odom", mode = "scan";
   int beams = 6, scan_index = 0;
+  std::vector<int> beam_indices;
   double turn_step = std::numbers::pi / 4, tolerance = 0.02;
 };
 
@@ -261,6 +262,7 @@ MeasurementSet bag_measurements(const std::string& path, const BagSettings& b, c
   o.odom_frame = b.odom_frame;
   o.mode = b.mode;
   o.beams = b.beams;
+  o.beam_indices = b.beam_indices;
   o.scan_index = b.scan_index;
   o.turn_step = b.turn_step;
   ros_bridge::BagReadings got;
@@ -279,6 +281,8 @@ MeasurementSet bag_measurements(const std::string& path, const BagSettings& b, c
   note = {{"file", path}, {"scan_topic", b.scan_topic}, {"scans", got.scans}, {"readings", got.readings.size()},
           {"sensor_frame", got.sensor_frame}, {"mounting", {got.mounting.x, got.mounting.y, got.mounting.theta}},
           {"first_stamp", got.readings.front().stamp}, {"last_stamp", got.readings.back().stamp}};
+  note["beam_angles"] = nlohmann::json::array();
+  for (const ros_bridge::BagReading& r : got.readings) note["beam_angles"].push_back(r.beam_angle);
   MeasurementSet set;
   set.measurements = session->measurements();
   set.tolerance = b.tolerance;
@@ -338,6 +342,8 @@ int main(int argc, char** argv) {
   loc->add_option("--odom-frame", bag_settings.odom_frame, "--bag: the odometry frame");
   loc->add_option("--bag-mode", bag_settings.mode, "--bag: scan (beams of one scan) | turn (the beam ahead, once per --turn-step)");
   loc->add_option("--beams", bag_settings.beams, "--bag: readings to take");
+  loc->add_option("--beam-indices", bag_settings.beam_indices, "--bag, scan mode: these beams of the scan (e.g. 0,90,180)")
+      ->delimiter(',');
   loc->add_option("--scan-index", bag_settings.scan_index, "--bag, scan mode: which scan (0 = the first with its transforms)");
   loc->add_option("--turn-step", bag_settings.turn_step, "--bag, turn mode: rotation of the base between readings (rad)");
   loc->add_option("--tolerance", bag_settings.tolerance, "--bag: each reading's tolerance (m)");

@@ -101,7 +101,11 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
     if (o.mode == "scan") {
       if (with_transform++ < o.scan_index) continue;
       int last = -1;
-      for (int i : pick_beams(n, o.beams)) {
+      std::vector<int> wanted = o.beam_indices.empty() ? pick_beams(n, o.beams) : o.beam_indices;
+      std::sort(wanted.begin(), wanted.end());
+      for (int i : wanted) {
+        if (i < 0 || i >= n) throw std::runtime_error(path + ": beam index " + std::to_string(i) + " is outside the scan's " +
+                                                      std::to_string(n) + " beams");
         int j = std::max(i, last + 1);
         while (j < n && !usable(s->ranges[j], s->range_min)) ++j;
         if (j >= n) break;

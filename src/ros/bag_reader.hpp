@@ -18,6 +18,7 @@ struct BagOptions {
   /// straight ahead of each scan after the base has turned by `turn_step`, `beams` of them.
   std::string mode = "scan";
   int beams = 6;
+  std::vector<int> beam_indices;  ///< scan mode: these beams instead of `beams` spread evenly
   int scan_index = 0;
   double turn_step = 0.7853981633974483;
 };

@@ -14,6 +14,7 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
 
+#include <algorithm>
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
@@ -50,6 +51,8 @@ class FdmlNode {
   FdmlNode() : listener_(tf_) {
     pnh_.param<std::string>("mode", mode_, "scan");
     pnh_.param("beams", beams_, 6);
+    pnh_.param("beam_indices", beam_indices_, std::vector<int>{});  // scan mode: these beams instead of `beams` spread evenly
+    std::sort(beam_indices_.begin(), beam_indices_.end());
     pnh_.param("turn_step", turn_step_, M_PI / 4);
     pnh_.param("collect_timeout", collect_timeout_, 60.0);
     pnh_.param<std::string>("base_frame", base_frame_, "base_link");
@@ -135,7 +138,8 @@ class FdmlNode {
     if (mode_ == "scan") {
       const Pose2 odom = lookup(odom_frame_, base_frame_, s->header.stamp).value_or(Pose2{});
       int last = -1;
-      for (int i : fdml::ros_bridge::pick_beams(n, beams_)) {
+      for (int i : beam_indices_.empty() ? fdml::ros_bridge::pick_beams(n, beams_) : beam_indices_) {
+        if (i < 0 || i >= n) continue;
         int j = std::max(i, last + 1);  // the next usable beam, if this one is not
         while (j < n && !usable(s->ranges[j], s->range_min)) ++j;
         if (j >= n) break;
@@ -239,6 +243,7 @@ class FdmlNode {
 
   std::string mode_, base_frame_, odom_frame_, map_frame_ = "map";
   int beams_ = 6;
+  std::vector<int> beam_indices_;
   double turn_step_ = M_PI / 4, collect_timeout_ = 60, occupied_thresh_ = 0.65, free_thresh_ = 0.196;
   bool publish_initialpose_ = true;
   fdml::ros_bridge::Settings settings_;

@@ -121,6 +121,19 @@ def test_turning_in_place_one_beam_per_turn(tmp_path, odom_topic):
     assert not holds(j["base_estimates"], truth0), "the base turned 4 rad: its first pose is not where it is now"
 
 
+def test_chosen_beams_of_a_scan(tmp_path):
+    truth = (1.5, 0.5, 0.4)
+    path = str(tmp_path / "chosen.bag")
+    write_bag(path, (0.0, 0.0, 0.0), [truth])
+    r = localize(["--bag", path, "--beam-indices", "300,0,45,90,180,270", "--tolerance", "0.01"])
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert j["bag"]["beam_angles"] == pytest.approx([-math.pi + i * math.pi / 180 for i in (0, 45, 90, 180, 270, 300)])
+    assert holds(j["base_estimates"], truth), r.stdout
+    r = localize(["--bag", path, "--beam-indices", "0,360"])
+    assert r.returncode != 0 and "beam index 360" in r.stderr
+
+
 def test_bad_bags_name_the_file_and_the_reason(tmp_path):
     path = str(tmp_path / "empty.bag")
     write_bag(path, (0, 0, 0), [(0.8825, 0.3716, -1.5744)])
