@@ -1,6 +1,7 @@
 // `fdml bench`: the paper's Section IV-D experiment (Table I, Fig. 2) for both modes, and a
 // query-time benchmark of the certified localizer (`--speed`).
 #include <CLI/CLI.hpp>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <charconv>
@@ -11,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <numbers>
 #include <sstream>
 #include <unistd.h>
@@ -25,6 +27,11 @@
 
 namespace fdml::cli {
 namespace {
+
+int threads_in_use() {
+  return static_cast<int>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+}
+
 
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = std::numbers::pi;
@@ -255,7 +262,8 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   const std::string name = w.name();
   const std::size_t nedges = w.edges().size();
   Localizer L(std::move(w));
-  std::printf("scene %s (%zu edges), k = %d, %d poses, certified mode\n", name.c_str(), nedges, k, poses);
+  std::printf("scene %s (%zu edges), k = %d, %d poses, certified mode, %d thread(s)\n", name.c_str(), nedges, k, poses,
+              threads_in_use());
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
               "truth%", "peak_MiB");
   std::ofstream out;
@@ -365,8 +373,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
           << "\n" << std::flush;
   };
-  std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map; median/p95 ms per warm "
-              "query\n", k, turn, noise, noise, poses);
+  std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "
+              "median/p95 ms per warm query\n", k, turn, noise, noise, poses, threads_in_use());
   std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
               "comps", "truth", "bx", "uniq", "peakMiB");
   {
@@ -633,12 +641,17 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
   std::string replot;
   app.add_option("--replot", replot, "redraw the --plots from a CSV written by an earlier run");
+  int threads = 0;
+  app.add_option("--threads", threads, "worker threads (0 = all cores; also accepted before 'bench')")
+      ->check(CLI::Range(0, 65536));
   std::vector<std::string> rev(args.rbegin(), args.rend());
   try {
     app.parse(rev);
   } catch (const CLI::ParseError& e) {
     return exit_after_parse(app, e);
   }
+  std::unique_ptr<tbb::global_control> limit;
+  if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
   if (!replot.empty()) {
     write_plots(plots.empty() ? "." : plots, read_points(replot));
     return 0;

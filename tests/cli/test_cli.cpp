@@ -364,6 +364,9 @@ TEST(Cli, BenchTakesItsCountsAndResolutionsAsGiven) {
   EXPECT_NE(header(speed + " --poses 100").find(" 100 poses"), std::string::npos);
   EXPECT_NE(header(speed + " --trials 100").find(" 100 poses"), std::string::npos);
   EXPECT_NE(header(speed).find(" 20 poses"), std::string::npos);
+  // --threads after "bench", as after every other subcommand.
+  EXPECT_NE(header(speed + " --poses 2 --threads 1").find(", 1 thread(s)"), std::string::npos);
+  EXPECT_NE(run_cli("--threads 1 bench " + speed + " --poses 2").out.find(", 1 thread(s)"), std::string::npos);
   expect_one_line_error(run_cli("bench --active --trials 0"), "--trials");
   expect_one_line_error(run_cli("bench --speed --poses -3"), "--poses");
   // Lists of n are read whole, before anything runs; --active takes one n.
