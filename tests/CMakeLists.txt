@@ -69,6 +69,10 @@ add_test(NAME installed_prefix COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/
 fdml_test(test_session localize/test_session.cpp)
 # ROS 1, with the real parts: a bag written by rosbag and read by `fdml localize --bag`; fdml_node
 # under a roscore of its own on the loopback, and its launch file under roslaunch.
+if(FDML_HAVE_ROS)
+  fdml_test(test_ros_bridge ros/test_bridge.cpp)
+  target_link_libraries(test_ros_bridge PRIVATE fdml_ros_bridge)
+endif()
 if(FDML_HAVE_ROS AND FDML_WITH_PYTHON)
   add_test(NAME ros_bag COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/ros/test_bag.py)
   set_tests_properties(ros_bag PROPERTIES ENVIRONMENT

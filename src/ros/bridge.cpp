@@ -1,4 +1,5 @@
 #include "ros/bridge.hpp"
+#include "ros/grid_message.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -17,9 +18,7 @@ struct Localization::Impl {
   std::unique_ptr<Session> session;
 };
 
-namespace {
-
-OccupancyGrid to_grid(const GridMessage& m) {
+OccupancyGrid to_occupancy_grid(const GridMessage& m) {
   if (m.width <= 0 || m.height <= 0 || m.data.size() != static_cast<std::size_t>(m.width) * m.height)
     throw std::runtime_error(m.name + ": the OccupancyGrid's data has " + std::to_string(m.data.size()) +
                              " cells, not width x height = " + std::to_string(m.width) + " x " + std::to_string(m.height));
@@ -38,12 +37,14 @@ OccupancyGrid to_grid(const GridMessage& m) {
     for (int col = 0; col < m.width; ++col) {
       const int v = m.data[static_cast<std::size_t>(row) * m.width + col];
       Occupancy c = Occupancy::Unknown;
-      if (v >= 0 && v > 100 * m.occupied_thresh) c = Occupancy::Occupied;
-      if (v >= 0 && v < 100 * m.free_thresh) c = Occupancy::Free;
+      if (v >= 0 && v >= 100 * m.occupied_thresh) c = Occupancy::Occupied;
+      if (v >= 0 && v <= 100 * m.free_thresh) c = Occupancy::Free;
       g.cells[static_cast<std::size_t>(m.height - 1 - row) * m.width + col] = c;
     }
   return g;
 }
+
+namespace {
 
 template <class F>
 auto translated(F&& f) {
@@ -61,7 +62,7 @@ Localization::Localization(const GridMessage& map, const Settings& settings) : i
     OccupancyOptions o;
     o.unknown = parse_unknown_pixels(settings.unknown);
     impl_->settings = settings;
-    impl_->localizer = std::make_unique<Localizer>(occupancy_to_map(to_grid(map), o));
+    impl_->localizer = std::make_unique<Localizer>(occupancy_to_map(to_occupancy_grid(map), o));
     impl_->session = std::make_unique<Session>(*impl_->localizer);
     return 0;
   });

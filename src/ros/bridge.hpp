@@ -25,9 +25,11 @@ struct GridMessage {
   Pose2 origin;
   std::vector<std::int8_t> data;
   std::string name = "map";
-  /// map_server's thresholds: a cell is occupied above occupied_thresh·100, free below
-  /// free_thresh·100, unknown otherwise and at −1 (the YAML reader's meaning).
-  double occupied_thresh = 0.65, free_thresh = 0.196;
+  /// A cell is free at or below free_thresh·100, occupied at or above occupied_thresh·100, and
+  /// unknown otherwise and at −1. The defaults read what map_server publishes from a YAML (0 for
+  /// its free pixels, 100 for its occupied ones, −1 or 1–99 for the rest) as the YAML reader reads
+  /// that YAML; a SLAM map of probabilities may want others (map_server's 0.196 and 0.65).
+  double occupied_thresh = 1.0, free_thresh = 0.0;
 };
 
 struct Settings {

@@ -63,8 +63,13 @@ class FdmlNode {
     pnh_.param<std::string>("unknown", settings_.unknown, "may-be-free");
     pnh_.param("max_outliers", settings_.max_outliers, 0);
     pnh_.param("time_budget_ms", settings_.time_budget_ms, 20000.0);
-    pnh_.param("occupied_thresh", occupied_thresh_, 0.65);
-    pnh_.param("free_thresh", free_thresh_, 0.196);
+    pnh_.param("occupied_thresh", occupied_thresh_, 1.0);  // map_server publishes 100 for occupied pixels
+    pnh_.param("free_thresh", free_thresh_, 0.0);          // and 0 for free ones
+    if (!(free_thresh_ >= 0 && free_thresh_ < occupied_thresh_ && occupied_thresh_ <= 1)) {
+      ROS_FATAL("fdml_node: need 0 <= ~free_thresh < ~occupied_thresh <= 1, found %g and %g", free_thresh_, occupied_thresh_);
+      ros::shutdown();
+      return;
+    }
     if (mode_ != "scan" && mode_ != "turn") {
       ROS_FATAL("fdml_node: ~mode must be scan or turn, found '%s'", mode_.c_str());
       ros::shutdown();
@@ -244,7 +249,7 @@ class FdmlNode {
   std::string mode_, base_frame_, odom_frame_, map_frame_ = "map";
   int beams_ = 6;
   std::vector<int> beam_indices_;
-  double turn_step_ = M_PI / 4, collect_timeout_ = 60, occupied_thresh_ = 0.65, free_thresh_ = 0.196;
+  double turn_step_ = M_PI / 4, collect_timeout_ = 60, occupied_thresh_ = 1.0, free_thresh_ = 0.0;
   bool publish_initialpose_ = true;
   fdml::ros_bridge::Settings settings_;
 
