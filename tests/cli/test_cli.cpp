@@ -180,6 +180,8 @@ TEST(Cli, BadInputGetsOneLineNamingTheFileAndProblem) {
   // Usage errors too: one line, not CLI11's two.
   expect_one_line_error(run_cli("simulate --map lab --pose 1,1,0 --seed 3"), "--pose excludes --seed");
   expect_one_line_error(run_cli("localize --map lab"), "--measurements or --bag is required");
+  // A bag that is not there is named, whether or not this build reads bags (ROS 1 found or not).
+  expect_one_line_error(run_cli("localize --map lab --bag /nonexistent/robot.bag"), "/nonexistent/robot.bag");
   EXPECT_EQ(run_cli("localize --map lab").code, 106);
   expect_one_line_error(run_cli("localize --map lab --measurements " + good + " --frobnicate"), "--frobnicate");
   expect_one_line_error(run_cli("bench --frobnicate"), "--frobnicate");
