@@ -187,6 +187,23 @@ def test_session_composes_odometry_and_mounting_and_returns_the_base():
         session.add((0.0, 0.0, 0.0), -1.0)
 
 
+def test_session_takes_the_beams_of_one_scan():
+    loc = fdml.Localizer(fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly")))
+    mounting, base = (0.1, -0.05, 0.3), (0.8825, 0.3716, -1.5744)
+    sensor = fdml.compose(base, mounting)
+    session = fdml.Session(loc, mounting=mounting)
+    angles = [-math.pi + i * math.pi / 4 for i in range(8)]
+    for a in angles:
+        session.add((5.0, 5.0, 1.0), loc.predict(*fdml.compose(sensor, (0.0, 0.0, a))), tolerance=1e-3, beam_angle=a)
+    # Motions from the first beam's pose: turns by the beams' angles, no move.
+    m = session.measurements
+    assert all(abs(math.remainder(t - (a - angles[0]), 2 * math.pi)) < 1e-12 for t, a in zip(m[:, 2], angles))
+    assert np.abs(m[:, :2]).max() < 1e-9
+    result, hyp = session.localize(resolution=128)
+    held = [b[0] <= base[0] <= b[1] and b[2] <= base[1] <= b[3] for b in hyp["boxes"]]
+    assert any(held), "the base's true pose is in no hypothesis' box"
+
+
 def test_one_box_order_every_format_and_arrays_out():
     ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
     xmin, xmax, ymin, ymax = ws.bbox
