@@ -347,10 +347,14 @@ PYBIND11_MODULE(fdml, m) {
         return a;
       }, "(k, 4) array dx, dy, dtheta, distance: motions from the sensor's pose at the first reading")
       .def("localize",
-           [](const fdml::Session& s, int resolution, double tolerance) {
+           [](const fdml::Session& s, int resolution, double tolerance, int max_outliers, double time_budget_ms,
+              double memory_budget_mib) {
              fdml::LocalizeOptions o;
              o.resolution = resolution;
              o.tolerance = tolerance;
+             o.max_outliers = max_outliers;
+             o.time_budget_ms = time_budget_ms;
+             o.memory_budget_mib = memory_budget_mib;
              fdml::SessionAnswer a;
              {
                py::gil_scoped_release release;
@@ -377,8 +381,11 @@ PYBIND11_MODULE(fdml, m) {
              hyp["covariances"] = cov;
              return py::make_tuple(result, hyp);
            },
-           py::arg("resolution") = 200, py::arg("tolerance") = 0.0,
-           "(Result of the sensor's first pose, {poses: (m, 3) base now, boxes: (m, 6), covariances: (m, 3, 3)})");
+           py::arg("resolution") = 200, py::arg("tolerance") = 0.0, py::arg("max_outliers") = 0,
+           py::arg("time_budget_ms") = fdml::LocalizeOptions{}.time_budget_ms,
+           py::arg("memory_budget_mib") = fdml::LocalizeOptions{}.memory_budget_mib,
+           "(Result of the sensor's first pose, {poses: (m, 3) base now, boxes: (m, 6), covariances: (m, 3, 3)}); "
+           "the options as Localizer.localize takes them");
 
   m.def("localize", [](const fdml::Workspace& w, const py::object& measurements, int resolution, const std::string& mode,
                        double tolerance) {

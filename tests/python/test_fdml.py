@@ -202,6 +202,11 @@ def test_session_takes_the_beams_of_one_scan():
     result, hyp = session.localize(resolution=128)
     held = [b[0] <= base[0] <= b[1] and b[2] <= base[1] <= b[3] for b in hyp["boxes"]]
     assert any(held), "the base's true pose is in no hypothesis' box"
+    # A beam that a person blocked: one outlier allowed keeps the base.
+    session.add((5.0, 5.0, 1.0), 0.05, tolerance=1e-3, beam_angle=0.1)
+    result, hyp = session.localize(resolution=128, max_outliers=1)
+    held = [b[0] <= base[0] <= b[1] and b[2] <= base[1] <= b[3] for b in hyp["boxes"]]
+    assert any(held), "one outlier allowed, the base's true pose is in no hypothesis' box"
 
 
 def test_one_box_order_every_format_and_arrays_out():
