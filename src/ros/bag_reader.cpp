@@ -1,4 +1,5 @@
 #include "ros/bag_reader.hpp"
+#include "ros/ros_pose.hpp"
 
 #include <nav_msgs/Odometry.h>
 #include <rosbag/bag.h>
@@ -17,7 +18,7 @@
 namespace fdml::ros_bridge {
 namespace {
 
-double wrapped(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+double wrapped(double a) { return std::atan2(std::sin(a), std::cos(a)); }  // for interpolation
 
 struct OdomSample {
   double t;
@@ -34,8 +35,6 @@ std::optional<Pose2> odom_at(const std::vector<OdomSample>& s, double t) {
   return Pose2{lo->pose.x + u * (hi->pose.x - lo->pose.x), lo->pose.y + u * (hi->pose.y - lo->pose.y),
                wrapped(lo->pose.theta + u * wrapped(hi->pose.theta - lo->pose.theta))};
 }
-
-bool usable(float r, float range_min) { return !std::isnan(r) && r != -INFINITY && (std::isinf(r) || r >= range_min); }
 
 }  // namespace
 
@@ -61,8 +60,7 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
         }
     } else if (!o.odom_topic.empty() && m.getTopic() == o.odom_topic) {
       if (const auto od = m.instantiate<nav_msgs::Odometry>())
-        odom.push_back({od->header.stamp.toSec(),
-                        {od->pose.pose.position.x, od->pose.pose.position.y, tf2::getYaw(od->pose.pose.orientation)}});
+        odom.push_back({od->header.stamp.toSec(), pose_of(od->pose.pose)});
     }
   }
   std::sort(odom.begin(), odom.end(), [](const OdomSample& a, const OdomSample& b) { return a.t < b.t; });
@@ -78,13 +76,9 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
     if (o.mode == "scan" && !out.readings.empty()) continue;
     std::optional<Pose2> base, mounting;
     try {
-      mounting = [&] {
-        const auto t = tf.lookupTransform(o.base_frame, s->header.frame_id, s->header.stamp).transform;
-        return Pose2{t.translation.x, t.translation.y, tf2::getYaw(t.rotation)};
-      }();
+      mounting = pose_of(tf.lookupTransform(o.base_frame, s->header.frame_id, s->header.stamp).transform);
       if (o.odom_topic.empty()) {
-        const auto t = tf.lookupTransform(o.odom_frame, o.base_frame, s->header.stamp).transform;
-        base = Pose2{t.translation.x, t.translation.y, tf2::getYaw(t.rotation)};
+        base = pose_of(tf.lookupTransform(o.odom_frame, o.base_frame, s->header.stamp).transform);
       } else {
         base = odom_at(odom, s->header.stamp.toSec());
         if (!base) why = "the scan at " + std::to_string(s->header.stamp.toSec()) + " s is outside the odometry's time span";
@@ -100,23 +94,16 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
     const int n = static_cast<int>(s->ranges.size());
     if (o.mode == "scan") {
       if (with_transform++ < o.scan_index) continue;
-      int last = -1;
-      std::vector<int> wanted = o.beam_indices.empty() ? pick_beams(n, o.beams) : o.beam_indices;
-      std::sort(wanted.begin(), wanted.end());
-      for (int i : wanted) {
+      const std::vector<int> wanted = o.beam_indices.empty() ? pick_beams(n, o.beams) : o.beam_indices;
+      for (const int i : wanted)
         if (i < 0 || i >= n) throw std::runtime_error(path + ": beam index " + std::to_string(i) + " is outside the scan's " +
                                                       std::to_string(n) + " beams");
-        int j = std::max(i, last + 1);
-        while (j < n && !usable(s->ranges[j], s->range_min)) ++j;
-        if (j >= n) break;
-        last = j;
+      for (const int j : usable_beams(s->ranges, s->range_min, wanted))
         out.readings.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp.toSec()});
-      }
     } else {
-      if (!out.readings.empty() && std::abs(wrapped(base->theta - out.readings.back().odom.theta)) < o.turn_step) continue;
-      if (s->angle_increment == 0) continue;
-      const int j = static_cast<int>(std::lround(-s->angle_min / s->angle_increment));
-      if (j < 0 || j >= n || !usable(s->ranges[j], s->range_min)) continue;
+      if (!out.readings.empty() && !turned_by(out.readings.back().odom.theta, base->theta, o.turn_step)) continue;
+      const int j = usable_beam_ahead(s->ranges, s->range_min, s->angle_min, s->angle_increment);
+      if (j < 0) continue;
       out.readings.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp.toSec()});
       if (static_cast<int>(out.readings.size()) == o.beams) break;
     }

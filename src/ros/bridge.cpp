@@ -1,12 +1,14 @@
 #include "ros/bridge.hpp"
 #include "ros/grid_message.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
 
 #include "fdml/error.hpp"
 #include "fdml/geometry/map_interval.hpp"
+#include "fdml/geometry/pose.hpp"
 #include "fdml/io/map.hpp"
 #include "fdml/localize/session.hpp"
 
@@ -125,6 +127,34 @@ Answer Localization::localize() const {
     return a;
   });
 }
+
+bool usable_range(float range, float range_min) {
+  return !std::isnan(range) && range != -INFINITY && (std::isinf(range) || range >= range_min);
+}
+
+std::vector<int> usable_beams(const std::vector<float>& ranges, float range_min, std::vector<int> wanted) {
+  std::sort(wanted.begin(), wanted.end());
+  const int n = static_cast<int>(ranges.size());
+  std::vector<int> out;
+  int last = -1;
+  for (const int i : wanted) {
+    if (i < 0 || i >= n) continue;
+    int j = std::max(i, last + 1);
+    while (j < n && !usable_range(ranges[j], range_min)) ++j;
+    if (j >= n) break;
+    out.push_back(last = j);
+  }
+  return out;
+}
+
+int usable_beam_ahead(const std::vector<float>& ranges, float range_min, double angle_min, double angle_increment) {
+  if (angle_increment == 0) return -1;
+  const long j = std::lround(-angle_min / angle_increment);
+  const bool ok = j >= 0 && j < static_cast<long>(ranges.size()) && usable_range(ranges[j], range_min);
+  return ok ? static_cast<int>(j) : -1;
+}
+
+bool turned_by(double from, double to, double step) { return std::abs(wrap_angle(to - from)) >= step; }
 
 std::vector<int> pick_beams(int n, int k) {
   std::vector<int> out;

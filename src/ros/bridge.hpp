@@ -83,4 +83,16 @@ class Localization {
 /// k beam indices spread evenly over a scan of n beams (fewer when n < k); first at index 0.
 std::vector<int> pick_beams(int n, int k);
 
+/// REP 117: a range is a reading when it is +∞ (no return) or at least range_min; −∞ and NaN
+/// are not readings.
+bool usable_range(float range, float range_min);
+/// The beams of a scan to read for the indices `wanted` (any order; those outside the scan are
+/// skipped): each, in increasing order, becomes the first usable beam at or after it and after the
+/// beam taken before it. Fewer when the scan runs out.
+std::vector<int> usable_beams(const std::vector<float>& ranges, float range_min, std::vector<int> wanted);
+/// The index of the beam straight ahead (angle nearest 0) if it is a usable reading, else −1.
+int usable_beam_ahead(const std::vector<float>& ranges, float range_min, double angle_min, double angle_increment);
+/// Whether the heading `to` is at least `step` away from `from`, the short way round.
+bool turned_by(double from, double to, double step);
+
 }  // namespace fdml::ros_bridge

@@ -21,13 +21,13 @@
 #include <optional>
 
 #include "ros/bridge.hpp"
+#include "ros/ros_pose.hpp"
 
 namespace {
 
 using fdml::ros_bridge::Pose2;
 
-Pose2 pose_of(const geometry_msgs::Transform& t) { return {t.translation.x, t.translation.y, tf2::getYaw(t.rotation)}; }
-Pose2 pose_of(const geometry_msgs::Pose& p) { return {p.position.x, p.position.y, tf2::getYaw(p.orientation)}; }
+using fdml::ros_bridge::pose_of;
 
 geometry_msgs::Pose to_msg(const Pose2& p) {
   geometry_msgs::Pose m;
@@ -37,8 +37,6 @@ geometry_msgs::Pose to_msg(const Pose2& p) {
   m.orientation.w = std::cos(p.theta / 2);
   return m;
 }
-
-double wrapped(double a) { return std::atan2(std::sin(a), std::cos(a)); }
 
 struct Reading {
   Pose2 odom, mounting;
@@ -52,7 +50,6 @@ class FdmlNode {
     pnh_.param<std::string>("mode", mode_, "scan");
     pnh_.param("beams", beams_, 6);
     pnh_.param("beam_indices", beam_indices_, std::vector<int>{});  // scan mode: these beams instead of `beams` spread evenly
-    std::sort(beam_indices_.begin(), beam_indices_.end());
     pnh_.param("turn_step", turn_step_, M_PI / 4);
     pnh_.param("collect_timeout", collect_timeout_, 60.0);
     pnh_.param<std::string>("base_frame", base_frame_, "base_link");
@@ -127,12 +124,8 @@ class FdmlNode {
 
   // In turn mode a reading is kept when the base has turned by turn_step since the last one kept.
   bool keep_turn_reading(const Pose2& odom) {
-    if (!readings_.empty() && std::abs(wrapped(odom.theta - readings_.back().odom.theta)) < turn_step_) return false;
-    return true;
+    return readings_.empty() || fdml::ros_bridge::turned_by(readings_.back().odom.theta, odom.theta, turn_step_);
   }
-
-  // REP 117: +inf is no return, -inf and NaN are not readings.
-  static bool usable(float r, float range_min) { return !std::isnan(r) && r != -INFINITY && (std::isinf(r) || r >= range_min); }
 
   void on_scan(const sensor_msgs::LaserScan::ConstPtr& s) {
     std::unique_lock<std::mutex> lock(collect_mutex_);
@@ -142,21 +135,15 @@ class FdmlNode {
     const int n = static_cast<int>(s->ranges.size());
     if (mode_ == "scan") {
       const Pose2 odom = lookup(odom_frame_, base_frame_, s->header.stamp).value_or(Pose2{});
-      int last = -1;
-      for (int i : beam_indices_.empty() ? fdml::ros_bridge::pick_beams(n, beams_) : beam_indices_) {
-        if (i < 0 || i >= n) continue;
-        int j = std::max(i, last + 1);  // the next usable beam, if this one is not
-        while (j < n && !usable(s->ranges[j], s->range_min)) ++j;
-        if (j >= n) break;
-        last = j;
+      const auto wanted = beam_indices_.empty() ? fdml::ros_bridge::pick_beams(n, beams_) : beam_indices_;
+      for (const int j : fdml::ros_bridge::usable_beams(s->ranges, s->range_min, wanted))
         readings_.push_back({odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp});
-      }
       collecting_ = false;
     } else {
       const auto odom = lookup(odom_frame_, base_frame_, s->header.stamp);
-      if (!odom || !keep_turn_reading(*odom) || s->angle_increment == 0) return;
-      const int j = static_cast<int>(std::lround(-s->angle_min / s->angle_increment));  // the beam straight ahead
-      if (j < 0 || j >= n || !usable(s->ranges[j], s->range_min)) return;
+      if (!odom || !keep_turn_reading(*odom)) return;
+      const int j = fdml::ros_bridge::usable_beam_ahead(s->ranges, s->range_min, s->angle_min, s->angle_increment);
+      if (j < 0) return;
       readings_.push_back({*odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp});
       if (static_cast<int>(readings_.size()) >= beams_) collecting_ = false;
     }
@@ -165,7 +152,7 @@ class FdmlNode {
 
   void on_range(const sensor_msgs::Range::ConstPtr& r) {
     std::unique_lock<std::mutex> lock(collect_mutex_);
-    if (!collecting_ || mode_ != "turn" || !usable(r->range, r->min_range)) return;
+    if (!collecting_ || mode_ != "turn" || !fdml::ros_bridge::usable_range(r->range, r->min_range)) return;
     const auto mounting = lookup(base_frame_, r->header.frame_id, r->header.stamp);
     const auto odom = lookup(odom_frame_, base_frame_, r->header.stamp);
     if (!mounting || !odom || !keep_turn_reading(*odom)) return;

@@ -3,6 +3,7 @@
 // are flipped (ROS's row 0 is at the origin), and malformed messages are refused.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <stdexcept>
 
 #include "ros/grid_message.hpp"
@@ -56,6 +57,29 @@ TEST(RosBridge, MalformedMessagesAreRefused) {
   EXPECT_THROW(to_occupancy_grid(m), std::runtime_error);
   m = message({100, 100, 100, 100}, 2);
   EXPECT_THROW(Localization(m, Settings{}), std::runtime_error);  // no free cell
+}
+
+// REP 117's beams, as the node and the bag reader choose them.
+TEST(RosBridge, BeamsAreTheNextUsableOnesInOrder) {
+  const float inf = INFINITY, nan = NAN;
+  const std::vector<float> r{1.0f, nan, -inf, 0.01f, 2.0f, inf, 3.0f, nan};  // range_min 0.05
+  EXPECT_TRUE(usable_range(inf, 0.05f));
+  EXPECT_FALSE(usable_range(-inf, 0.05f));
+  EXPECT_FALSE(usable_range(nan, 0.05f));
+  EXPECT_FALSE(usable_range(0.01f, 0.05f));
+  // In order: −1 is outside the scan; 1 is not usable and beam 4 stands for it; each 4 then takes
+  // the next beam after the one before (5, 6); 7 is not usable and nothing after it is; 9 is outside.
+  EXPECT_EQ(usable_beams(r, 0.05f, {4, 1, 9, -1, 4, 7}), (std::vector<int>{4, 5, 6}));
+  EXPECT_EQ(usable_beams(r, 0.05f, {0, 6}), (std::vector<int>{0, 6}));
+  // The beam ahead of a scan from −π in 8 steps of π/4 is beam 4, usable here; from −3π/4, beam 3.
+  EXPECT_EQ(usable_beam_ahead(r, 0.05f, -M_PI, M_PI / 4), 4);
+  EXPECT_EQ(usable_beam_ahead(r, 0.05f, -3 * M_PI / 4, M_PI / 4), -1);
+  EXPECT_EQ(usable_beam_ahead(r, 0.05f, -M_PI, 0), -1);
+  EXPECT_EQ(usable_beam_ahead(r, 0.05f, 0.1, M_PI / 4), 0);   // the beam nearest 0
+  EXPECT_EQ(usable_beam_ahead(r, 0.05f, 0.5, 0.1), -1);       // every beam to the left
+  EXPECT_TRUE(turned_by(3.0, -3.0, 0.28));   // 0.283 rad the short way, across ±π
+  EXPECT_FALSE(turned_by(3.0, -3.0, 0.29));
+  EXPECT_TRUE(turned_by(0.0, -0.8, 0.785));
 }
 
 }  // namespace
