@@ -174,9 +174,27 @@ def call(rospy, name):
     return rospy.ServiceProxy(name, Trigger)()
 
 
+def give_map(rospy, status):
+    """Publishes the lab grid as map_server does and waits until the node has read it."""
+    from nav_msgs.msg import OccupancyGrid
+    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    map_pub.publish(occupancy_grid(os.path.join(DATA, "lab_occupancy.yaml")))
+    wait_for(lambda: "m" in status and status["m"].data.startswith("map "), 60, "the map to be read")
+
+
+def localize_in(rospy, world, node, hyps):
+    """Calls the node's service while `world` publishes; its reply and the ~hypotheses it sent."""
+    try:
+        r = call(rospy, "/%s/global_localization" % node)
+    finally:
+        world.stop()
+    assert r.success, r.message
+    wait_for(lambda: "m" in hyps, 10, "~hypotheses")
+    return r, hyps["m"]
+
+
 def test_one_scan_gives_hypotheses_that_hold_the_truth_and_an_initialpose(ros):
     from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
-    from nav_msgs.msg import OccupancyGrid
     from std_msgs.msg import String
     rospy = ros
     truth = (0.8825, 0.3716, -1.5744)
@@ -188,18 +206,10 @@ def test_one_scan_gives_hypotheses_that_hold_the_truth_and_an_initialpose(ros):
         # Before any map, the service says so.
         r = call(rospy, "/fdml_scan/global_localization")
         assert not r.success and "map" in r.message
-        map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
-        map_pub.publish(occupancy_grid(os.path.join(DATA, "lab_occupancy.yaml")))
-        wait_for(lambda: "m" in status and status["m"].data.startswith("map "), 60, "the map to be read")
-        world = World(rospy, truth)
-        try:
-            r = call(rospy, "/fdml_scan/global_localization")
-        finally:
-            world.stop()
-        assert r.success, r.message
-        wait_for(lambda: "m" in hyps, 10, "~hypotheses")
-        poses = hyps["m"].poses
-        assert hyps["m"].header.frame_id == "map" and len(poses) >= 1
+        give_map(rospy, status)
+        r, answer = localize_in(rospy, World(rospy, truth), "fdml_scan", hyps)
+        poses = answer.poses
+        assert answer.header.frame_id == "map" and len(poses) >= 1
         assert any(near(p, truth) for p in poses), (r.message, compact(poses))
         # Twelve beams of one noise-free scan tell this pose apart: AMCL gets its initial pose.
         assert r.message.startswith("unique"), r.message
@@ -213,7 +223,6 @@ def test_one_scan_gives_hypotheses_that_hold_the_truth_and_an_initialpose(ros):
 
 def test_turning_in_place_collects_one_beam_per_turn_step(ros):
     from geometry_msgs.msg import PoseArray
-    from nav_msgs.msg import OccupancyGrid
     from std_msgs.msg import String
     rospy = ros
     base0 = (0.5, 1.0, 0.4)
@@ -222,20 +231,12 @@ def test_turning_in_place_collects_one_beam_per_turn_step(ros):
     try:
         status, _s = latest(rospy, "/fdml_turn/status", String)
         hyps, _h = latest(rospy, "/fdml_turn/hypotheses", PoseArray)
-        map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
-        map_pub.publish(occupancy_grid(os.path.join(DATA, "lab_occupancy.yaml")))
-        wait_for(lambda: "m" in status and status["m"].data.startswith("map "), 60, "the map to be read")
+        give_map(rospy, status)
         world = World(rospy, base0, turn_rate=0.8)
-        try:
-            r = call(rospy, "/fdml_turn/global_localization")
-        finally:
-            world.stop()
-        assert r.success, r.message
-        wait_for(lambda: "m" in hyps, 10, "~hypotheses")
-        stamp = hyps["m"].header.stamp.to_sec()
-        truth = world.base_at(stamp)  # the base at the last reading
-        assert any(near(p, truth, 0.2, 0.12) for p in hyps["m"].poses), (r.message, truth, compact(hyps["m"].poses))
-        assert not any(near(p, base0, 0.2, 0.12) for p in hyps["m"].poses)
+        r, answer = localize_in(rospy, world, "fdml_turn", hyps)
+        truth = world.base_at(answer.header.stamp.to_sec())  # the base at the last reading
+        assert any(near(p, truth, 0.2, 0.12) for p in answer.poses), (r.message, truth, compact(answer.poses))
+        assert not any(near(p, base0, 0.2, 0.12) for p in answer.poses)
     finally:
         stop(node)
 
