@@ -238,21 +238,35 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
   }
 }
 
+struct Tally {
+  int in_cloud = 0, total = 0, skipped = 0;
+};
+
+// `anywhere` trials with the robot anywhere in its world, then `in_front` in front of wall faces.
+void run_both(const MapCase& m, int anywhere, int in_front, int n, Rng& rng, Tally& t) {
+  run(m, anywhere, n, rng, t.in_cloud, t.total, t.skipped);
+  run(m, in_front, n, rng, t.in_cloud, t.total, t.skipped, true);
+}
+
+void expect_truth_always(const Tally& t, int at_least) {
+  std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", t.in_cloud, t.total, t.skipped);
+  EXPECT_EQ(t.in_cloud, t.total);
+  EXPECT_GE(t.total, at_least);
+}
+
+MapCase ros_map(const char* name, UnknownPixels u = UnknownPixels::MayBeFree) {
+  return MapCase(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")), u);
+}
+
 TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
   Rng rng(30);
-  int in_cloud = 0, total = 0, skipped = 0;
-  const MapCase room(mid_pixel_room());
-  run(room, test::scaled(30, 4), test::resolution(64, 24), rng, in_cloud, total, skipped);
-  run(room, test::scaled(30, 4), test::resolution(64, 24), rng, in_cloud, total, skipped, true);
+  Tally t;
+  run_both(MapCase(mid_pixel_room()), test::scaled(30, 4), test::scaled(30, 4), test::resolution(64, 24), rng, t);
   for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
-    const MapCase m(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")));
-    run(m, test::scaled(5, 1), test::resolution(128, 32), rng, in_cloud, total, skipped);
-    run(m, test::scaled(3, 1), test::resolution(128, 32), rng, in_cloud, total, skipped, true);
+    run_both(ros_map(name), test::scaled(5, 1), test::scaled(3, 1), test::resolution(128, 32), rng, t);
     if (HasFatalFailure()) return;
   }
-  std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", in_cloud, total, skipped);
-  EXPECT_EQ(in_cloud, total);
-  EXPECT_GE(total, test::scaled(70, 8));
+  expect_truth_always(t, test::scaled(70, 8));
 }
 
 // C6′ (unknown pixels read as obstacles): faces may lie in the unknown pixels bordering free space
@@ -260,22 +274,18 @@ TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
 // walls are unknown pixels with occupied dots in them.
 TEST(OccupancyWorlds, UnknownAsObstacleKeepsTheTruthWhenFacesLieInUnknownPixels) {
   Rng rng(31);
-  int in_cloud = 0, total = 0, skipped = 0;
+  Tally t;
   OccupancyGrid dotted = mid_pixel_room();
   for (std::size_t p = 0; p < dotted.cells.size(); ++p)
     if (dotted.cells[p] == Occupancy::Occupied && p % 3 != 0) dotted.cells[p] = Occupancy::Unknown;
-  const MapCase room(dotted, UnknownPixels::Obstacle);
-  run(room, test::scaled(20, 4), test::resolution(64, 24), rng, in_cloud, total, skipped);
-  run(room, test::scaled(20, 4), test::resolution(64, 24), rng, in_cloud, total, skipped, true);
+  run_both(MapCase(dotted, UnknownPixels::Obstacle), test::scaled(20, 4), test::scaled(20, 4), test::resolution(64, 24),
+           rng, t);
   for (const char* name : {"tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
-    const MapCase m(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")), UnknownPixels::Obstacle);
-    run(m, test::scaled(4, 1), test::resolution(128, 32), rng, in_cloud, total, skipped);
-    run(m, test::scaled(2, 1), test::resolution(128, 32), rng, in_cloud, total, skipped, true);
+    run_both(ros_map(name, UnknownPixels::Obstacle), test::scaled(4, 1), test::scaled(2, 1), test::resolution(128, 32),
+             rng, t);
     if (HasFatalFailure()) return;
   }
-  std::printf("%d of %d trials with the truth in the cloud (%d skipped)\n", in_cloud, total, skipped);
-  EXPECT_EQ(in_cloud, total);
-  EXPECT_GE(total, test::scaled(40, 6));
+  expect_truth_always(t, test::scaled(40, 6));
 }
 
 // What C6′ adds must be able to fail: read as map_server's meaning, a room closed only by unknown
