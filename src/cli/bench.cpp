@@ -401,6 +401,9 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     OccupancyOptions closed_options;
     closed_options.unknown = UnknownPixels::Obstacle;
     const Localizer closed(occupancy_to_map(grid, closed_options));
+    OccupancyOptions solid_options;
+    solid_options.thin_walls = ThinWalls::Solid;
+    const Localizer solid(occupancy_to_map(grid, solid_options));
     L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, turn, 0, 0, 0)
                     .measurements},
                o);  // the per-resolution masks and tables, built once per map
@@ -413,13 +416,14 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     }();
     std::vector<std::unique_ptr<Localizer>> worlds;
     for (int q = 0; q < 4; ++q) worlds.push_back(std::make_unique<Localizer>(occupancy_world(grid, q, seed)));
-    QueryStats cert, cert_closed, heur, exact;
+    QueryStats cert, cert_closed, cert_solid, heur, exact;
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];
       const MeasurementSet set =
           simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, turn, noise, noise, s);
       timed_query(L, set, o, cert);
       timed_query(closed, set, o, cert_closed);
+      timed_query(solid, set, o, cert_solid);
       if (heuristic) {
         LocalizeOptions h = o;
         h.mode = Mode::Heuristic;
@@ -431,6 +435,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert);
     row(stem + " (grid, U=obst)", closed.map().outer().edges().size(), closed.map().inner().edges().size(), 0, "certified",
         n, cert_closed);
+    row(stem + " (grid, solid)", solid.map().outer().edges().size(), solid.map().inner().edges().size(), 0, "certified",
+        n, cert_solid);
     if (heuristic) row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
     row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact);
     std::printf("%-22s load %.0f ms (%zu + %zu edges); grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),

@@ -24,8 +24,11 @@ std::string data_dir();
 std::string resolve_map(const std::string& map);
 Workspace load_workspace(const std::string& map);
 /// Any map (polygon or occupancy grid) as an interval; `tolerance` offsets walls by ±δ.
-MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed,
-                         const std::string& unknown = "may-be-free");
+/// What an occupancy grid's unknown pixels and thin walls hold (--unknown, --thin-walls).
+struct GridReading {
+  std::string unknown = "may-be-free", thin_walls = "may-have-gaps";
+};
+MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed, const GridReading& grid = {});
 
 /// Uniform random pose in W (rejection sampling in the bounding box), deterministic per seed;
 /// with `map`, only where it lets the robot stand (MapInterval::may_stand_at).

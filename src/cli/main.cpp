@@ -70,11 +70,12 @@ Workspace load_workspace(const std::string& map) {
   return w;
 }
 
-MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed, const std::string& unknown) {
+MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed, const GridReading& grid) {
   const std::string path = resolve_map(map);
   MapOptions mo;
   mo.tolerance = tolerance;
-  mo.unknown = parse_unknown_pixels(unknown);
+  mo.unknown = parse_unknown_pixels(grid.unknown);
+  mo.thin_walls = parse_thin_walls(grid.thin_walls);
   if (!seed.empty()) {
     std::stringstream in(seed);
     Point2 p;
@@ -325,11 +326,19 @@ int main(int argc, char** argv) {
   loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
   loc->add_option("--map-tolerance", map_tol, "walls may be off by up to this (m): certified for every such map");
   loc->add_option("--map-seed", map_seed, "occupancy grids: x,y of a free point (default: largest free region)");
-  std::string map_unknown = "may-be-free", sug_unknown = "may-be-free", conv_unknown = "may-be-free";
-  const char* unknown_help =
-      "occupancy grids: may-be-free (map_server's meaning) | obstacle (AMCL's: rays stop at unknown pixels; holds "
-      "when the map has no unexplored space a ray could reach)";
-  loc->add_option("--unknown", map_unknown, unknown_help)->capture_default_str();
+  GridReading map_grid, sug_grid, conv_grid, ren_grid;
+  auto add_grid_options = [](CLI::App* cmd, GridReading& g) {
+    cmd->add_option("--unknown", g.unknown,
+                    "occupancy grids: may-be-free (map_server's meaning) | obstacle (AMCL's: rays stop at unknown "
+                    "pixels; holds when the map has no unexplored space a ray could reach)")
+        ->capture_default_str();
+    cmd->add_option("--thin-walls", g.thin_walls,
+                    "occupancy grids: may-have-gaps (map_server's meaning: rays may cross a wall one pixel thick) | "
+                    "solid (a straight run of occupied pixels is one continuous obstacle: holds for walls a scan "
+                    "saw whole)")
+        ->capture_default_str();
+  };
+  add_grid_options(loc, map_grid);
   loc->add_flag("--no-timings", no_timings, "leave timing_ms empty, so that equal inputs give equal bytes");
   auto* meas_opt = loc->add_option("--measurements", meas_file, "measurement JSON");
   std::string bag_file;
@@ -413,6 +422,7 @@ int main(int argc, char** argv) {
   ren->add_option("--measurements", ren_meas, "measurement JSON")->required();
   ren->add_option("--resolution", ren_n, "grid cells per axis");
   ren->add_option("--mode", ren_mode, "certified | heuristic");
+  add_grid_options(ren, ren_grid);
   ren->add_option("--view", view, "2d (SVG/PNG) or 3d (PLY/OBJ)");
   ren->add_option("--preimage-resolution", ren_pre, "resolution of the single-reading clouds");
   ren->add_option("--out", ren_out, "PIC.svg, PIC.png, cloud.ply or cloud.obj")->required();
@@ -433,7 +443,7 @@ int main(int argc, char** argv) {
   sug->add_option("--max-hypotheses", sug_hyp, "voxel centres shared by the components as hypotheses of the truth");
   sug->add_option("--map-tolerance", sug_tol, "walls may be off by up to this (m)");
   sug->add_option("--map-seed", sug_seed, "occupancy grids: x,y of a free point");
-  sug->add_option("--unknown", sug_unknown, unknown_help)->capture_default_str();
+  add_grid_options(sug, sug_grid);
 
   // convert
   auto* conv = app.add_subcommand("convert", "convert a map (.poly, .wkt, .yaml) to .poly or .wkt");
@@ -443,7 +453,7 @@ int main(int argc, char** argv) {
   conv->add_option("--out", conv_out, "output FILE.poly or FILE.wkt; a map interval writes FILE.inner.EXT and FILE.outer.EXT")->required();
   conv->add_option("--map-tolerance", conv_tol, "offset the walls by this much (m) both ways");
   conv->add_option("--map-seed", conv_seed, "occupancy grids: x,y of a free point");
-  conv->add_option("--unknown", conv_unknown, unknown_help)->capture_default_str();
+  add_grid_options(conv, conv_grid);
 
   // bench
   auto* bench = app.add_subcommand("bench", "Table I reproduction, --speed, --active (fdml bench --help)");
@@ -462,7 +472,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*loc) {
-      MapInterval w = load_map_cli(map, map_tol, map_seed, map_unknown);
+      MapInterval w = load_map_cli(map, map_tol, map_seed, map_grid);
       const BBox2 box = w.outer().bbox();
       Localizer L(std::move(w));
       std::optional<Session> session;
@@ -540,7 +550,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*ren) {
-      MapInterval w = load_map_cli(ren_map, 0, "");
+      MapInterval w = load_map_cli(ren_map, 0, "", ren_grid);
       const MeasurementSet set = read_measurements(ren_meas);
       LocalizeOptions o = options_for(set);
       o.resolution = ren_n;
@@ -564,7 +574,7 @@ int main(int argc, char** argv) {
     }
     if (*sug) {
       const MeasurementSet set = read_measurements(sug_meas);
-      Localizer L(load_map_cli(sug_map, sug_tol, sug_seed, sug_unknown));
+      Localizer L(load_map_cli(sug_map, sug_tol, sug_seed, sug_grid));
       LocalizeOptions o = options_for(set);
       o.resolution = sug_n;
       o.subdivision = sug_sub;
@@ -603,7 +613,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*conv) {
-      const MapInterval m = load_map_cli(conv_in, conv_tol, conv_seed, conv_unknown);
+      const MapInterval m = load_map_cli(conv_in, conv_tol, conv_seed, conv_grid);
       const std::filesystem::path out(conv_out);
       const std::string ext = out.extension().string();
       if (ext != ".poly" && ext != ".wkt") throw IoError(conv_out + ": unknown map format '" + ext + "' (expected .poly or .wkt)");

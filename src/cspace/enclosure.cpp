@@ -147,6 +147,14 @@ void append_two_sided(const std::vector<Edge>& walls, std::vector<EdgeData>& out
     }
 }
 
+void append_strips(const std::vector<WallStrip>& strips, std::vector<EdgeData>& out) {
+  for (const WallStrip& s : strips) {
+    const auto self = static_cast<std::uint32_t>(out.size());
+    out.push_back(edge_from(s.face.a, s.face.b, self, self));
+    out.back().gate = s.depth;
+  }
+}
+
 Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol) {
   Fan f;
   if (t.has_offset) {
@@ -175,7 +183,7 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
   // left side holds the ray's origin (at a vertex, on at least one of its two edges).
   const Interval side = e.nx * f.px + e.ny * f.py - e.c;
   if (side.sup() < 0) return false;
-  out.may_meet_positions = side.inf() <= 0 && std::min(e.ax, e.bx) <= f.px.sup() && std::max(e.ax, e.bx) >= f.px.inf() &&
+  out.may_meet_positions = e.gate == 0 && side.inf() <= 0 && std::min(e.ax, e.bx) <= f.px.sup() && std::max(e.ax, e.bx) >= f.px.inf() &&
                            std::min(e.ay, e.by) <= f.py.sup() && std::max(e.ay, e.by) >= f.py.inf();
 
   double s0 = 0, s1 = 1;
@@ -217,12 +225,19 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
   // Every ray of the fan certainly hits e: a on the right and b on the left of both cone edges
   // from every p ∈ P, and P on the free side (so the hit is ahead).
   out.certain_hit = false;
-  if (f.narrow && side.inf() >= 0) {
-    const Interval axp = Interval(e.ax) - f.px, ayp = Interval(e.ay) - f.py;
-    const Interval bxp = Interval(e.bx) - f.px, byp = Interval(e.by) - f.py;
+  auto crossed = [&f](const Interval& ax, const Interval& ay, const Interval& bx, const Interval& by) {
+    const Interval axp = ax - f.px, ayp = ay - f.py, bxp = bx - f.px, byp = by - f.py;
     auto cross = [](Point2 u, const Interval& vx, const Interval& vy) { return vy * u.x - vx * u.y; };
-    out.certain_hit = cross(f.cw, axp, ayp).sup() < 0 && cross(f.ccw, axp, ayp).sup() < 0 &&
-                      cross(f.cw, bxp, byp).inf() > 0 && cross(f.ccw, bxp, byp).inf() > 0;
+    return cross(f.cw, axp, ayp).sup() < 0 && cross(f.ccw, axp, ayp).sup() < 0 && cross(f.cw, bxp, byp).inf() > 0 &&
+           cross(f.ccw, bxp, byp).inf() > 0;
+  };
+  if (f.narrow && side.inf() >= 0) out.certain_hit = crossed(Interval(e.ax), Interval(e.ay), Interval(e.bx), Interval(e.by));
+  if (out.certain_hit && e.gate > 0) {
+    // A strip's face counts only for rays from beyond its gate (n̂·p − c > depth, n̂ enclosed,
+    // so |n̂|² ≤ 1 + 1e-9) that cross the gate too: those span the strip from side to side.
+    const Interval gx = e.nx * e.gate, gy = e.ny * e.gate;
+    out.certain_hit = side.inf() > e.gate * (1 + 1e-9) &&
+                      crossed(Interval(e.ax) + gx, Interval(e.ay) + gy, Interval(e.bx) + gx, Interval(e.by) + gy);
   }
   return true;
 }
@@ -345,6 +360,7 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
   for (std::size_t k = 0; k < bounds.size(); ++k) {
     if (static_cast<int>(k) == only) continue;
     const EdgeData& e = edges[index[k]];
+    if (e.gate > 0) continue;  // a strip's bound holds whatever the wall: no part of the boundary to clip
     const Interval la = left_of(wall, e.ax, e.ay), lb = left_of(wall, e.bx, e.by);
     if (la.inf() >= 0 && lb.inf() >= 0) continue;  // wholly on the free side: the clip changes nothing
     if ((la.sup() < 0 && lb.sup() < 0) || !bound_edge(e, fan, bounds[k], &wall)) bounds[k] = EdgeBound{kInf, 0, false, false};
@@ -385,7 +401,7 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
     // A chain no lower than every edge's upper bound tightens nothing. The nearest edge's chain
     // first: it usually bounds the others' chains away.
     auto below = [&] { return std::min({sc.cert_hi2, chain2, use.limit2, sc.max_hi2}); };
-    auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && bounds[k].lo2 < below(); };
+    auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && edges[out[k]].gate == 0 && bounds[k].lo2 < below(); };
     std::size_t nearest = bounds.size();
     for (std::size_t k = 0; k < bounds.size(); ++k)
       if (worth(k) && (nearest == bounds.size() || bounds[k].lo2 < bounds[nearest].lo2)) nearest = k;

@@ -5,6 +5,7 @@
 #include <utility>
 #include <vector>
 
+#include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/workspace.hpp"
 #include "interval/interval.hpp"
 #include "fdml/interval/trig_table.hpp"
@@ -16,6 +17,10 @@ struct EdgeData {
   double ax, ay, bx, by;
   Interval nx, ny, c;
   std::uint32_t prev, next;  ///< the edges before and after it on its ring
+  /// 0 for an edge of the boundary. Otherwise the far face of a wall strip (WallStrip): no part of
+  /// the boundary, only a certain hit that bounds h from above for the rays that also cross its
+  /// gate, the face moved this far along n̂. Proof: proofs/04-completeness.md (C7).
+  double gate = 0;
 };
 
 /// Precomputes EdgeData; must run under a RoundingGuard.
@@ -25,6 +30,10 @@ std::vector<EdgeData> make_edge_data(const Workspace& w);
 /// either side stops at it; each is its own chain (prev = next = itself: E9 finds no chain in it).
 /// Must run under a RoundingGuard. Proof: proofs/04-completeness.md (C6).
 void append_two_sided(const std::vector<Edge>& walls, std::vector<EdgeData>& out);
+
+/// Appends each strip's far face with its gate (EdgeData::gate). Must run under a RoundingGuard.
+/// Only W⁺'s list may hold them: their lower bounds are no bounds of h. Proof: proofs/04 (C7).
+void append_strips(const std::vector<WallStrip>& strips, std::vector<EdgeData>& out);
 
 /// Sensor positions P (an axis box) and the cone of headings, as Cone(cw, ccw) when narrow.
 struct Fan {

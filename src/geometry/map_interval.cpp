@@ -17,13 +17,14 @@ using detail::PixelMask;
 MapInterval::MapInterval(Workspace w) : nominal_(std::make_shared<const Workspace>(std::move(w))) {}
 
 MapInterval::MapInterval(Workspace nominal, Workspace inner, Workspace outer, std::shared_ptr<const PixelRaster> positions,
-                         std::string positions_note, std::vector<Edge> walls)
+                         std::string positions_note, std::vector<Edge> walls, std::vector<WallStrip> strips)
     : nominal_(std::make_shared<const Workspace>(std::move(nominal))),
       inner_(std::make_shared<const Workspace>(std::move(inner))),
       outer_(std::make_shared<const Workspace>(std::move(outer))),
       positions_(std::move(positions)),
       positions_note_(std::move(positions_note)),
-      walls_(std::move(walls)) {}
+      walls_(std::move(walls)),
+      strips_(std::move(strips)) {}
 
 MapInterval MapInterval::renamed(const std::string& name) const {
   Workspace nominal = *nominal_;
@@ -32,7 +33,7 @@ MapInterval MapInterval::renamed(const std::string& name) const {
   Workspace inner = *inner_, outer = *outer_;
   inner.set_name(name);
   outer.set_name(name);
-  return MapInterval(std::move(nominal), std::move(inner), std::move(outer), positions_, positions_note_, walls_);
+  return MapInterval(std::move(nominal), std::move(inner), std::move(outer), positions_, positions_note_, walls_, strips_);
 }
 
 bool MapInterval::may_stand_at(Point2 p) const {
@@ -202,6 +203,45 @@ std::pair<double, double> grid_coordinates(const OccupancyGrid& g, Point2 p) {
   return {(c * u + sn * v) / g.resolution, (-sn * u + c * v) / g.resolution};
 }
 
+// C7: in each straight run of occupied pixels, its inner pixels (all but the two ends) whose
+// neighbours on both sides across the run are not occupied (`clear`), merged into stretches; a
+// strip per stretch and side, its face the side of the run away from the rays.
+std::vector<WallStrip> wall_strips(const PixelMask& occupied, const PixelMask& clear, const Lattice& to_world, double depth) {
+  std::vector<WallStrip> out;
+  for (const bool rows : {true, false}) {
+    const int nu = rows ? occupied.width : occupied.height, nv = rows ? occupied.height : occupied.width;
+    auto at = [rows](const PixelMask& m, int u, int v) { return rows ? m.at(u, v) : m.at(v, u); };
+    auto thin = [&](int u, int v) { return at(clear, u, v - 1) && at(clear, u, v + 1); };
+    for (int v = 0; v < nv; ++v)
+      for (int u = 0; u < nu;) {
+        if (!at(occupied, u, v)) {
+          ++u;
+          continue;
+        }
+        int end = u;
+        while (end < nu && at(occupied, end, v)) ++end;
+        for (int k = u + 1; k + 1 < end;) {
+          if (!thin(k, v)) {
+            ++k;
+            continue;
+          }
+          int e = k;
+          while (e + 1 < end && thin(e, v)) ++e;
+          // Pixels [k, e) of line v; corners (u, v) of the lattice, transposed for columns.
+          auto corner = [&](int cu, int cv) { return to_world(rows ? IPoint{cu, cv} : IPoint{cv, cu}); };
+          // From lower v the far face is at v + 1, from higher v at v; each with its rays' side on
+          // its left (a column's transposition mirrors, so its ends swap).
+          const bool flip = !rows;
+          out.push_back({{corner(flip ? k : e, v + 1), corner(flip ? e : k, v + 1), 0, 0}, depth});
+          out.push_back({{corner(flip ? e : k, v), corner(flip ? k : e, v), 0, 0}, depth});
+          k = e;
+        }
+        u = end;
+      }
+  }
+  return out;
+}
+
 PixelMask complement(const PixelMask& m) {
   PixelMask out(m.width, m.height);
   for (std::size_t p = 0; p < m.on.size(); ++p) out.on[p] = !m.on[p];
@@ -217,6 +257,14 @@ UnknownPixels parse_unknown_pixels(const std::string& name) {
 }
 
 const char* to_string(UnknownPixels u) { return u == UnknownPixels::Obstacle ? "obstacle" : "may-be-free"; }
+
+ThinWalls parse_thin_walls(const std::string& name) {
+  if (name == "may-have-gaps") return ThinWalls::MayHaveGaps;
+  if (name == "solid") return ThinWalls::Solid;
+  throw InvalidWorkspace("thin walls: expected may-have-gaps or solid, found '" + name + "'");
+}
+
+const char* to_string(ThinWalls t) { return t == ThinWalls::Solid ? "solid" : "may-have-gaps"; }
 
 MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions& o) {
   // C6′ is C6 on the grid whose unknown pixels are occupied.
@@ -241,13 +289,15 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   // wall face, its outer ring keeps every traced set off the mask's edge.
   constexpr int F = 2;
   const int nx = g.width + 2 * F, ny = g.height + 2 * F;
-  PixelMask free(nx, ny), open(nx, ny);
+  PixelMask free(nx, ny), open(nx, ny), occupied(nx, ny);
   for (int row = 0; row < g.height; ++row)
     for (int col = 0; col < g.width; ++col) {
       const Occupancy c = g.at(col, row);
       free.set(col + F, g.height - 1 - row + F, c == Occupancy::Free);
       open.set(col + F, g.height - 1 - row + F, c != Occupancy::Occupied);
+      occupied.set(col + F, g.height - 1 - row + F, c == Occupancy::Occupied);
     }
+  const PixelMask image_open = open;
   PixelMask blocked = complement(open);  // occupied pixels and the frame
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i)
@@ -344,18 +394,22 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
       i = k;
     }
 
+  std::vector<WallStrip> strips;
+  if (o.thin_walls == ThinWalls::Solid) strips = wall_strips(occupied, image_open, to_world, g.resolution);
+
   Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, to_world, g.name + " (certainly free pixels)");
   Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, to_world, g.name + " (possibly free space)");
   Workspace wn = trace(half, Bias::Shrink, o.simplify_pixels, grid_lattice(g, 2, F), g.name + " (nominal walls)");
   wi.set_name(g.name);
   wo.set_name(g.name);
   wn.set_name(g.name);
-  return MapInterval(std::move(wn), std::move(wi), std::move(wo), std::move(raster),
-                     unknown_blocks ? "the free pixels, and the occupied or unknown pixels bordering them, connected to " +
+  std::string note = unknown_blocks ? "the free pixels, and the occupied or unknown pixels bordering them, connected to " +
                                           where + " (unknown pixels read as obstacles, AMCL's convention)"
                                     : "the free pixels, and the occupied pixels bordering them, connected to " + where +
-                                          " (unknown pixels hold no position)",
-                     std::move(walls));
+                                          " (unknown pixels hold no position)";
+  if (o.thin_walls == ThinWalls::Solid) note += "; straight runs of occupied pixels read as solid walls";
+  return MapInterval(std::move(wn), std::move(wi), std::move(wo), std::move(raster), std::move(note), std::move(walls),
+                     std::move(strips));
 }
 
 Workspace occupancy_world(const OccupancyGrid& g, int quarters, Point2 at) {

@@ -271,11 +271,13 @@ MapInterval load_map_interval(const std::string& path, const MapOptions& o) {
   if (ext != ".yaml" && ext != ".yml") {
     if (o.seed) throw IoError(path + ": a seed point applies to occupancy grids (.yaml) only");
     if (o.unknown != UnknownPixels::MayBeFree) throw IoError(path + ": unknown pixels apply to occupancy grids (.yaml) only");
+    if (o.thin_walls != ThinWalls::MayHaveGaps) throw IoError(path + ": thin walls apply to occupancy grids (.yaml) only");
     return offset_map(load_map(path), o.tolerance);
   }
   OccupancyOptions oo;
   oo.seed = o.seed;
   oo.unknown = o.unknown;
+  oo.thin_walls = o.thin_walls;
   MapInterval m = occupancy_to_map(read_occupancy_yaml(path), oo);
   if (o.tolerance == 0) return m;
   Workspace inner = offset_map(m.inner(), o.tolerance).inner();

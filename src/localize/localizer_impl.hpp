@@ -126,6 +126,7 @@ struct Localizer::Impl {
     RoundingGuard guard;
     edges = detail::make_edge_data(map.outer());
     detail::append_two_sided(map.walls(), edges);
+    detail::append_strips(map.strips(), edges);
     if (!map.exact()) {
       inner_edges = detail::make_edge_data(map.inner());
       entry_edges = detail::reversed_edges(inner_edges);

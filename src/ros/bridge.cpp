@@ -63,6 +63,7 @@ Localization::Localization(const GridMessage& map, const Settings& settings) : i
   translated([&] {
     OccupancyOptions o;
     o.unknown = parse_unknown_pixels(settings.unknown);
+    o.thin_walls = parse_thin_walls(settings.thin_walls);
     impl_->settings = settings;
     impl_->localizer = std::make_unique<Localizer>(occupancy_to_map(to_occupancy_grid(map), o));
     impl_->session = std::make_unique<Session>(*impl_->localizer);
@@ -74,6 +75,7 @@ Localization::Localization(const std::string& map_file, const Settings& settings
   translated([&] {
     MapOptions o;
     o.unknown = parse_unknown_pixels(settings.unknown);
+    o.thin_walls = parse_thin_walls(settings.thin_walls);
     impl_->settings = settings;
     impl_->localizer = std::make_unique<Localizer>(load_map_interval(map_file, o));
     impl_->session = std::make_unique<Session>(*impl_->localizer);

@@ -36,6 +36,7 @@ struct Settings {
   int resolution = 256;
   double tolerance = 0.02;  ///< metres, each reading
   std::string unknown = "may-be-free";
+  std::string thin_walls = "may-have-gaps";
   int max_outliers = 0;
   double time_budget_ms = 20000;
 };

@@ -307,6 +307,14 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   ASSERT_EQ(obst.code, 0) << obst.err;
   EXPECT_NE(obst.out.find("read as obstacles"), std::string::npos);
   EXPECT_EQ(may.out.find("read as obstacles"), std::string::npos);
+  // Thin walls read as solid: said in the result too; only for grids, and only the two meanings.
+  const CliRun solid = run_cli("localize --map " + yaml + " --measurements " + mf + " --resolution 64 --json --thin-walls solid");
+  ASSERT_EQ(solid.code, 0) << solid.err;
+  EXPECT_NE(solid.out.find("read as solid walls"), std::string::npos);
+  EXPECT_EQ(may.out.find("read as solid walls"), std::string::npos);
+  expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --thin-walls solid"), "occupancy grids");
+  expect_one_line_error(run_cli("localize --map " + yaml + " --measurements " + mf + " --thin-walls thick"),
+                        "expected may-have-gaps or solid");
   const std::string bad_yaml = write_temp("bad.yaml", "image: none.pgm\n");
   expect_one_line_error(run_cli("localize --map " + bad_yaml + " --measurements " + mf), "missing key 'resolution'");
 }

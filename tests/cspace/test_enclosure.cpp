@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <map>
 #include <numbers>
+#include <optional>
 
 #include "cspace/enclosure.hpp"
 #include "fdml/cspace/grid.hpp"
@@ -385,6 +386,91 @@ TEST(Enclosure, BoxesCutByOneWall) {
   std::printf("%ld boxes cut by one wall: %ld certain hits on it, %ld with every ray heading away\n", boxes, hits, aways);
   EXPECT_GT(hits, boxes / 10);
   EXPECT_GT(aways, boxes / 10);
+}
+
+// Where the ray from p in direction d crosses the line through a, b: its distance t and the
+// position s along a→b (s in (0, 1): inside the segment). Doubles: this test's own geometry.
+struct Crossing {
+  double t, s;
+};
+std::optional<Crossing> crossing(Point2 p, Point2 d, Point2 a, Point2 b) {
+  const double ex = b.x - a.x, ey = b.y - a.y;
+  const double den = d.x * ey - d.y * ex;
+  if (std::abs(den) < 1e-12) return std::nullopt;
+  const double wx = a.x - p.x, wy = a.y - p.y;
+  return Crossing{(wx * ey - wy * ex) / den, (wx * d.y - wy * d.x) / den};
+}
+
+// A strip (proofs/04 C7) bounds h only for rays that cross its gate and then its face from beyond
+// the gate: random strips in every orientation, random narrow fans around them; whenever
+// bound_edge calls a strip a certain hit, every sampled ray of the fan starts beyond the gate,
+// crosses the gate and the face inside both, and reaches the face within the upper bound. Fans
+// from inside the strip, and fans whose rays enter it through its end, get no certain hit.
+TEST(Enclosure, StripBoundsOnlyRaysThatCrossItsGate) {
+  Rng rng(31);
+  long certain = 0, inside_refused = 0, end_refused = 0;
+  for (int trial = 0; trial < test::scaled(20000, 2000); ++trial) {
+    const double yaw = rng.uniform(-std::numbers::pi, std::numbers::pi), depth = rng.uniform(0.02, 0.2);
+    const double len = rng.uniform(1, 8) * depth;
+    const Point2 o{rng.uniform(-50, 50), rng.uniform(-50, 50)};
+    const Point2 u{std::cos(yaw), std::sin(yaw)}, nrm{-u.y, u.x};  // along the face; its left normal
+    // The face from a to b; rays come from its left, where the gate is, moved by depth along nrm.
+    const Point2 a = o, b{o.x + len * u.x, o.y + len * u.y};
+    std::vector<detail::EdgeData> edges;
+    {
+      RoundingGuard guard;
+      detail::append_strips({WallStrip{{a, b, 0, 0}, depth}}, edges);
+    }
+    const Point2 ga{a.x + depth * nrm.x, a.y + depth * nrm.y}, gb{b.x + depth * nrm.x, b.y + depth * nrm.y};
+    // A position box at a random place on the free side, beyond or inside the strip.
+    const double along = rng.uniform(-0.5, 1.5) * len, off = rng.uniform(0.3, 3.0) * depth * (trial % 4 == 0 ? 0.5 : 2.0);
+    const Point2 c{a.x + along * u.x + off * nrm.x, a.y + along * u.y + off * nrm.y};
+    const double half = rng.uniform(0.001, 0.2) * depth;
+    // Headings toward a random point of the face's line, with a narrow cone.
+    const double aim = rng.uniform(-0.3, 1.3) * len;
+    const Point2 target{a.x + aim * u.x, a.y + aim * u.y};
+    const double phi = std::atan2(target.y - c.y, target.x - c.x), width = rng.uniform(1e-4, 0.3);
+    Fan fan;
+    detail::EdgeBound eb{};
+    {
+      RoundingGuard guard;
+      fan.px = Interval(c.x - half, c.x + half);
+      fan.py = Interval(c.y - half, c.y + half);
+      fan.narrow = true;
+      fan.cw = {std::cos(phi - width / 2), std::sin(phi - width / 2)};
+      fan.ccw = {std::cos(phi + width / 2), std::sin(phi + width / 2)};
+      if (!detail::bound_edge(edges[0], fan, eb)) continue;
+    }
+    ASSERT_FALSE(eb.may_meet_positions);
+    // Some corner of the position box (the nearest to the face) lies short of the gate line.
+    const bool inside = off - half * (std::abs(nrm.x) + std::abs(nrm.y)) < depth;
+    if (!eb.certain_hit) {
+      inside_refused += inside;
+      end_refused += !inside && (aim < 0 || aim > len);
+      continue;
+    }
+    ++certain;
+    ASSERT_FALSE(inside) << "a fan with positions inside the strip got a certain hit";
+    for (int s = 0; s < 16; ++s) {
+      const Point2 p{c.x + rng.uniform(-half, half), c.y + rng.uniform(-half, half)};
+      const double ph = phi + rng.uniform(-width / 2, width / 2);
+      const Point2 d{std::cos(ph), std::sin(ph)};
+      const auto at_gate = crossing(p, d, ga, gb), at_face = crossing(p, d, a, b);
+      ASSERT_TRUE(at_gate && at_face);
+      ASSERT_GT(at_gate->t, 0);
+      ASSERT_GT(at_face->t, at_gate->t);
+      ASSERT_GT(at_gate->s, 0);
+      ASSERT_LT(at_gate->s, 1);
+      ASSERT_GT(at_face->s, 0);
+      ASSERT_LT(at_face->s, 1);
+      ASSERT_LE(at_face->t, std::sqrt(eb.hi2) * (1 + 1e-12));
+    }
+  }
+  std::printf("%ld certain hits checked; refused: %ld fans reaching inside the strip, %ld aimed past its ends\n", certain,
+              inside_refused, end_refused);
+  EXPECT_GT(certain, 1000);
+  EXPECT_GT(inside_refused, 100);
+  EXPECT_GT(end_refused, 100);
 }
 
 // A ring with every edge cut into pieces of at most `piece` metres, as a traced scan is.

@@ -120,6 +120,11 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
     assert "read as obstacles" not in fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml")).positions
     with pytest.raises(fdml.InvalidWorkspace):
         fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), unknown="free")
+    solid = fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), thin_walls="solid")
+    assert "read as solid walls" in solid.positions
+    assert holds(solid.localize(rs, resolution=128).cloud, truth)
+    with pytest.raises(fdml.InvalidWorkspace):
+        fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), thin_walls="thick")
 
 
 def test_suggest_ranks_motions_that_tell_the_components_apart():

@@ -31,9 +31,10 @@ struct World {
 };
 
 // Free pixels grown by `steps` sub-pixels (L∞) into occupied pixels (and unknown ones when
-// `into_unknown`: C6′ lets a face lie there too); unknown pixels are obstacles. Keeps the
+// `into_unknown`: C6′ lets a face lie there too); unknown pixels are obstacles. With `keep_whole`,
+// an occupied pixel that growth would clear keeps its whole obstacle (C7's worlds). Keeps the
 // 4-connected part holding sub-pixel `seed`.
-World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed, bool into_unknown) {
+World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed, bool into_unknown, bool keep_whole) {
   World wd{&g, g.width * kSub, g.height * kSub, {}};
   std::vector<std::uint8_t> on(std::size_t(wd.w) * wd.h, 0);
   std::vector<int> dist(on.size(), 1 << 20);
@@ -62,6 +63,17 @@ World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed, bo
         q.push({a, b});
       }
   }
+  if (keep_whole)
+    for (int pj = 0; pj < g.height; ++pj)
+      for (int pi = 0; pi < g.width; ++pi) {
+        if (g.at(pi, g.height - 1 - pj) == Occupancy::Free) continue;
+        bool cleared = true;
+        for (int b = 0; b < kSub; ++b)
+          for (int a = 0; a < kSub; ++a) cleared = cleared && on[std::size_t(pj * kSub + b) * wd.w + pi * kSub + a];
+        if (cleared)
+          for (int b = 0; b < kSub; ++b)
+            for (int a = 0; a < kSub; ++a) on[std::size_t(pj * kSub + b) * wd.w + pi * kSub + a] = 0;
+      }
   wd.free.assign(on.size(), 0);
   std::queue<std::pair<int, int>> fill;
   fill.push(seed);
@@ -111,13 +123,75 @@ OccupancyOptions reading_unknown_as(UnknownPixels u) {
   return o;
 }
 
+OccupancyOptions reading(UnknownPixels u, ThinWalls t) {
+  OccupancyOptions o = reading_unknown_as(u);
+  o.thin_walls = t;
+  return o;
+}
+
 struct MapCase {
   OccupancyGrid grid;
   UnknownPixels unknown;
+  ThinWalls thin;
   Localizer localizer;
-  explicit MapCase(OccupancyGrid g, UnknownPixels u = UnknownPixels::MayBeFree)
-      : grid(std::move(g)), unknown(u), localizer(occupancy_to_map(grid, reading_unknown_as(u))) {}
+  explicit MapCase(OccupancyGrid g, UnknownPixels u = UnknownPixels::MayBeFree, ThinWalls t = ThinWalls::MayHaveGaps)
+      : grid(std::move(g)), unknown(u), thin(t), localizer(occupancy_to_map(grid, reading(u, t))) {}
 };
+
+// Whether the world meets C7's (M4): in every run of occupied pixels (rows and columns), the
+// obstacle (what is not the robot's free space, as the ray caster sees it) inside the run joins
+// its first pixel to its last, through sub-pixels that touch (8-neighbours, closed squares).
+bool meets_solid_runs(const World& wd) {
+  const OccupancyGrid& g = *wd.g;
+  auto occupied = [&](int i, int j) {
+    return i >= 0 && j >= 0 && i < g.width && j < g.height && g.at(i, g.height - 1 - j) == Occupancy::Occupied;
+  };
+  std::vector<std::uint8_t> seen;
+  for (const bool rows : {true, false}) {
+    const int nu = rows ? g.width : g.height, nv = rows ? g.height : g.width;
+    for (int v = 0; v < nv; ++v)
+      for (int u = 0; u < nu;) {
+        auto occ = [&](int a) { return rows ? occupied(a, v) : occupied(v, a); };
+        if (!occ(u)) {
+          ++u;
+          continue;
+        }
+        int end = u;
+        while (end < nu && occ(end)) ++end;
+        // Sub-pixel box of the run: [i0, i1) × [j0, j1).
+        const int i0 = (rows ? u : v) * kSub, i1 = (rows ? end : v + 1) * kSub;
+        const int j0 = (rows ? v : u) * kSub, j1 = (rows ? v + 1 : end) * kSub;
+        auto in_first = [&](int i, int j) { return rows ? i < (u + 1) * kSub : j < (u + 1) * kSub; };
+        auto in_last = [&](int i, int j) { return rows ? i >= (end - 1) * kSub : j >= (end - 1) * kSub; };
+        seen.assign(std::size_t(i1 - i0) * (j1 - j0), 0);
+        auto mark = [&](int i, int j) {
+          std::uint8_t& m = seen[std::size_t(j - j0) * (i1 - i0) + (i - i0)];
+          const bool fresh = !m;
+          m = 1;
+          return fresh;
+        };
+        std::queue<std::pair<int, int>> q;
+        for (int j = j0; j < j1; ++j)
+          for (int i = i0; i < i1; ++i)
+            if (in_first(i, j) && !wd.at(i, j) && mark(i, j)) q.push({i, j});
+        bool joined = false;
+        while (!q.empty() && !joined) {
+          const auto [i, j] = q.front();
+          q.pop();
+          joined = in_last(i, j);
+          for (int dj = -1; dj <= 1; ++dj)
+            for (int di = -1; di <= 1; ++di) {
+              const int a = i + di, b = j + dj;
+              if (a < i0 || b < j0 || a >= i1 || b >= j1 || wd.at(a, b) || !mark(a, b)) continue;
+              q.push({a, b});
+            }
+        }
+        if (!joined) return false;
+        u = end;
+      }
+  }
+  return true;
+}
 
 // A 20 × 20 px room at 5 cm whose walls (one pixel thick) hold a pillar of 2 × 2 px.
 OccupancyGrid mid_pixel_room() {
@@ -193,8 +267,9 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
       continue;
     }
     const bool closed = m.unknown == UnknownPixels::Obstacle;
-    const World wd = make_world(g, steps, {si, sj}, closed);
-    if (!meets_model(wd, si / kSub, sj / kSub, m.unknown)) {
+    const bool solid = m.thin == ThinWalls::Solid;
+    const World wd = make_world(g, steps, {si, sj}, closed, solid);
+    if (!meets_model(wd, si / kSub, sj / kSub, m.unknown) || (solid && !meets_solid_runs(wd))) {
       ++skipped;
       continue;
     }
@@ -254,8 +329,8 @@ void expect_truth_always(const Tally& t, int at_least) {
   EXPECT_GE(t.total, at_least);
 }
 
-MapCase ros_map(const char* name, UnknownPixels u = UnknownPixels::MayBeFree) {
-  return MapCase(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")), u);
+MapCase ros_map(const char* name, UnknownPixels u = UnknownPixels::MayBeFree, ThinWalls t = ThinWalls::MayHaveGaps) {
+  return MapCase(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")), u, t);
 }
 
 TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
@@ -286,6 +361,66 @@ TEST(OccupancyWorlds, UnknownAsObstacleKeepsTheTruthWhenFacesLieInUnknownPixels)
     if (HasFatalFailure()) return;
   }
   expect_truth_always(t, test::scaled(40, 6));
+}
+
+// C7 (thin walls solid): worlds whose runs of occupied pixels stay whole obstacles (a pixel that
+// growth would clear keeps its obstacle) keep the truth when strips bound the rays across them.
+// A room whose walls are one pixel thick, with a wall of one pixel across its middle, and the maps.
+TEST(OccupancyWorlds, SolidThinWallsKeepTheTruth) {
+  Rng rng(32);
+  Tally t;
+  OccupancyGrid split = mid_pixel_room();
+  for (int r = 3; r < 17; ++r) split.cells[r * 20 + 10] = Occupancy::Occupied;
+  run_both(MapCase(split, UnknownPixels::MayBeFree, ThinWalls::Solid), test::scaled(40, 4), test::scaled(40, 4),
+           test::resolution(64, 24), rng, t);
+  for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
+    run_both(ros_map(name, UnknownPixels::MayBeFree, ThinWalls::Solid), test::scaled(3, 1), test::scaled(2, 1),
+             test::resolution(128, 32), rng, t);
+    if (HasFatalFailure()) return;
+  }
+  expect_truth_always(t, test::scaled(80, 8));
+  // The strips are there, and they tighten: the split room's middle wall bounds rays across it.
+  const MapInterval solid = occupancy_to_map(split, reading(UnknownPixels::MayBeFree, ThinWalls::Solid));
+  EXPECT_GE(solid.strips().size(), 2u);
+  EXPECT_TRUE(occupancy_to_map(split).strips().empty());
+  EXPECT_THROW(parse_thin_walls("thick"), InvalidWorkspace);
+  EXPECT_EQ(parse_thin_walls(to_string(ThinWalls::Solid)), ThinWalls::Solid);
+}
+
+// C7 gives a run's end pixels no strip: the obstacle may end anywhere inside them. In a world grown
+// by a quarter pixel, the split room's middle wall keeps a band of each pixel but its end pixel
+// loses its top quarter, and rays through that gap reach the far side of the room; poses that
+// shoot through it keep the truth.
+TEST(OccupancyWorlds, SolidThinWallsLetRaysPastTheirEnds) {
+  OccupancyGrid split = mid_pixel_room();
+  for (int r = 3; r < 17; ++r) split.cells[r * 20 + 10] = Occupancy::Occupied;  // pixels j = 3 … 16, column 10
+  const Localizer L(occupancy_to_map(split, reading(UnknownPixels::MayBeFree, ThinWalls::Solid)));
+  const int n = test::resolution(256, 128);
+  const Grid grid(L.map().outer().bbox(), n);
+  const Real u = 30, v0 = 67.25;  // column 7.5, in the top quarter of the end pixel j = 16
+  const World wd = make_world(split, 1, {int(u), int(v0)}, false, true);
+  ASSERT_TRUE(meets_solid_runs(wd));
+  int checked = 0;
+  for (int s = 0; s < 6; ++s) {
+    const Real v = v0 + s * 0.1, theta = -0.004 + 0.0015 * s;
+    ASSERT_GT(cast(wd, u, v, std::cos(theta), std::sin(theta)), 10 * kSub) << "the ray should pass the wall's end";
+    std::vector<Measurement> ms;
+    for (int i = 0; i < 6; ++i) {
+      Measurement r;
+      r.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
+      const Real a = theta + r.motion.dtheta;
+      r.distance = static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * split.resolution / kSub);
+      ms.push_back(r);
+    }
+    LocalizeOptions o;
+    o.resolution = n;
+    o.tolerance = 1e-6;
+    const Result r = L.localize(ms, o);
+    const double x = split.origin_x + double(u) * split.resolution / kSub, y = split.origin_y + double(v) * split.resolution / kSub;
+    EXPECT_TRUE(r.cloud.contains(grid.cell_x(x), grid.cell_y(y), grid.cell_theta(double(theta)))) << "pose " << x << " " << y;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 6);
 }
 
 // What C6′ adds must be able to fail: read as map_server's meaning, a room closed only by unknown

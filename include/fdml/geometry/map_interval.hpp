@@ -23,6 +23,14 @@ struct PixelRaster {
   }
 };
 
+/// A strip of wall a ray crosses only through the obstacle (proofs/04 C7): a ray from a point
+/// beyond the gate (the face moved `depth` along its left normal, toward the free side) that
+/// crosses the gate and then the face has met the obstacle by the time it reaches the face.
+struct WallStrip {
+  Edge face;     ///< the far face, its free side (where such rays start) on its left
+  double depth;  ///< the strip's width, > 0
+};
+
 /// W⁻ (certainly free), W⁺ (possibly free), the positions the robot may stand at (a subset of
 /// W⁺; all of W⁺ unless the map says more) and a nominal map for predictions (losses, simulated
 /// readings, the heuristic mode). A plain polygon is the case W⁻ = W = W⁺. Copies share the
@@ -36,7 +44,7 @@ class MapInterval {
   /// `walls`: segments inside W⁺ that no ray of the true free space crosses (proofs/04 C6, the
   /// seams where the wall faces of two sides may meet); upper bounds stop at them too.
   MapInterval(Workspace nominal, Workspace inner, Workspace outer, std::shared_ptr<const PixelRaster> positions = {},
-              std::string positions_note = {}, std::vector<Edge> walls = {});
+              std::string positions_note = {}, std::vector<Edge> walls = {}, std::vector<WallStrip> strips = {});
 
   const Workspace& nominal() const { return *nominal_; }
   const Workspace& inner() const { return inner_ ? *inner_ : *nominal_; }
@@ -47,6 +55,8 @@ class MapInterval {
   const PixelRaster* positions() const { return positions_.get(); }
   /// Segments inside W⁺ that bound the true free space as walls do (see the constructor).
   const std::vector<Edge>& walls() const { return walls_; }
+  /// Strips of walls one pixel thick that rays cross only through the obstacle (ThinWalls::Solid).
+  const std::vector<WallStrip>& strips() const { return strips_; }
   /// Where the answer assumes the robot stands, in words (for results and messages).
   std::string positions_note() const;
   /// Whether the robot may stand at p: inside a position pixel, or in W⁺ when the map does not
@@ -60,6 +70,7 @@ class MapInterval {
   std::shared_ptr<const PixelRaster> positions_;
   std::string positions_note_;
   std::vector<Edge> walls_;
+  std::vector<WallStrip> strips_;
 };
 
 /// How offset_map rasterises.
@@ -101,12 +112,25 @@ enum class UnknownPixels : std::uint8_t {
 UnknownPixels parse_unknown_pixels(const std::string& name);
 const char* to_string(UnknownPixels u);
 
+/// What a wall one pixel thick with free space on both sides holds (proofs/04 C6, C7).
+enum class ThinWalls : std::uint8_t {
+  MayHaveGaps,  ///< map_server's meaning alone: each pixel holds some obstacle, rays may pass between
+  Solid,        ///< a straight run of occupied pixels holds one connected obstacle across the run
+};
+
+/// "may-have-gaps" or "solid". \throws InvalidWorkspace naming the value and the choices.
+ThinWalls parse_thin_walls(const std::string& name);
+const char* to_string(ThinWalls t);
+
 struct OccupancyOptions {
   /// A point of the certainly-free space W⁻ must contain; default: its largest component.
   std::optional<Point2> seed;
   /// The stronger UnknownPixels::Obstacle holds when the map covers every place a ray can reach
   /// (no unexplored room behind a gap); it makes clouds far smaller where outlines are dotted.
   UnknownPixels unknown = UnknownPixels::MayBeFree;
+  /// The stronger ThinWalls::Solid holds for walls a scan saw whole; it stops rays at walls one
+  /// pixel thick, which the default lets them cross.
+  ThinWalls thin_walls = ThinWalls::MayHaveGaps;
   /// Largest distance, in pixels, by which simplification may move W⁻ inward and W⁺ outward.
   int simplify_pixels = 1;
 };
@@ -123,6 +147,9 @@ struct OccupancyOptions {
 ///   middle of their pixels), for predictions only;
 /// - walls = the pixel edges between two occupied pixels of W⁺ that no pixel of the region
 ///   touches both of (the seams of walls two or more pixels thick), merged into runs.
+/// - strips (ThinWalls::Solid) = in each straight run of occupied pixels, the part over its
+///   inner pixels (all but the two ends) whose neighbours across the run are not occupied, once
+///   per side a ray may come from (proofs/04 C7).
 /// With UnknownPixels::Obstacle every unknown pixel is read as occupied (C6′): a wall face may
 /// lie inside the unknown pixels bordering free space too, and no ray goes farther into them.
 /// W⁻ and W⁺ are traced on pixel edges and simplified only inward and outward. Pixel (col, row)

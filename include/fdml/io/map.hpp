@@ -55,6 +55,7 @@ struct MapOptions {
   double tolerance = 0;          ///< δ: walls may be off by up to δ (offset_map)
   std::optional<Point2> seed;    ///< occupancy grids: a point of the free space to keep
   UnknownPixels unknown = UnknownPixels::MayBeFree;  ///< occupancy grids: what unknown pixels hold
+  ThinWalls thin_walls = ThinWalls::MayHaveGaps;     ///< occupancy grids: what walls one pixel thick hold
 };
 /// Any map file as an interval: `.poly`/`.wkt` (exact, or offset by δ), `.yaml` occupancy grids
 /// (occupancy_to_map, then offset by δ if δ > 0). \throws IoError, InvalidWorkspace.
