@@ -171,11 +171,25 @@ Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, doub
   f.py = y;
   // Narrow: the cone spans less than π/2, so it is convex and some box face bounds it behind.
   f.narrow = (k1 - k0 + 1) * t.cell_angle < 0.5 * M_PI;
-  if (f.narrow) {
-    f.cw = t.cw[k0];
-    f.ccw = t.ccw[k1];
-  }
+  if (f.narrow) f.set_cone(t.cw[k0], t.ccw[k1]);
   return f;
+}
+
+void Fan::set_cone(Point2 cw_, Point2 ccw_) {
+  narrow = true;
+  cw = cw_;
+  ccw = ccw_;
+  // Fan ⊆ {E : n·E ≥ min over P of n·p} for each half-plane normal n of the cone.
+  nr = {-cw.y, cw.x};
+  nl = {ccw.y, -ccw.x};
+  cr = (Interval(nr.x) * px + Interval(nr.y) * py).inf();
+  cl = (Interval(nl.x) * px + Interval(nl.y) * py).inf();
+  // The box faces whose normals lie in the polar cone: with the two cone edges, these are all
+  // the facets of P ⊕ Cone.
+  face_x0 = cw.x >= 0 && ccw.x >= 0;
+  face_x1 = cw.x <= 0 && ccw.x <= 0;
+  face_y0 = cw.y >= 0 && ccw.y >= 0;
+  face_y1 = cw.y <= 0 && ccw.y <= 0;
 }
 
 bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData* wall) {
@@ -188,19 +202,16 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
 
   double s0 = 0, s1 = 1;
   if (f.narrow) {
-    // Fan ⊆ {E : n·E ≥ min over P of n·p} for each half-plane normal n of the cone.
-    const Point2 nr{-f.cw.y, f.cw.x}, nl{f.ccw.y, -f.ccw.x};
-    const double cr = (Interval(nr.x) * f.px + Interval(nr.y) * f.py).inf();
-    const double cl = (Interval(nl.x) * f.px + Interval(nl.y) * f.py).inf();
-    if (!clip(e.ax, e.ay, e.bx, e.by, nr, cr, s0, s1)) return false;
-    if (!clip(e.ax, e.ay, e.bx, e.by, nl, cl, s0, s1)) return false;
-    // The box faces whose normals lie in the polar cone: with the two cone edges, these are all
-    // the facets of P ⊕ Cone, so the clip is to the exact fan (and nested fans give nested clips).
+    // The clip to the cone's two half-planes and the box faces behind it (Fan::set_cone) is the
+    // clip to the exact fan, so nested fans give nested clips.
+    if (!clip(e.ax, e.ay, e.bx, e.by, f.nr, f.cr, s0, s1)) return false;
+    if (!clip(e.ax, e.ay, e.bx, e.by, f.nl, f.cl, s0, s1)) return false;
     const double px0 = f.px.inf(), px1 = f.px.sup(), py0 = f.py.inf(), py1 = f.py.sup();
-    if (f.cw.x >= 0 && f.ccw.x >= 0 && !clip(e.ax, e.ay, e.bx, e.by, {1, 0}, px0, s0, s1)) return false;
-    if (f.cw.x <= 0 && f.ccw.x <= 0 && !clip(e.ax, e.ay, e.bx, e.by, {-1, 0}, -px1, s0, s1)) return false;
-    if (f.cw.y >= 0 && f.ccw.y >= 0 && !clip(e.ax, e.ay, e.bx, e.by, {0, 1}, py0, s0, s1)) return false;
-    if (f.cw.y <= 0 && f.ccw.y <= 0 && !clip(e.ax, e.ay, e.bx, e.by, {0, -1}, -py1, s0, s1)) return false;
+    // x ≥ px0 is the half-plane (1, 0)·E ≥ px0, and so on: one subtraction each.
+    if (f.face_x0 && !clip_affine(Interval(e.ax) - px0, Interval(e.bx) - px0, s0, s1)) return false;
+    if (f.face_x1 && !clip_affine(Interval(px1) - e.ax, Interval(px1) - e.bx, s0, s1)) return false;
+    if (f.face_y0 && !clip_affine(Interval(e.ay) - py0, Interval(e.by) - py0, s0, s1)) return false;
+    if (f.face_y1 && !clip_affine(Interval(py1) - e.ay, Interval(py1) - e.by, s0, s1)) return false;
   }
   if (wall && !clip_left_of(*wall, e.ax, e.ay, e.bx, e.by, s0, s1)) return false;
   // Enclose the clipped piece's end points.

@@ -40,6 +40,13 @@ struct Fan {
   Interval px, py;
   bool narrow = false;
   Point2 cw, ccw;     ///< valid when narrow
+  /// When narrow, from set_cone: the cone's half-plane normals nr, nl (cw and ccw turned inward)
+  /// and lower bounds cr, cl of nr·p, nl·p over P; which box faces bound the fan behind.
+  Point2 nr, nl;
+  double cr = 0, cl = 0;
+  bool face_x0 = false, face_x1 = false, face_y0 = false, face_y1 = false;
+  /// Makes the fan narrow with cone (cw, ccw) over the current P. Must run under a RoundingGuard.
+  void set_cone(Point2 cw, Point2 ccw);
 };
 
 /// The fan of a box of heading cells [k0, k1] and xy bounds, for one measurement's table.

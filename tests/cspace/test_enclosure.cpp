@@ -436,9 +436,7 @@ TEST(Enclosure, StripBoundsOnlyRaysThatCrossItsGate) {
       RoundingGuard guard;
       fan.px = Interval(c.x - half, c.x + half);
       fan.py = Interval(c.y - half, c.y + half);
-      fan.narrow = true;
-      fan.cw = {std::cos(phi - width / 2), std::sin(phi - width / 2)};
-      fan.ccw = {std::cos(phi + width / 2), std::sin(phi + width / 2)};
+      fan.set_cone({std::cos(phi - width / 2), std::sin(phi - width / 2)}, {std::cos(phi + width / 2), std::sin(phi + width / 2)});
       if (!detail::bound_edge(edges[0], fan, eb)) continue;
     }
     ASSERT_FALSE(eb.may_meet_positions);
