@@ -398,16 +398,26 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     const OccupancyGrid grid = read_occupancy_yaml(path);
     const MapInterval interval = occupancy_to_map(grid);
     const Localizer L(interval);
-    OccupancyOptions closed_options;
-    closed_options.unknown = UnknownPixels::Obstacle;
-    const Localizer closed(occupancy_to_map(grid, closed_options));
-    OccupancyOptions solid_options;
-    solid_options.thin_walls = ThinWalls::Solid;
-    const Localizer solid(occupancy_to_map(grid, solid_options));
     L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, turn, 0, 0, 0)
                     .measurements},
                o);  // the per-resolution masks and tables, built once per map
     const double load_ms = ms_of(t0);
+    // The stronger readings of the grid a user may choose (proofs/04 C6′, C7), each its own Localizer.
+    struct Variant {
+      std::string label;
+      std::unique_ptr<Localizer> localizer;
+      QueryStats stats;
+    };
+    std::vector<Variant> variants;
+    for (const auto& [label, unknown, thin] :
+         {std::tuple{"U=obst", UnknownPixels::Obstacle, ThinWalls::MayHaveGaps},
+          std::tuple{"solid", UnknownPixels::MayBeFree, ThinWalls::Solid},
+          std::tuple{"solid, U=obst", UnknownPixels::Obstacle, ThinWalls::Solid}}) {
+      OccupancyOptions v;
+      v.unknown = unknown;
+      v.thin_walls = thin;
+      variants.push_back({label, std::make_unique<Localizer>(occupancy_to_map(grid, v)), {}});
+    }
     // Four worlds, one per growth t, all holding W⁻'s region.
     const Point2 seed = [&] {
       const Workspace& inner = interval.inner();
@@ -416,14 +426,13 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     }();
     std::vector<std::unique_ptr<Localizer>> worlds;
     for (int q = 0; q < 4; ++q) worlds.push_back(std::make_unique<Localizer>(occupancy_world(grid, q, seed)));
-    QueryStats cert, cert_closed, cert_solid, heur, exact;
+    QueryStats cert, heur, exact;
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];
       const MeasurementSet set =
           simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, turn, noise, noise, s);
       timed_query(L, set, o, cert);
-      timed_query(closed, set, o, cert_closed);
-      timed_query(solid, set, o, cert_solid);
+      for (Variant& v : variants) timed_query(*v.localizer, set, o, v.stats);
       if (heuristic) {
         LocalizeOptions h = o;
         h.mode = Mode::Heuristic;
@@ -433,18 +442,19 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     }
     const std::size_t eo = interval.outer().edges().size(), ei = interval.inner().edges().size();
     row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert);
-    row(stem + " (grid, U=obst)", closed.map().outer().edges().size(), closed.map().inner().edges().size(), 0, "certified",
-        n, cert_closed);
-    row(stem + " (grid, solid)", solid.map().outer().edges().size(), solid.map().inner().edges().size(), 0, "certified",
-        n, cert_solid);
+    for (const Variant& v : variants)
+      row(stem + " (grid, " + v.label + ")", v.localizer->map().outer().edges().size() + v.localizer->map().strips().size(),
+          v.localizer->map().inner().edges().size(), 0, "certified", n, v.stats);
     if (heuristic) row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
     row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact);
-    std::printf("%-22s load %.0f ms (%zu + %zu edges); grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),
-                load_ms, eo, ei, percentile(cert.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
-                percentile(cert.components, 0.5) / std::max(1.0, percentile(exact.components, 0.5)));
-    std::printf("%-22s unknown as obstacle: grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(),
-                percentile(cert_closed.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
-                percentile(cert_closed.components, 0.5) / std::max(1.0, percentile(exact.components, 0.5)));
+    auto ratios = [&](const std::string& what, const QueryStats& st) {
+      std::printf("%-22s %s: grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(), what.c_str(),
+                  percentile(st.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
+                  percentile(st.components, 0.5) / std::max(1.0, percentile(exact.components, 0.5)));
+    };
+    std::printf("%-22s load %.0f ms (%zu + %zu edges)\n", stem.c_str(), load_ms, eo, ei);
+    ratios("map_server's meaning", cert);
+    for (const Variant& v : variants) ratios(v.label, v.stats);
   }
   return 0;
 }

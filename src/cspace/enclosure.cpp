@@ -197,6 +197,8 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
   // left side holds the ray's origin (at a vertex, on at least one of its two edges).
   const Interval side = e.nx * f.px + e.ny * f.py - e.c;
   if (side.sup() < 0) return false;
+  // A strip bounds only rays from beyond its gate: no smaller box of these positions has one.
+  if (e.gate > 0 && side.sup() <= e.gate) return false;
   out.may_meet_positions = e.gate == 0 && side.inf() <= 0 && std::min(e.ax, e.bx) <= f.px.sup() && std::max(e.ax, e.bx) >= f.px.inf() &&
                            std::min(e.ay, e.by) <= f.py.sup() && std::max(e.ay, e.by) >= f.py.inf();
 

@@ -27,6 +27,7 @@ std::string result_to_json(const Result& r, const std::optional<Pose<double>>& t
                       {"components", r.timing.components_ms}, {"estimates", r.timing.estimates_ms},
                       {"total", r.timing.total_ms}};
   j["boxes_classified"] = r.boxes_classified;
+  j["edge_bounds"] = r.edge_bounds;
   if (!r.message.empty()) j["message"] = r.message;
   if (!r.positions.empty()) j["positions"] = r.positions;
   if (truth) {

@@ -185,6 +185,7 @@ bool Localizer::Impl::classify_certified(Result& res, const std::vector<Measurem
   }
   res.cloud = VoxelCloud(n, std::move(keys));
   res.boxes_classified = st.boxes;
+  res.edge_bounds = st.edge_tests;
   res.timing.classify_ms = ms_since(t1);
   if (!st.budget_exceeded) return true;
   res.message = Clock::now() > lim.deadline ? "time budget of " + format_ms(o.time_budget_ms) + " ms exceeded"

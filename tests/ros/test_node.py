@@ -5,11 +5,14 @@ import math
 import os
 import socket
 import subprocess
+import sys
 import threading
 import time
 
 import pytest
-import yaml
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "examples", "ros"))
+from depot_turning import occupancy_grid, transform, yaw  # noqa: E402  (the shipped script's helpers)
 
 NODE = os.environ["FDML_NODE"]
 DATA = os.environ["FDML_MAPS"]
@@ -57,40 +60,6 @@ def stop(proc):
     return out
 
 
-def occupancy_grid(yaml_path):
-    """The map as map_server publishes it: trinary 0 / 100 / -1, row 0 at the origin."""
-    from nav_msgs.msg import OccupancyGrid
-    meta = yaml.safe_load(open(yaml_path))
-    raw = open(os.path.join(os.path.dirname(yaml_path), meta["image"]), "rb").read()
-    fields, pos = [], 0
-    while len(fields) < 4:  # P5 header: magic, width, height, maxval, with comments
-        while raw[pos:pos + 1].isspace():
-            pos += 1
-        if raw[pos:pos + 1] == b"#":
-            pos = raw.index(b"\n", pos) + 1
-            continue
-        end = pos
-        while not raw[end:end + 1].isspace():
-            end += 1
-        fields.append(raw[pos:end])
-        pos = end
-    assert fields[0] == b"P5"
-    w, h = int(fields[1]), int(fields[2])
-    pixels = raw[pos + 1:pos + 1 + w * h]
-    g = OccupancyGrid()
-    g.header.frame_id = "map"
-    g.info.width, g.info.height, g.info.resolution = w, h, meta["resolution"]
-    g.info.origin.position.x, g.info.origin.position.y = meta["origin"][0], meta["origin"][1]
-    g.info.origin.orientation.w = 1.0
-    data = []
-    for row in range(h - 1, -1, -1):
-        for col in range(w):
-            occ = (255 - pixels[row * w + col]) / 255.0
-            data.append(100 if occ > meta["occupied_thresh"] else 0 if occ < meta["free_thresh"] else -1)
-    g.data = data
-    return g
-
-
 class World:
     """Publishes /tf_static, /tf (odom -> base_link) and /scan of a base that may turn."""
 
@@ -106,27 +75,19 @@ class World:
         self.scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
         self.t0 = time.time()
         self.running = True
-        self.static_pub.publish(TFMessage([self.transform(rospy.Time.now(), "base_link", "laser", MOUNT)]))
+        self.static_pub.publish(TFMessage([transform(rospy.Time.now(), "base_link", "laser", MOUNT)]))
         self.thread = threading.Thread(target=self.loop, daemon=True)
         self.thread.start()
 
     def base_at(self, t):
         return self.fdml.compose(self.base0, (0, 0, self.turn_rate * (t - self.t0)))
 
-    def transform(self, stamp, parent, child, pose):
-        from geometry_msgs.msg import TransformStamped
-        t = TransformStamped()
-        t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, parent, child
-        t.transform.translation.x, t.transform.translation.y = pose[0], pose[1]
-        t.transform.rotation.z, t.transform.rotation.w = math.sin(pose[2] / 2), math.cos(pose[2] / 2)
-        return t
-
     def loop(self):
         while self.running and not self.rospy.is_shutdown():
             now = time.time()
             stamp = self.rospy.Time.from_sec(now)
             base = self.base_at(now)
-            self.tf_pub.publish(self.TFMessage([self.transform(stamp, "odom", "base_link",
+            self.tf_pub.publish(self.TFMessage([transform(stamp, "odom", "base_link",
                                                                self.fdml.between(self.odom_frame, base))]))
             sensor = self.fdml.compose(base, MOUNT)
             s = self.LaserScan()
@@ -153,10 +114,6 @@ def latest(rospy, topic, cls):
     box = {}
     sub = rospy.Subscriber(topic, cls, lambda m: box.__setitem__("m", m))
     return box, sub
-
-
-def yaw(q):
-    return 2 * math.atan2(q.z, q.w)
 
 
 def near(pose, truth, xy=0.1, theta=0.1):

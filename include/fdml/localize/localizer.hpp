@@ -112,6 +112,7 @@ struct Result {
   std::vector<Estimate> estimates;  ///< sorted by loss
   Timing timing;
   std::uint64_t boxes_classified = 0;  ///< certified: boxes classified; heuristic: corners sampled
+  std::uint64_t edge_bounds = 0;  ///< certified: edges bounded over those boxes (the work that follows the map)
   std::string message;              ///< why, for BudgetExceeded
   /// Where the answer assumes the robot stands (MapInterval::positions_note): the cloud is
   /// certified for poses there only.

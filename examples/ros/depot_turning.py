@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""A robot turning in place on nav2's depot map, relocalized by fdml_node (README, "ROS 1").
+
+Start a roscore and the node first, then run this script:
+
+    roscore -p 11311 &
+    build/bin/fdml_node _mode:=turn _beams:=8 _turn_step:=0.785 &     # installed: rosrun fdml fdml_node ...
+    PYTHONPATH=build/python python3 examples/ros/depot_turning.py --trials 10
+
+Each trial puts a simulated robot at a random pose of the map and turns it in place at --rate rad/s.
+The script publishes what a robot and map_server would: the map (latched /map), odom -> base_link on
+/tf and a laser's /scan (72 beams, the laser on the base's axis). It calls
+/fdml_node/global_localization and reports whether ~hypotheses held the truth, how long after the
+call the answer came, and how far a unique answer was from the truth. The scans come from the map's
+nominal world (walls in the middle of their pixels), which the grid's meaning allows.
+"""
+import argparse
+import math
+import os
+import random
+import sys
+import threading
+import time
+
+import yaml
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+MAP_CANDIDATES = [os.path.join(HERE, "..", "..", "data", "maps", "ros", "depot.yaml"),
+                  "/usr/share/fdml/maps/ros/depot.yaml"]
+
+
+def occupancy_grid(yaml_path):
+    """The map as map_server publishes it: trinary 0 / 100 / -1, row 0 at the origin."""
+    from nav_msgs.msg import OccupancyGrid
+    meta = yaml.safe_load(open(yaml_path))
+    raw = open(os.path.join(os.path.dirname(yaml_path), meta["image"]), "rb").read()
+    fields, pos = [], 0
+    while len(fields) < 4:  # P5 header: magic, width, height, maxval, with comments
+        while raw[pos:pos + 1].isspace():
+            pos += 1
+        if raw[pos:pos + 1] == b"#":
+            pos = raw.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while not raw[end:end + 1].isspace():
+            end += 1
+        fields.append(raw[pos:end])
+        pos = end
+    if fields[0] != b"P5":
+        raise ValueError(yaml_path + ": the image is not a binary PGM (P5)")
+    w, h = int(fields[1]), int(fields[2])
+    pixels = raw[pos + 1:pos + 1 + w * h]
+    g = OccupancyGrid()
+    g.header.frame_id = "map"
+    g.info.width, g.info.height, g.info.resolution = w, h, meta["resolution"]
+    g.info.origin.position.x, g.info.origin.position.y = meta["origin"][0], meta["origin"][1]
+    g.info.origin.orientation.w = 1.0
+    data = []
+    for row in range(h - 1, -1, -1):
+        for col in range(w):
+            occ = (255 - pixels[row * w + col]) / 255.0
+            data.append(100 if occ > meta["occupied_thresh"] else 0 if occ < meta["free_thresh"] else -1)
+    g.data = data
+    return g
+
+
+def transform(stamp, parent, child, pose):
+    from geometry_msgs.msg import TransformStamped
+    t = TransformStamped()
+    t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, parent, child
+    t.transform.translation.x, t.transform.translation.y = pose[0], pose[1]
+    t.transform.rotation.z, t.transform.rotation.w = math.sin(pose[2] / 2), math.cos(pose[2] / 2)
+    return t
+
+
+def yaw(q):
+    return 2 * math.atan2(q.z, q.w)
+
+
+def angle_between(a, b):
+    return math.atan2(math.sin(a - b), math.cos(a - b))
+
+
+class TurningRobot:
+    """Publishes /tf (odom -> base_link) and /scan of a base turning in place at `rate` rad/s."""
+
+    def __init__(self, rospy, fdml, world, base0, rate, odom_frame=(1.0, -0.5, 0.3)):
+        from sensor_msgs.msg import LaserScan
+        from tf2_msgs.msg import TFMessage
+        self.rospy, self.fdml, self.world, self.LaserScan, self.TFMessage = rospy, fdml, world, LaserScan, TFMessage
+        self.base0, self.rate, self.odom_frame = base0, rate, odom_frame
+        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=50)
+        self.static_pub = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
+        self.scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
+        self.static_pub.publish(TFMessage([transform(rospy.Time.now(), "base_link", "laser", (0, 0, 0))]))
+        self.t0 = time.time()
+        self.running = True
+        self.thread = threading.Thread(target=self.loop, daemon=True)
+        self.thread.start()
+
+    def base_at(self, t):
+        return (self.base0[0], self.base0[1], self.base0[2] + self.rate * (t - self.t0))
+
+    def loop(self):
+        beams = 72
+        while self.running and not self.rospy.is_shutdown():
+            now = time.time()
+            stamp = self.rospy.Time.from_sec(now)
+            base = self.base_at(now)
+            self.tf_pub.publish(self.TFMessage([transform(stamp, "odom", "base_link",
+                                                          self.fdml.between(self.odom_frame, base))]))
+            s = self.LaserScan()
+            s.header.stamp, s.header.frame_id = stamp, "laser"
+            s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, 2 * math.pi / beams, 0.05, 30.0
+            s.angle_max = s.angle_min + (beams - 1) * s.angle_increment
+            s.ranges = [self.world.h(base[0], base[1], base[2] + s.angle_min + i * s.angle_increment) for i in range(beams)]
+            self.scan_pub.publish(s)
+            time.sleep(0.05)
+
+    def stop(self):
+        self.running = False
+        self.thread.join()
+
+
+def random_pose(world, rng, clearance):
+    xmin, xmax, ymin, ymax = world.bbox
+    while True:
+        x, y = rng.uniform(xmin, xmax), rng.uniform(ymin, ymax)
+        if world.contains(x, y) and min(world.h(x, y, k * math.pi / 8) for k in range(16)) >= clearance:
+            return (x, y, rng.uniform(-math.pi, math.pi))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--map", default=next((p for p in MAP_CANDIDATES if os.path.exists(p)), MAP_CANDIDATES[0]))
+    ap.add_argument("--node", default="/fdml_node", help="the node's name")
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--rate", type=float, default=0.5, help="turn rate, rad/s")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--clearance", type=float, default=0.3, help="least distance to a wall, m")
+    args = ap.parse_args()
+
+    import fdml
+    import rospy
+    from geometry_msgs.msg import PoseArray
+    from nav_msgs.msg import OccupancyGrid
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    world = fdml.Localizer(args.map).workspace
+    rospy.init_node("depot_turning", anonymous=True, disable_signals=True)
+    latest = {}
+    rospy.Subscriber(args.node + "/hypotheses", PoseArray, lambda m: latest.__setitem__("hyps", m))
+    rospy.Subscriber(args.node + "/status", String, lambda m: latest.__setitem__("status", m.data))
+    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    map_pub.publish(occupancy_grid(args.map))
+    deadline = time.time() + 60
+    while not latest.get("status", "").startswith("map "):
+        if time.time() > deadline:
+            sys.exit("no 'map ...' on %s/status within 60 s: is fdml_node running?" % args.node)
+        time.sleep(0.1)
+    rospy.wait_for_service(args.node + "/global_localization", timeout=30)
+    service = rospy.ServiceProxy(args.node + "/global_localization", Trigger)
+
+    rng = random.Random(args.seed)
+    held = unique = 0
+    for trial in range(args.trials):
+        truth0 = random_pose(world, rng, args.clearance)
+        robot = TurningRobot(rospy, fdml, world, truth0, args.rate)
+        time.sleep(0.3)  # tf and scans flowing before the call
+        latest.pop("hyps", None)
+        called = time.time()
+        try:
+            reply = service()
+        finally:
+            answered = time.time()
+            robot.stop()
+        while "hyps" not in latest and time.time() < answered + 10:
+            time.sleep(0.05)
+        hyps = latest.get("hyps")
+        if not reply.success or hyps is None:
+            print("trial %d: failed: %s" % (trial + 1, reply.message))
+            continue
+        # The hypotheses are the base at the latest reading, the PoseArray's stamp.
+        truth = robot.base_at(hyps.header.stamp.to_sec())
+        errors = [(math.hypot(p.position.x - truth[0], p.position.y - truth[1]),
+                   abs(angle_between(yaw(p.orientation), truth[2]))) for p in hyps.poses]
+        holds = any(dxy <= 0.1 and dth <= 0.1 for dxy, dth in errors)
+        held += holds
+        line = "trial %d: truth (%.2f, %.2f, %+.2f), %d hypotheses, truth %s, answer %.1f s after the call" % (
+            trial + 1, truth[0], truth[1], angle_between(truth[2], 0), len(hyps.poses), "held" if holds else "NOT held",
+            answered - called)
+        if len(hyps.poses) == 1:
+            unique += 1
+            line += ", unique: %.3f m, %.3f rad off" % errors[0]
+        print(line, flush=True)
+    print("%d of %d trials held the truth, %d unique (one turn at %.2f rad/s takes %.1f s)" % (
+        held, args.trials, unique, args.rate, 2 * math.pi / args.rate))
+    rospy.signal_shutdown("done")
+    return 0 if held == args.trials else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
