@@ -137,6 +137,7 @@ def main():
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--rate", type=float, default=0.5, help="turn rate, rad/s")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--first", type=int, default=1, help="the first trial to run (the poses of earlier ones are drawn, not run)")
     ap.add_argument("--clearance", type=float, default=0.3, help="least distance to a wall, m")
     args = ap.parse_args()
 
@@ -166,6 +167,8 @@ def main():
     held = unique = 0
     for trial in range(args.trials):
         truth0 = random_pose(world, rng, args.clearance)
+        if trial + 1 < args.first:
+            continue
         robot = TurningRobot(rospy, fdml, world, truth0, args.rate)
         time.sleep(0.3)  # tf and scans flowing before the call
         latest.pop("hyps", None)
@@ -190,14 +193,19 @@ def main():
         line = "trial %d: truth (%.2f, %.2f, %+.2f), %d hypotheses, truth %s, answer %.1f s after the call" % (
             trial + 1, truth[0], truth[1], angle_between(truth[2], 0), len(hyps.poses), "held" if holds else "NOT held",
             answered - called)
+        if not holds:
+            nearest = min(range(len(errors)), key=lambda k: errors[k][0])
+            line += "; nearest hypothesis %.3f m, %.3f rad off (%s)" % (errors[nearest] + (latest.get("status", ""),))
         if len(hyps.poses) == 1:
             unique += 1
             line += ", unique: %.3f m, %.3f rad off" % errors[0]
         print(line, flush=True)
-    print("%d of %d trials held the truth, %d unique (one turn at %.2f rad/s takes %.1f s)" % (
-        held, args.trials, unique, args.rate, 2 * math.pi / args.rate))
+    ran = args.trials - args.first + 1
+    print("%d of %d trials had a hypothesis within 0.1 m and 0.1 rad of the truth, %d unique "
+          "(one turn at %.2f rad/s takes %.1f s)" % (
+        held, ran, unique, args.rate, 2 * math.pi / args.rate))
     rospy.signal_shutdown("done")
-    return 0 if held == args.trials else 1
+    return 0 if held == ran else 1
 
 
 if __name__ == "__main__":
