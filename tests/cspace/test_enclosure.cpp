@@ -409,7 +409,8 @@ std::optional<Crossing> crossing(Point2 p, Point2 d, Point2 a, Point2 b) {
 TEST(Enclosure, StripBoundsOnlyRaysThatCrossItsGate) {
   Rng rng(31);
   long certain = 0, inside_refused = 0, end_refused = 0;
-  for (int trial = 0; trial < test::scaled(20000, 2000); ++trial) {
+  const int trials = test::scaled(20000, 2000);
+  for (int trial = 0; trial < trials; ++trial) {
     const double yaw = rng.uniform(-std::numbers::pi, std::numbers::pi), depth = rng.uniform(0.02, 0.2);
     const double len = rng.uniform(1, 8) * depth;
     const Point2 o{rng.uniform(-50, 50), rng.uniform(-50, 50)};
@@ -466,9 +467,10 @@ TEST(Enclosure, StripBoundsOnlyRaysThatCrossItsGate) {
   }
   std::printf("%ld certain hits checked; refused: %ld fans reaching inside the strip, %ld aimed past its ends\n", certain,
               inside_refused, end_refused);
-  EXPECT_GT(certain, 1000);
-  EXPECT_GT(inside_refused, 100);
-  EXPECT_GT(end_refused, 100);
+  // About a quarter of the fans get a certain hit, a fifth reach inside, a sixth aim past an end.
+  EXPECT_GT(certain, trials / 10);
+  EXPECT_GT(inside_refused, trials / 40);
+  EXPECT_GT(end_refused, trials / 20);
 }
 
 // A ring with every edge cut into pieces of at most `piece` metres, as a traced scan is.
