@@ -82,38 +82,40 @@ def angle_between(a, b):
 
 
 class TurningRobot:
-    """Publishes /tf (odom -> base_link) and /scan of a base turning in place at `rate` rad/s."""
+    """Publishes /tf_static (base_link -> laser, the `mount`), /tf (odom -> base_link) and /scan
+    (`beams` beams around the laser, ranges from `world`) of a base turning in place at `rate` rad/s."""
 
-    def __init__(self, rospy, fdml, world, base0, rate, odom_frame=(1.0, -0.5, 0.3)):
+    def __init__(self, rospy, fdml, world, base0, rate, odom_frame=(1.0, -0.5, 0.3), mount=(0, 0, 0), beams=72):
         from sensor_msgs.msg import LaserScan
         from tf2_msgs.msg import TFMessage
         self.rospy, self.fdml, self.world, self.LaserScan, self.TFMessage = rospy, fdml, world, LaserScan, TFMessage
-        self.base0, self.rate, self.odom_frame = base0, rate, odom_frame
+        self.base0, self.rate, self.odom_frame, self.mount, self.beams = base0, rate, odom_frame, mount, beams
         self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=50)
         self.static_pub = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
         self.scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
-        self.static_pub.publish(TFMessage([transform(rospy.Time.now(), "base_link", "laser", (0, 0, 0))]))
+        self.static_pub.publish(TFMessage([transform(rospy.Time.now(), "base_link", "laser", mount)]))
         self.t0 = time.time()
         self.running = True
         self.thread = threading.Thread(target=self.loop, daemon=True)
         self.thread.start()
 
     def base_at(self, t):
-        return (self.base0[0], self.base0[1], self.base0[2] + self.rate * (t - self.t0))
+        return self.fdml.compose(self.base0, (0, 0, self.rate * (t - self.t0)))
 
     def loop(self):
-        beams = 72
         while self.running and not self.rospy.is_shutdown():
             now = time.time()
             stamp = self.rospy.Time.from_sec(now)
             base = self.base_at(now)
             self.tf_pub.publish(self.TFMessage([transform(stamp, "odom", "base_link",
                                                           self.fdml.between(self.odom_frame, base))]))
+            sensor = self.fdml.compose(base, self.mount)
             s = self.LaserScan()
             s.header.stamp, s.header.frame_id = stamp, "laser"
-            s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, 2 * math.pi / beams, 0.05, 30.0
-            s.angle_max = s.angle_min + (beams - 1) * s.angle_increment
-            s.ranges = [self.world.h(base[0], base[1], base[2] + s.angle_min + i * s.angle_increment) for i in range(beams)]
+            s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, 2 * math.pi / self.beams, 0.05, 30.0
+            s.angle_max = s.angle_min + (self.beams - 1) * s.angle_increment
+            s.ranges = [self.world.h(sensor[0], sensor[1], sensor[2] + s.angle_min + i * s.angle_increment)
+                        for i in range(self.beams)]
             self.scan_pub.publish(s)
             time.sleep(0.05)
 

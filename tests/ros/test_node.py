@@ -6,13 +6,12 @@ import os
 import socket
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "examples", "ros"))
-from depot_turning import occupancy_grid, transform, yaw  # noqa: E402  (the shipped script's helpers)
+from depot_turning import TurningRobot, occupancy_grid, yaw  # noqa: E402  (the shipped script's helpers)
 
 NODE = os.environ["FDML_NODE"]
 DATA = os.environ["FDML_MAPS"]
@@ -60,47 +59,11 @@ def stop(proc):
     return out
 
 
-class World:
-    """Publishes /tf_static, /tf (odom -> base_link) and /scan of a base that may turn."""
-
-    def __init__(self, rospy, base0, odom_frame=(2.0, -1.0, 0.7), turn_rate=0.0):
-        import fdml
-        from sensor_msgs.msg import LaserScan
-        from tf2_msgs.msg import TFMessage
-        self.rospy, self.fdml, self.LaserScan, self.TFMessage = rospy, fdml, LaserScan, TFMessage
-        self.lab = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
-        self.base0, self.odom_frame, self.turn_rate = base0, odom_frame, turn_rate
-        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=50)
-        self.static_pub = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
-        self.scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
-        self.t0 = time.time()
-        self.running = True
-        self.static_pub.publish(TFMessage([transform(rospy.Time.now(), "base_link", "laser", MOUNT)]))
-        self.thread = threading.Thread(target=self.loop, daemon=True)
-        self.thread.start()
-
-    def base_at(self, t):
-        return self.fdml.compose(self.base0, (0, 0, self.turn_rate * (t - self.t0)))
-
-    def loop(self):
-        while self.running and not self.rospy.is_shutdown():
-            now = time.time()
-            stamp = self.rospy.Time.from_sec(now)
-            base = self.base_at(now)
-            self.tf_pub.publish(self.TFMessage([transform(stamp, "odom", "base_link",
-                                                               self.fdml.between(self.odom_frame, base))]))
-            sensor = self.fdml.compose(base, MOUNT)
-            s = self.LaserScan()
-            s.header.stamp, s.header.frame_id = stamp, "laser"
-            s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, math.pi / 180, 0.05, 30.0
-            s.angle_max = s.angle_min + 359 * s.angle_increment
-            s.ranges = [self.lab.h(sensor[0], sensor[1], sensor[2] + s.angle_min + i * s.angle_increment) for i in range(360)]
-            self.scan_pub.publish(s)
-            time.sleep(0.05)
-
-    def stop(self):
-        self.running = False
-        self.thread.join()
+def World(rospy, base0, turn_rate=0.0):
+    """The lab's scans from a laser mounted off the base's axis (MOUNT), 360 beams, odom offset."""
+    import fdml
+    lab = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
+    return TurningRobot(rospy, fdml, lab, base0, turn_rate, odom_frame=(2.0, -1.0, 0.7), mount=MOUNT, beams=360)
 
 
 def wait_for(pred, seconds, what):

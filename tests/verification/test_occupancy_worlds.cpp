@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <initializer_list>
 #include <numbers>
 #include <queue>
 
@@ -115,6 +116,24 @@ Real cast(const World& wd, Real x, Real y, Real dx, Real dy) {
     }
     if (!wd.at(i, j)) return t;
   }
+}
+
+// Six readings π/4 apart from sub-pixel point (u, v) at heading theta, exact, in metres.
+std::vector<Measurement> turn_readings(const World& wd, Real u, Real v, Real theta) {
+  std::vector<Measurement> ms;
+  for (int i = 0; i < 6; ++i) {
+    Measurement r;
+    r.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
+    const Real a = theta + r.motion.dtheta;
+    r.distance = static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * wd.g->resolution / kSub);
+    ms.push_back(r);
+  }
+  return ms;
+}
+
+// Sub-pixel point (u, v) of the grid's world in map coordinates.
+Point2 map_point(const OccupancyGrid& g, Real u, Real v) {
+  return {g.origin_x + static_cast<double>(u) * g.resolution / kSub, g.origin_y + static_cast<double>(v) * g.resolution / kSub};
 }
 
 OccupancyOptions reading_unknown_as(UnknownPixels u) {
@@ -289,25 +308,17 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
     const Real u = Real(k % wd.w) + rng.uniform(0.01, 0.99), v = Real(k / wd.w) + rng.uniform(0.01, 0.99);
     const Real theta = rng.uniform(-std::numbers::pi, std::numbers::pi);
     const double sigma = 0.01;
-    std::vector<Measurement> ms;
-    for (int i = 0; i < 6; ++i) {
-      Measurement r;
-      r.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
-      const Real a = theta + r.motion.dtheta;
-      // Clamped at 0, as a sensor reports: still within σ of h.
-      r.distance = std::max(0.0, static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * g.resolution / kSub) +
-                                     0.9 * rng.uniform(-sigma, sigma));
-      ms.push_back(r);
-    }
+    std::vector<Measurement> ms = turn_readings(wd, u, v, theta);
+    // Clamped at 0, as a sensor reports: still within σ of h.
+    for (Measurement& r : ms) r.distance = std::max(0.0, r.distance + 0.9 * rng.uniform(-sigma, sigma));
     LocalizeOptions o;
     o.resolution = n;
     o.tolerance = sigma;
     const Result r = m.localizer.localize(ms, o);
     ASSERT_NE(r.status, Status::BudgetExceeded) << g.name;
-    const double x = g.origin_x + static_cast<double>(u) * g.resolution / kSub;
-    const double y = g.origin_y + static_cast<double>(v) * g.resolution / kSub;
-    const bool inside = r.cloud.contains(grid.cell_x(x), grid.cell_y(y), grid.cell_theta(double(theta)));
-    EXPECT_TRUE(inside) << g.name << " t=" << steps << "/4 pose " << x << " " << y << " " << double(theta);
+    const Point2 at = map_point(g, u, v);
+    const bool inside = r.cloud.contains(grid.cell_x(at.x), grid.cell_y(at.y), grid.cell_theta(double(theta)));
+    EXPECT_TRUE(inside) << g.name << " t=" << steps << "/4 pose " << at.x << " " << at.y << " " << double(theta);
     in_cloud += inside;
     ++total;
   }
@@ -329,18 +340,26 @@ void expect_truth_always(const Tally& t, int at_least) {
   EXPECT_GE(t.total, at_least);
 }
 
-MapCase ros_map(const char* name, UnknownPixels u = UnknownPixels::MayBeFree, ThinWalls t = ThinWalls::MayHaveGaps) {
+MapCase ros_map(const char* name, UnknownPixels u, ThinWalls t) {
   return MapCase(read_occupancy_yaml(test::map_path(std::string("ros/") + name + ".yaml")), u, t);
+}
+
+// run_both on each named map of data/maps/ros at n = 128, read as `u` and `t`.
+void run_ros_maps(std::initializer_list<const char*> names, UnknownPixels u, ThinWalls t, int anywhere, int in_front,
+                  Rng& rng, Tally& tally) {
+  for (const char* name : names) {
+    run_both(ros_map(name, u, t), anywhere, in_front, test::resolution(128, 32), rng, tally);
+    if (::testing::Test::HasFatalFailure()) return;
+  }
 }
 
 TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
   Rng rng(30);
   Tally t;
   run_both(MapCase(mid_pixel_room()), test::scaled(30, 4), test::scaled(30, 4), test::resolution(64, 24), rng, t);
-  for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
-    run_both(ros_map(name), test::scaled(5, 1), test::scaled(3, 1), test::resolution(128, 32), rng, t);
-    if (HasFatalFailure()) return;
-  }
+  run_ros_maps({"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}, UnknownPixels::MayBeFree,
+               ThinWalls::MayHaveGaps, test::scaled(5, 1), test::scaled(3, 1), rng, t);
+  if (HasFatalFailure()) return;
   expect_truth_always(t, test::scaled(70, 8));
 }
 
@@ -355,12 +374,17 @@ TEST(OccupancyWorlds, UnknownAsObstacleKeepsTheTruthWhenFacesLieInUnknownPixels)
     if (dotted.cells[p] == Occupancy::Occupied && p % 3 != 0) dotted.cells[p] = Occupancy::Unknown;
   run_both(MapCase(dotted, UnknownPixels::Obstacle), test::scaled(20, 4), test::scaled(20, 4), test::resolution(64, 24),
            rng, t);
-  for (const char* name : {"tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
-    run_both(ros_map(name, UnknownPixels::Obstacle), test::scaled(4, 1), test::scaled(2, 1), test::resolution(128, 32),
-             rng, t);
-    if (HasFatalFailure()) return;
-  }
+  run_ros_maps({"tb3_sandbox", "aws_small_warehouse", "warehouse"}, UnknownPixels::Obstacle, ThinWalls::MayHaveGaps,
+               test::scaled(4, 1), test::scaled(2, 1), rng, t);
+  if (HasFatalFailure()) return;
   expect_truth_always(t, test::scaled(40, 6));
+}
+
+// The 20 × 20 px room with a wall one pixel thick across its middle: pixels j = 3 … 16 of column 10.
+OccupancyGrid split_room() {
+  OccupancyGrid g = mid_pixel_room();
+  for (int r = 3; r < 17; ++r) g.cells[r * 20 + 10] = Occupancy::Occupied;
+  return g;
 }
 
 // C7 (thin walls solid): worlds whose runs of occupied pixels stay whole obstacles (a pixel that
@@ -369,15 +393,12 @@ TEST(OccupancyWorlds, UnknownAsObstacleKeepsTheTruthWhenFacesLieInUnknownPixels)
 TEST(OccupancyWorlds, SolidThinWallsKeepTheTruth) {
   Rng rng(32);
   Tally t;
-  OccupancyGrid split = mid_pixel_room();
-  for (int r = 3; r < 17; ++r) split.cells[r * 20 + 10] = Occupancy::Occupied;
+  const OccupancyGrid split = split_room();
   run_both(MapCase(split, UnknownPixels::MayBeFree, ThinWalls::Solid), test::scaled(40, 4), test::scaled(40, 4),
            test::resolution(64, 24), rng, t);
-  for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}) {
-    run_both(ros_map(name, UnknownPixels::MayBeFree, ThinWalls::Solid), test::scaled(3, 1), test::scaled(2, 1),
-             test::resolution(128, 32), rng, t);
-    if (HasFatalFailure()) return;
-  }
+  run_ros_maps({"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"}, UnknownPixels::MayBeFree, ThinWalls::Solid,
+               test::scaled(3, 1), test::scaled(2, 1), rng, t);
+  if (HasFatalFailure()) return;
   expect_truth_always(t, test::scaled(80, 8));
   // The strips are there, and they tighten: the split room's middle wall bounds rays across it.
   const MapInterval solid = occupancy_to_map(split, reading(UnknownPixels::MayBeFree, ThinWalls::Solid));
@@ -392,8 +413,7 @@ TEST(OccupancyWorlds, SolidThinWallsKeepTheTruth) {
 // loses its top quarter, and rays through that gap reach the far side of the room; poses that
 // shoot through it keep the truth.
 TEST(OccupancyWorlds, SolidThinWallsLetRaysPastTheirEnds) {
-  OccupancyGrid split = mid_pixel_room();
-  for (int r = 3; r < 17; ++r) split.cells[r * 20 + 10] = Occupancy::Occupied;  // pixels j = 3 … 16, column 10
+  const OccupancyGrid split = split_room();
   const Localizer L(occupancy_to_map(split, reading(UnknownPixels::MayBeFree, ThinWalls::Solid)));
   const int n = test::resolution(256, 128);
   const Grid grid(L.map().outer().bbox(), n);
@@ -404,20 +424,13 @@ TEST(OccupancyWorlds, SolidThinWallsLetRaysPastTheirEnds) {
   for (int s = 0; s < 6; ++s) {
     const Real v = v0 + s * 0.1, theta = -0.004 + 0.0015 * s;
     ASSERT_GT(cast(wd, u, v, std::cos(theta), std::sin(theta)), 10 * kSub) << "the ray should pass the wall's end";
-    std::vector<Measurement> ms;
-    for (int i = 0; i < 6; ++i) {
-      Measurement r;
-      r.motion = {0, 0, wrap_angle(i * std::numbers::pi / 4)};
-      const Real a = theta + r.motion.dtheta;
-      r.distance = static_cast<double>(cast(wd, u, v, std::cos(a), std::sin(a)) * split.resolution / kSub);
-      ms.push_back(r);
-    }
     LocalizeOptions o;
     o.resolution = n;
     o.tolerance = 1e-6;
-    const Result r = L.localize(ms, o);
-    const double x = split.origin_x + double(u) * split.resolution / kSub, y = split.origin_y + double(v) * split.resolution / kSub;
-    EXPECT_TRUE(r.cloud.contains(grid.cell_x(x), grid.cell_y(y), grid.cell_theta(double(theta)))) << "pose " << x << " " << y;
+    const Result r = L.localize(turn_readings(wd, u, v, theta), o);
+    const Point2 at = map_point(split, u, v);
+    EXPECT_TRUE(r.cloud.contains(grid.cell_x(at.x), grid.cell_y(at.y), grid.cell_theta(double(theta))))
+        << "pose " << at.x << " " << at.y;
     ++checked;
   }
   EXPECT_EQ(checked, 6);
