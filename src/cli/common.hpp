@@ -24,9 +24,11 @@ std::string data_dir();
 std::string resolve_map(const std::string& map);
 Workspace load_workspace(const std::string& map);
 /// Any map (polygon or occupancy grid) as an interval; `tolerance` offsets walls by ±δ.
-/// What an occupancy grid's unknown pixels and thin walls hold (--unknown, --thin-walls).
+/// What an occupancy grid's unknown pixels and thin walls hold, and the sensor's clearance
+/// (--unknown, --thin-walls, --clearance).
 struct GridReading {
   std::string unknown = "may-be-free", thin_walls = "may-have-gaps";
+  double clearance = 0;
 };
 MapInterval load_map_cli(const std::string& map, double tolerance, const std::string& seed, const GridReading& grid = {});
 

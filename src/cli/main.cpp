@@ -76,6 +76,9 @@ MapInterval load_map_cli(const std::string& map, double tolerance, const std::st
   mo.tolerance = tolerance;
   mo.unknown = parse_unknown_pixels(grid.unknown);
   mo.thin_walls = parse_thin_walls(grid.thin_walls);
+  if (!std::isfinite(grid.clearance) || grid.clearance < 0)
+    throw InvalidMeasurement("--clearance: expected a finite distance >= 0 (m), found " + std::to_string(grid.clearance));
+  mo.clearance = grid.clearance;
   if (!seed.empty()) {
     std::stringstream in(seed);
     Point2 p;
@@ -336,6 +339,10 @@ int main(int argc, char** argv) {
                     "occupancy grids: may-have-gaps (map_server's meaning: rays may cross a wall one pixel thick) | "
                     "solid (a straight run of occupied pixels is one continuous obstacle: holds for walls a scan "
                     "saw whole)")
+        ->capture_default_str();
+    cmd->add_option("--clearance", g.clearance,
+                    "occupancy grids: the sensor is at least this far (m) from every obstacle (a round robot's "
+                    "radius less the sensor's offset from its centre); 0: no bound")
         ->capture_default_str();
   };
   add_grid_options(loc, map_grid);

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <functional>
+#include <optional>
 
 #include "fdml/error.hpp"
 #include "geometry/pixel_rings.hpp"
@@ -184,6 +187,93 @@ PixelMask grow8(const PixelMask& m, const PixelMask& allowed) {
   return out;
 }
 
+// C8: drops each position pixel Q of `on` for which some occupied pixel P bordering the pixels not
+// occupied has every point of Q within r pixels of every point of P (P holds an obstacle point,
+// so no point of Q has clearance r), then keeps the 8-connected part of the rest that holds
+// `seed` (default: the largest). Interior occupied pixels are skipped: dropping fewer is sound.
+// Each P drops a disc of offsets, marked one row span at a time through per-row differences.
+void keep_clear_positions(std::vector<std::uint8_t>& on, int nx, int ny, const PixelMask& occupied,
+                          const PixelMask& open, double r, std::optional<std::pair<int, int>> seed,
+                          const std::string& what) {
+  // The farthest points of Q and of P at offset (di, dj) lie (|di| + 1, |dj| + 1) apart; the
+  // margin makes a rounded r² only ever drop fewer pixels.
+  const double limit = r * r * (1 - 1e-9);
+  std::vector<int> span;  // span[|dj|]: the largest |di| dropped at that row offset
+  for (int dj = 0;; ++dj) {
+    const double b = dj + 1.0;
+    if (b * b + 1 >= limit || dj >= ny) break;
+    int w = 0;
+    while (w + 1 < nx && (w + 2.0) * (w + 2.0) + b * b < limit) ++w;
+    span.push_back(w);
+  }
+  if (span.empty()) return;
+  const int reach = static_cast<int>(span.size()) - 1;
+  std::size_t stamps = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) stamps += occupied.at(i, j);
+  if (static_cast<double>(stamps) * (2.0 * reach + 1) > 2e9)
+    throw ResourceLimit(what + ": a disc of " + std::to_string(2 * reach + 1) + " rows around each of " +
+                        std::to_string(stamps) + " occupied pixels is too much work; give a smaller clearance");
+  std::vector<std::int32_t> diff(static_cast<std::size_t>(nx + 1) * ny, 0);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      if (!occupied.at(i, j)) continue;
+      bool borders = false;
+      for (int b = -1; b <= 1 && !borders; ++b)
+        for (int a = -1; a <= 1 && !borders; ++a) borders = open.at(i + a, j + b);
+      if (!borders) continue;
+      for (int dj = -reach; dj <= reach; ++dj) {
+        const int row = j + dj;
+        if (row < 0 || row >= ny) continue;
+        const int w = span[static_cast<std::size_t>(std::abs(dj))];
+        const int lo = std::max(0, i - w), hi = std::min(nx - 1, i + w);
+        diff[static_cast<std::size_t>(row) * (nx + 1) + lo] += 1;
+        diff[static_cast<std::size_t>(row) * (nx + 1) + hi + 1] -= 1;
+      }
+    }
+  for (int j = 0; j < ny; ++j) {
+    std::int32_t run = 0;
+    for (int i = 0; i < nx; ++i) {
+      run += diff[static_cast<std::size_t>(j) * (nx + 1) + i];
+      if (run > 0) on[static_cast<std::size_t>(j) * nx + i] = 0;
+    }
+  }
+  // 8-connected parts: a robot that moves keeps its clearance along a connected path, and the
+  // closed pixels that path crosses are 8-connected.
+  std::vector<int> label(on.size(), -1);
+  std::vector<std::size_t> sizes, stack;
+  for (std::size_t start = 0; start < on.size(); ++start) {
+    if (!on[start] || label[start] >= 0) continue;
+    const int id = static_cast<int>(sizes.size());
+    sizes.push_back(0);
+    label[start] = id;
+    stack.push_back(start);
+    while (!stack.empty()) {
+      const std::size_t q = stack.back();
+      stack.pop_back();
+      ++sizes.back();
+      const int qi = static_cast<int>(q % nx), qj = static_cast<int>(q / nx);
+      for (int b = -1; b <= 1; ++b)
+        for (int a = -1; a <= 1; ++a) {
+          const int i = qi + a, j = qj + b;
+          if (i < 0 || j < 0 || i >= nx || j >= ny) continue;
+          const std::size_t k = static_cast<std::size_t>(j) * nx + i;
+          if (on[k] && label[k] < 0) {
+            label[k] = id;
+            stack.push_back(k);
+          }
+        }
+    }
+  }
+  if (sizes.empty()) throw InvalidWorkspace(what + ": no position of the map has that clearance");
+  int keep = largest(sizes);
+  if (seed) {
+    keep = label[static_cast<std::size_t>(seed->second) * nx + seed->first];
+    if (keep < 0) throw InvalidWorkspace(what + ": the seed is nearer than that clearance to an occupied pixel");
+  }
+  for (std::size_t k = 0; k < on.size(); ++k) on[k] = label[k] == keep;
+}
+
 // Lattice point p of a mask with `per_pixel` points per pixel and a frame of `frame` pixels
 // around the image, in the world.
 Lattice grid_lattice(const OccupancyGrid& g, int per_pixel, int frame) {
@@ -297,6 +387,10 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
       open.set(col + F, g.height - 1 - row + F, c != Occupancy::Occupied);
       occupied.set(col + F, g.height - 1 - row + F, c == Occupancy::Occupied);
     }
+  char clearance[32];
+  std::snprintf(clearance, sizeof clearance, "%g", o.clearance);
+  if (!std::isfinite(o.clearance) || o.clearance < 0)
+    throw InvalidWorkspace(g.name + ": the clearance must be finite and >= 0 m, found " + clearance);
   const PixelMask image_open = open;
   PixelMask blocked = complement(open);  // occupied pixels and the frame
   for (int j = 0; j < ny; ++j)
@@ -310,6 +404,7 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   const Lattice to_world = grid_lattice(g, 1, F);
   int keep = largest(sizes);
   std::string where = "the largest free region";
+  std::optional<std::pair<int, int>> seed_pixel;
   if (o.seed) {
     const auto [i, j] = grid_coordinates(g, *o.seed);
     const int mi = static_cast<int>(std::floor(i)) + F, mj = static_cast<int>(std::floor(j)) + F;
@@ -317,6 +412,7 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
       throw InvalidWorkspace(g.name + ": the seed (" + std::to_string(o.seed->x) + ", " + std::to_string(o.seed->y) +
                              ") is not on a free pixel");
     keep = labels[static_cast<std::size_t>(mj) * nx + mi];
+    seed_pixel = {mi, mj};
     where = "the free region holding the seed (" + std::to_string(o.seed->x) + ", " + std::to_string(o.seed->y) + ")";
   }
   detail::keep_component(free, labels, keep);
@@ -348,6 +444,9 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   const PixelMask stand = grow8(free_pixels, blocked);
   raster->on.resize(stand.on.size());
   for (std::size_t p = 0; p < stand.on.size(); ++p) raster->on[p] = stand.on[p] && open.on[p];
+  if (o.clearance > 0)
+    keep_clear_positions(raster->on, nx, ny, occupied, image_open, o.clearance / g.resolution, seed_pixel,
+                         g.name + ": clearance " + clearance + " m");
 
   // Nominal: pixels not occupied grown by half a pixel, on the lattice of half pixels.
   PixelMask half(2 * nx, 2 * ny), half_blocked(2 * nx, 2 * ny);
@@ -408,6 +507,8 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
                                     : "the free pixels, and the occupied pixels bordering them, connected to " + where +
                                           " (unknown pixels hold no position)";
   if (o.thin_walls == ThinWalls::Solid) note += "; straight runs of occupied pixels read as solid walls";
+  if (o.clearance > 0)
+    note += std::string("; the sensor at least ") + clearance + " m from every obstacle, reachable at that clearance";
   return MapInterval(std::move(wn), std::move(wi), std::move(wo), std::move(raster), std::move(note), std::move(walls),
                      std::move(strips));
 }

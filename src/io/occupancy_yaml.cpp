@@ -272,12 +272,16 @@ MapInterval load_map_interval(const std::string& path, const MapOptions& o) {
     if (o.seed) throw IoError(path + ": a seed point applies to occupancy grids (.yaml) only");
     if (o.unknown != UnknownPixels::MayBeFree) throw IoError(path + ": unknown pixels apply to occupancy grids (.yaml) only");
     if (o.thin_walls != ThinWalls::MayHaveGaps) throw IoError(path + ": thin walls apply to occupancy grids (.yaml) only");
+    if (o.clearance != 0) throw IoError(path + ": a clearance applies to occupancy grids (.yaml) only");
     return offset_map(load_map(path), o.tolerance);
   }
   OccupancyOptions oo;
   oo.seed = o.seed;
   oo.unknown = o.unknown;
   oo.thin_walls = o.thin_walls;
+  oo.clearance = o.clearance;
+  if (o.clearance != 0 && o.tolerance != 0)
+    throw IoError(path + ": a clearance does not combine with a map tolerance (which bounds positions by W+ alone)");
   MapInterval m = occupancy_to_map(read_occupancy_yaml(path), oo);
   if (o.tolerance == 0) return m;
   Workspace inner = offset_map(m.inner(), o.tolerance).inner();

@@ -245,11 +245,12 @@ PYBIND11_MODULE(fdml, m) {
   py::class_<fdml::Localizer>(m, "Localizer", "Preprocesses a workspace once, then answers many queries")
       .def(py::init<fdml::Workspace>(), py::arg("workspace"))
       .def(py::init([](const std::string& path, double map_tolerance, const py::object& map_seed,
-                       const std::string& unknown, const std::string& thin_walls) {
+                       const std::string& unknown, const std::string& thin_walls, double clearance) {
              fdml::MapOptions mo;
              mo.tolerance = map_tolerance;
              mo.unknown = fdml::parse_unknown_pixels(unknown);
              mo.thin_walls = fdml::parse_thin_walls(thin_walls);
+             mo.clearance = clearance;
              if (!map_seed.is_none()) {
                const auto xy = map_seed.cast<std::pair<double, double>>();
                mo.seed = fdml::Point2{xy.first, xy.second};
@@ -258,12 +259,14 @@ PYBIND11_MODULE(fdml, m) {
            }),
            py::arg("path"), py::arg("map_tolerance") = 0.0, py::arg("map_seed") = py::none(),
            py::arg("unknown") = "may-be-free", py::arg("thin_walls") = "may-have-gaps",
+           py::arg("clearance") = 0.0,
            "From a map file (.poly, .wkt, or a map_server .yaml read with map_server's meaning, as the command "
            "line does); map_tolerance: walls may be off by this much; map_seed: (x, y) of a free point whose "
            "region holds the robot (occupancy grids; default: the largest free region); unknown: what unknown "
            "pixels may hold, 'may-be-free' (map_server's meaning) or 'obstacle' (AMCL's convention); "
            "thin_walls: 'may-have-gaps' (map_server's meaning) or 'solid' (a straight run of occupied pixels is "
-           "one continuous obstacle)")
+           "one continuous obstacle); clearance: metres the sensor keeps from every obstacle (a round robot's "
+           "radius less the sensor's offset from its centre; occupancy grids)")
       .def_property_readonly("positions", [](const fdml::Localizer& L) { return L.map().positions_note(); },
                              "where the answers assume the robot stands")
       .def_property_readonly("exact_map", [](const fdml::Localizer& L) { return L.map().exact(); })

@@ -64,6 +64,7 @@ Localization::Localization(const GridMessage& map, const Settings& settings) : i
     OccupancyOptions o;
     o.unknown = parse_unknown_pixels(settings.unknown);
     o.thin_walls = parse_thin_walls(settings.thin_walls);
+    o.clearance = settings.clearance;
     impl_->settings = settings;
     impl_->localizer = std::make_unique<Localizer>(occupancy_to_map(to_occupancy_grid(map), o));
     impl_->session = std::make_unique<Session>(*impl_->localizer);
@@ -76,6 +77,7 @@ Localization::Localization(const std::string& map_file, const Settings& settings
     MapOptions o;
     o.unknown = parse_unknown_pixels(settings.unknown);
     o.thin_walls = parse_thin_walls(settings.thin_walls);
+    o.clearance = settings.clearance;
     impl_->settings = settings;
     impl_->localizer = std::make_unique<Localizer>(load_map_interval(map_file, o));
     impl_->session = std::make_unique<Session>(*impl_->localizer);

@@ -37,6 +37,9 @@ struct Settings {
   double tolerance = 0.02;  ///< metres, each reading
   std::string unknown = "may-be-free";
   std::string thin_walls = "may-have-gaps";
+  /// Metres the sensor keeps from every obstacle: the robot's radius less the sensor's offset
+  /// from the base's centre (OccupancyOptions::clearance); 0: no bound.
+  double clearance = 0;
   int max_outliers = 0;
   double time_budget_ms = 20000;
 };

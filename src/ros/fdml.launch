@@ -8,6 +8,7 @@
   <arg name="tolerance" default="0.02"/>     <!-- metres, each reading -->
   <arg name="unknown" default="may-be-free"/> <!-- or obstacle: AMCL's reading of unknown cells -->
   <arg name="thin_walls" default="may-have-gaps"/> <!-- or solid: a straight run of occupied cells is one wall -->
+  <arg name="clearance" default="0"/>        <!-- metres the laser keeps from every obstacle: robot radius less its offset -->
   <arg name="base_frame" default="base_link"/>
   <arg name="odom_frame" default="odom"/>
   <arg name="scan" default="scan"/>
@@ -19,6 +20,7 @@
     <param name="tolerance" value="$(arg tolerance)"/>
     <param name="unknown" value="$(arg unknown)"/>
     <param name="thin_walls" value="$(arg thin_walls)"/>
+    <param name="clearance" value="$(arg clearance)"/>
     <param name="base_frame" value="$(arg base_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>
     <remap from="scan" to="$(arg scan)"/>

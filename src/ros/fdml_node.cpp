@@ -59,6 +59,7 @@ class FdmlNode {
     pnh_.param("tolerance", settings_.tolerance, 0.02);
     pnh_.param<std::string>("unknown", settings_.unknown, "may-be-free");
     pnh_.param<std::string>("thin_walls", settings_.thin_walls, "may-have-gaps");
+    pnh_.param("clearance", settings_.clearance, 0.0);
     pnh_.param("max_outliers", settings_.max_outliers, 0);
     pnh_.param("time_budget_ms", settings_.time_budget_ms, 20000.0);
     pnh_.param("occupied_thresh", occupied_thresh_, 1.0);  // map_server publishes 100 for occupied pixels

@@ -315,6 +315,17 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --thin-walls solid"), "occupancy grids");
   expect_one_line_error(run_cli("localize --map " + yaml + " --measurements " + mf + " --thin-walls thick"),
                         "expected may-have-gaps or solid");
+  // A clearance: said in the result, exit 4 when it is no distance, and only for grids.
+  const CliRun clear = run_cli("localize --map " + yaml + " --measurements " + mf + " --resolution 64 --json --clearance 0.1");
+  ASSERT_EQ(clear.code, 0) << clear.err;
+  EXPECT_NE(clear.out.find("at least 0.1 m from every obstacle"), std::string::npos);
+  EXPECT_EQ(may.out.find("from every obstacle"), std::string::npos);
+  const CliRun negative = run_cli("localize --map " + yaml + " --measurements " + mf + " --clearance -0.1");
+  EXPECT_EQ(negative.code, 4);
+  expect_one_line_error(negative, "--clearance");
+  expect_one_line_error(run_cli("localize --map lab --measurements " + mf + " --clearance 0.1"), "occupancy grids");
+  expect_one_line_error(run_cli("localize --map " + yaml + " --measurements " + mf + " --clearance 1000"),
+                        "no position of the map has that clearance");
   const std::string bad_yaml = write_temp("bad.yaml", "image: none.pgm\n");
   expect_one_line_error(run_cli("localize --map " + bad_yaml + " --measurements " + mf), "missing key 'resolution'");
 }

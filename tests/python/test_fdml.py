@@ -125,6 +125,12 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
     assert holds(solid.localize(rs, resolution=128).cloud, truth)
     with pytest.raises(fdml.InvalidWorkspace):
         fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), thin_walls="thick")
+    clear = fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), clearance=0.05)
+    assert "0.05 m from every obstacle" in clear.positions
+    with pytest.raises(fdml.InvalidWorkspace):
+        fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"), clearance=-0.1)
+    with pytest.raises(fdml.IoError):
+        fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), clearance=0.05)
 
 
 def test_suggest_ranks_motions_that_tell_the_components_apart():

@@ -59,6 +59,19 @@ TEST(RosBridge, MalformedMessagesAreRefused) {
   EXPECT_THROW(Localization(m, Settings{}), std::runtime_error);  // no free cell
 }
 
+TEST(RosBridge, TheClearanceReachesTheMap) {
+  std::vector<std::int8_t> room(20 * 20, 0);
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 20; ++c)
+      if (r == 0 || c == 0 || r == 19 || c == 19) room[r * 20 + c] = 100;
+  Settings s;
+  s.clearance = 0.1;
+  EXPECT_NE(Localization(message(room, 20), s).positions().find("0.1 m from every obstacle"), std::string::npos);
+  EXPECT_EQ(Localization(message(room, 20), Settings{}).positions().find("from every obstacle"), std::string::npos);
+  s.clearance = 1;  // more than the room's half width
+  EXPECT_THROW(Localization(message(room, 20), s), std::runtime_error);
+}
+
 // REP 117's beams, as the node and the bag reader choose them.
 TEST(RosBridge, BeamsAreTheNextUsableOnesInOrder) {
   const float inf = INFINITY, nan = NAN;

@@ -150,12 +150,59 @@ OccupancyOptions reading(UnknownPixels u, ThinWalls t) {
 
 struct MapCase {
   OccupancyGrid grid;
+  OccupancyOptions options;
   UnknownPixels unknown;
   ThinWalls thin;
   Localizer localizer;
   explicit MapCase(OccupancyGrid g, UnknownPixels u = UnknownPixels::MayBeFree, ThinWalls t = ThinWalls::MayHaveGaps)
-      : grid(std::move(g)), unknown(u), thin(t), localizer(occupancy_to_map(grid, reading(u, t))) {}
+      : MapCase(std::move(g), reading(u, t)) {}
+  MapCase(OccupancyGrid g, const OccupancyOptions& o)
+      : grid(std::move(g)), options(o), unknown(o.unknown), thin(o.thin_walls), localizer(occupancy_to_map(grid, o)) {}
 };
+
+// C8's oracle, on the world's lattice: the sub-pixels every point of which lies at least
+// `clearance` metres from every sub-pixel outside the world (closed squares; beyond the lattice is
+// outside), reached from sub-pixel `seed` through such sub-pixels that share an edge.
+std::vector<std::uint8_t> reach_at_clearance(const World& wd, double clearance, std::pair<int, int> seed) {
+  const double c = clearance / wd.g->resolution * kSub, c2 = c * c;
+  const int r = static_cast<int>(std::ceil(c)) + 1;
+  std::vector<std::uint8_t> clear(wd.free.size(), 1);
+  for (int nj = -1; nj <= wd.h; ++nj)
+    for (int ni = -1; ni <= wd.w; ++ni) {
+      if (wd.at(ni, nj)) continue;
+      bool borders = false;  // the nearest outside square to a world square touches the world
+      for (int b = -1; b <= 1; ++b)
+        for (int a = -1; a <= 1; ++a) borders = borders || wd.at(ni + a, nj + b);
+      if (!borders) continue;
+      for (int dj = -r; dj <= r; ++dj)
+        for (int di = -r; di <= r; ++di) {
+          const int i = ni + di, j = nj + dj;
+          if (i < 0 || j < 0 || i >= wd.w || j >= wd.h) continue;
+          const double gx = std::max(std::abs(di) - 1, 0), gy = std::max(std::abs(dj) - 1, 0);
+          if (gx * gx + gy * gy < c2) clear[std::size_t(j) * wd.w + i] = 0;
+        }
+    }
+  std::vector<std::uint8_t> reached(wd.free.size(), 0);
+  const std::size_t s = std::size_t(seed.second) * wd.w + seed.first;
+  if (!wd.free[s] || !clear[s]) return reached;
+  std::queue<std::pair<int, int>> q;
+  q.push(seed);
+  reached[s] = 1;
+  while (!q.empty()) {
+    const auto [i, j] = q.front();
+    q.pop();
+    for (const auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+      const int a = i + di, b = j + dj;
+      if (!wd.at(a, b)) continue;
+      const std::size_t k = std::size_t(b) * wd.w + a;
+      if (clear[k] && !reached[k]) {
+        reached[k] = 1;
+        q.push({a, b});
+      }
+    }
+  }
+  return reached;
+}
 
 // Whether the world meets C7's (M4): in every run of occupied pixels (rows and columns), the
 // obstacle (what is not the robot's free space, as the ray caster sees it) inside the run joins
@@ -277,8 +324,10 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
   for (int t = 0; t < trials; ++t) {
     // t = steps / 4 pixel; in front of faces, at least a quarter pixel.
     const int steps = in_front_of_faces ? 1 + static_cast<int>(rng.next() % (kSub - 1)) : static_cast<int>(rng.next() % kSub);
-    // A free pixel of W⁻ for the robot's region, then a random position of its world.
-    const Point2 p = test::random_point_in(map.inner(), rng);
+    // A free pixel of W⁻ for the robot's region (with a clearance, the map's seed: C8 keeps the
+    // positions reachable from it), then a random position of its world.
+    const double clearance = m.options.clearance;
+    const Point2 p = clearance > 0 ? *m.options.seed : test::random_point_in(map.inner(), rng);
     const int si = static_cast<int>((p.x - g.origin_x) / g.resolution * kSub);
     const int sj = static_cast<int>((p.y - g.origin_y) / g.resolution * kSub);
     if (g.at(si / kSub, g.height - 1 - sj / kSub) != Occupancy::Free) {
@@ -287,17 +336,20 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
     }
     const bool closed = m.unknown == UnknownPixels::Obstacle;
     const bool solid = m.thin == ThinWalls::Solid;
-    const World wd = make_world(g, steps, {si, sj}, closed, solid);
+    // C7 and C8 assume that each occupied pixel keeps a point of its obstacle: no pixel cleared whole.
+    const World wd = make_world(g, steps, {si, sj}, closed, solid || clearance > 0);
     if (!meets_model(wd, si / kSub, sj / kSub, m.unknown) || (solid && !meets_solid_runs(wd))) {
       ++skipped;
       continue;
     }
     // The robot stands in the free pixels or in front of a wall face: a random sub-pixel of the
     // world that is not in an unknown pixel (C6′: unknown pixels hold faces, so it may).
+    // With a clearance, only where the robot keeps it and can reach at it (the oracle).
+    const std::vector<std::uint8_t> reached = clearance > 0 ? reach_at_clearance(wd, clearance, {si, sj}) : wd.free;
     std::vector<std::size_t> cells;
     for (std::size_t k = 0; k < wd.free.size(); ++k) {
       const Occupancy c = wd.pixel(int(k % wd.w), int(k / wd.w));
-      if (wd.free[k] && (closed || c != Occupancy::Unknown) && (!in_front_of_faces || c != Occupancy::Free))
+      if (wd.free[k] && reached[k] && (closed || c != Occupancy::Unknown) && (!in_front_of_faces || c != Occupancy::Free))
         cells.push_back(k);
     }
     if (cells.empty()) {
@@ -434,6 +486,74 @@ TEST(OccupancyWorlds, SolidThinWallsLetRaysPastTheirEnds) {
     ++checked;
   }
   EXPECT_EQ(checked, 6);
+}
+
+// A 40 × 40 px room at 5 cm split by a wall one pixel thick (column 26) with a doorway of
+// `door` pixels (rows 18 …), and pillars: single pixels and a 2 × 2 block.
+OccupancyGrid room_with_doorway(int door) {
+  OccupancyGrid g = mid_pixel_room();
+  g.width = g.height = 40;
+  g.name = "room40";
+  g.cells.assign(1600, Occupancy::Free);
+  for (int r = 0; r < 40; ++r)
+    for (int c = 0; c < 40; ++c) {
+      const bool wall = r == 0 || c == 0 || r == 39 || c == 39 || (c == 26 && (r < 18 || r >= 18 + door));
+      const bool pillar = (r == 8 && c == 8) || (r == 30 && c == 15) || (r >= 20 && r < 22 && c >= 10 && c < 12);
+      if (wall || pillar) g.cells[r * 40 + c] = Occupancy::Occupied;
+    }
+  return g;
+}
+
+OccupancyOptions with_clearance(double clearance, Point2 seed) {
+  OccupancyOptions o;
+  o.clearance = clearance;
+  o.seed = seed;
+  return o;
+}
+
+// C8 (a clearance): worlds of the grid, with the robot anywhere it keeps that clearance and can
+// reach at it from the seed (reach_at_clearance, on the world's own lattice), keep the truth.
+TEST(OccupancyWorlds, ClearanceKeepsTheTruth) {
+  Rng rng(33);
+  Tally t;
+  const OccupancyGrid room = room_with_doorway(3);
+  const Point2 seed{room.origin_x + 0.9, room.origin_y + 1.3};
+  // No trials in front of faces: no point of an occupied pixel keeps a clearance over a pixel.
+  for (const double c : {0.06, 0.1, 0.2})
+    run_both(MapCase(room, with_clearance(c, seed)), test::scaled(20, 4), 0, test::resolution(64, 24), rng, t);
+  const OccupancyGrid depot = read_occupancy_yaml(test::map_path("ros/depot.yaml"));
+  run_both(MapCase(depot, with_clearance(0.15, {10, 5})), test::scaled(6, 1), 0, test::resolution(128, 32), rng, t);
+  if (HasFatalFailure()) return;
+  expect_truth_always(t, test::scaled(60, 12));
+}
+
+// What C8 drops: positions within reach of an occupied pixel's every point, and the room behind a
+// doorway too narrow to pass at the clearance; a doorway wide enough keeps that room.
+TEST(OccupancyWorlds, ClearanceDropsPositionsNearObstaclesAndBehindNarrowDoors) {
+  const double res = 0.05;
+  const OccupancyGrid narrow = room_with_doorway(3), wide = room_with_doorway(12);
+  const Point2 seed{narrow.origin_x + 0.9, narrow.origin_y + 1.3};
+  // Map point of pixel (c, r) of the image (row 0 on top), at its centre.
+  auto at = [&](double c, double r) { return Point2{narrow.origin_x + (c + 0.5) * res, narrow.origin_y + (39 - r + 0.5) * res}; };
+  const MapInterval none = occupancy_to_map(narrow), near = occupancy_to_map(narrow, with_clearance(3.5 * res, seed));
+  const Point2 by_pillar = at(9, 8), open_floor = at(18, 12), small_room = at(33, 25);
+  EXPECT_TRUE(none.may_stand_at(by_pillar));
+  EXPECT_FALSE(near.may_stand_at(by_pillar));  // the pixel beside it: its far corner is √5 pixels away
+  EXPECT_TRUE(near.may_stand_at(open_floor));
+  EXPECT_TRUE(none.may_stand_at(small_room));
+  EXPECT_FALSE(near.may_stand_at(small_room));
+  EXPECT_FALSE(near.may_stand_at(at(26, 19)));  // the doorway's middle: the wall's pixels 2 away
+  const MapInterval wide_near = occupancy_to_map(wide, with_clearance(3.5 * res, seed));
+  EXPECT_TRUE(wide_near.may_stand_at(small_room));
+  EXPECT_TRUE(wide_near.may_stand_at(at(26, 23)));
+  // The largest region without a seed; a seed nearer than the clearance is refused.
+  OccupancyOptions largest;
+  largest.clearance = 3.5 * res;
+  EXPECT_TRUE(occupancy_to_map(narrow, largest).may_stand_at(open_floor));
+  EXPECT_THROW(occupancy_to_map(narrow, with_clearance(3.5 * res, by_pillar)), InvalidWorkspace);
+  EXPECT_THROW(occupancy_to_map(narrow, with_clearance(-1, seed)), InvalidWorkspace);
+  EXPECT_THROW(occupancy_to_map(narrow, with_clearance(2.0, seed)), InvalidWorkspace);
+  EXPECT_NE(near.positions_note().find("from every obstacle"), std::string::npos);
 }
 
 // What C6′ adds must be able to fail: read as map_server's meaning, a room closed only by unknown

@@ -131,6 +131,11 @@ struct OccupancyOptions {
   /// The stronger ThinWalls::Solid holds for walls a scan saw whole; it stops rays at walls one
   /// pixel thick, which the default lets them cross.
   ThinWalls thin_walls = ThinWalls::MayHaveGaps;
+  /// The sensor's least distance to any obstacle, in metres (a round robot's radius less the
+  /// sensor's offset from its centre): positions nearer than that to every point of an occupied
+  /// pixel are dropped, and so are those the robot cannot reach at that clearance from the largest
+  /// region of the rest (or the seed's). 0: no such bound (proofs/04 C8).
+  double clearance = 0;
   /// Largest distance, in pixels, by which simplification may move W⁻ inward and W⁺ outward.
   int simplify_pixels = 1;
 };
@@ -150,11 +155,16 @@ struct OccupancyOptions {
 /// - strips (ThinWalls::Solid) = in each straight run of occupied pixels, the part over its
 ///   inner pixels (all but the two ends) whose neighbours across the run are not occupied, once
 ///   per side a ray may come from (proofs/04 C7).
+/// - with a clearance c > 0, the position raster loses each pixel Q for which some occupied pixel
+///   P 8-adjacent to a pixel not occupied has every point of Q within c of every point of P, and
+///   keeps the 8-connected part of the rest holding the seed (default: the largest) (C8).
 /// With UnknownPixels::Obstacle every unknown pixel is read as occupied (C6′): a wall face may
 /// lie inside the unknown pixels bordering free space too, and no ray goes farther into them.
 /// W⁻ and W⁺ are traced on pixel edges and simplified only inward and outward. Pixel (col, row)
 /// covers origin + R(yaw)·([col, col+1]·res, [height−row−1, height−row]·res).
-/// \throws InvalidWorkspace naming the map if there is no free pixel, or the seed is not free.
+/// \throws InvalidWorkspace naming the map if there is no free pixel, the seed is not free, the
+///   clearance is negative or not finite, or it leaves no position (or not the seed's).
+/// \throws ResourceLimit when the clearance is so large that its disc would not fit in memory.
 MapInterval occupancy_to_map(const OccupancyGrid& grid, const OccupancyOptions& options = {});
 
 /// A world that the grid's meaning allows (proofs/04 C6), for benchmarks and tests that must not

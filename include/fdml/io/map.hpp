@@ -56,6 +56,7 @@ struct MapOptions {
   std::optional<Point2> seed;    ///< occupancy grids: a point of the free space to keep
   UnknownPixels unknown = UnknownPixels::MayBeFree;  ///< occupancy grids: what unknown pixels hold
   ThinWalls thin_walls = ThinWalls::MayHaveGaps;     ///< occupancy grids: what walls one pixel thick hold
+  double clearance = 0;  ///< occupancy grids: the sensor's least distance to any obstacle (OccupancyOptions)
 };
 /// Any map file as an interval: `.poly`/`.wkt` (exact, or offset by δ), `.yaml` occupancy grids
 /// (occupancy_to_map, then offset by δ if δ > 0). \throws IoError, InvalidWorkspace.
