@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <numbers>
@@ -347,8 +348,20 @@ Result timed_query(const Localizer& L, const MeasurementSet& set, const Localize
 // 0, 1/4, 1/2 or 3/4 pixel inside the occupied pixels (occupancy_world), localized on the grid
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
+// The distance from p to the nearest edge of w.
+double distance_to_walls(const Workspace& w, Point2 p) {
+  double best2 = std::numeric_limits<double>::infinity();
+  for (const Edge& e : w.edges()) {
+    const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y, len2 = ex * ex + ey * ey;
+    const double t = len2 > 0 ? std::clamp(((p.x - e.a.x) * ex + (p.y - e.a.y) * ey) / len2, 0.0, 1.0) : 0.0;
+    const double dx = e.a.x + t * ex - p.x, dy = e.a.y + t * ey - p.y;
+    best2 = std::min(best2, dx * dx + dy * dy);
+  }
+  return std::sqrt(best2);
+}
+
 int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, int polish, bool heuristic,
-                  const std::string& csv) {
+                  double clearance, const std::string& csv) {
   const double noise = 0.01;
   LocalizeOptions o;
   o.resolution = n;
@@ -375,6 +388,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
   };
   std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "
               "median/p95 ms per warm query\n", k, turn, noise, noise, poses, threads_in_use());
+  if (clearance > 0) std::printf("grids read with a clearance of %g m (proofs/04 C8); truths keep it in their world\n", clearance);
   std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
               "comps", "truth", "bx", "uniq", "peakMiB");
   {
@@ -396,7 +410,9 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     reset_peak_rss();
     const auto t0 = Clock::now();
     const OccupancyGrid grid = read_occupancy_yaml(path);
-    const MapInterval interval = occupancy_to_map(grid);
+    OccupancyOptions base;
+    base.clearance = clearance;
+    const MapInterval interval = occupancy_to_map(grid, base);
     const Localizer L(interval);
     L.localize({simulate_readings(interval.nominal(), random_pose(interval.nominal(), 1, &interval), k, turn, 0, 0, 0)
                     .measurements},
@@ -413,7 +429,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
          {std::tuple{"U=obst", UnknownPixels::Obstacle, ThinWalls::MayHaveGaps},
           std::tuple{"solid", UnknownPixels::MayBeFree, ThinWalls::Solid},
           std::tuple{"solid, U=obst", UnknownPixels::Obstacle, ThinWalls::Solid}}) {
-      OccupancyOptions v;
+      OccupancyOptions v = base;
       v.unknown = unknown;
       v.thin_walls = thin;
       variants.push_back({label, std::make_unique<Localizer>(occupancy_to_map(grid, v)), {}});
@@ -429,8 +445,11 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     QueryStats cert, heur, exact;
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];
-      const MeasurementSet set =
-          simulate_readings(world.workspace(), random_pose(world.workspace(), 2000 + s, &interval), k, turn, noise, noise, s);
+      // With a clearance, a pose that keeps it in the world (C8; its reachability is the map's).
+      Pose<double> truth = random_pose(world.workspace(), 2000 + s, &interval);
+      for (std::uint64_t a = 1; clearance > 0 && distance_to_walls(world.workspace(), {truth.x, truth.y}) < clearance; ++a)
+        truth = random_pose(world.workspace(), 2000 + s + 1000003 * a, &interval);
+      const MeasurementSet set = simulate_readings(world.workspace(), truth, k, turn, noise, noise, s);
       timed_query(L, set, o, cert);
       for (Variant& v : variants) timed_query(*v.localizer, set, o, v.stats);
       if (heuristic) {
@@ -640,6 +659,9 @@ int run_bench(int, const std::vector<std::string>& args) {
   std::string maps = "ros/depot.yaml,ros/tb3_sandbox.yaml,ros/aws_small_warehouse.yaml,ros/warehouse.yaml";
   app.add_flag("--real-maps", real_maps, "occupancy grids against worlds whose wall faces lie inside their occupied pixels");
   app.add_option("--maps", maps, "--real-maps: comma-separated map_server YAML files (default: the bundled ROS maps)");
+  double clearance = 0;
+  app.add_option("--clearance", clearance, "--real-maps: the grids read with this clearance (m), truths keep it")
+      ->check(CLI::Range(0.0, 100.0));
   app.add_option("--map", map, "--speed: the scene");
   const CLI::Option* poses_given =
       app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)")->check(CLI::Range(1, 1000000));
@@ -694,7 +716,7 @@ int run_bench(int, const std::vector<std::string>& args) {
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
     bool heuristic = false;
     for (const std::string& m : split(modes)) heuristic = heuristic || parse_mode(m) == Mode::Heuristic;
-    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, polish, heuristic, csv);
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, polish, heuristic, clearance, csv);
   }
   if (speed)
     return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish, csv);
