@@ -124,11 +124,28 @@ class TurningRobot:
         self.thread.join()
 
 
-def random_pose(world, rng, clearance):
+def clear_of_occupied(grid, x, y, clearance):
+    """Whether (x, y) is at least `clearance` from every point of every occupied cell of the message."""
+    res, ox, oy = grid.info.resolution, grid.info.origin.position.x, grid.info.origin.position.y
+    w, h = grid.info.width, grid.info.height
+    c, reach = (x - ox) / res, (y - oy) / res
+    r = int(math.ceil(clearance / res)) + 1
+    for row in range(max(0, int(reach) - r), min(h, int(reach) + r + 1)):
+        for col in range(max(0, int(c) - r), min(w, int(c) + r + 1)):
+            if grid.data[row * w + col] == 100:
+                dx, dy = max(col - c, 0, c - col - 1), max(row - reach, 0, reach - row - 1)
+                if math.hypot(dx, dy) * res < clearance:
+                    return False
+    return True
+
+
+def random_pose(world, rng, clearance, grid):
+    """A pose of the world whose position is `clearance` from its walls and from every occupied cell."""
     xmin, xmax, ymin, ymax = world.bbox
     while True:
         x, y = rng.uniform(xmin, xmax), rng.uniform(ymin, ymax)
-        if world.contains(x, y) and min(world.h(x, y, k * math.pi / 8) for k in range(16)) >= clearance:
+        if (world.contains(x, y) and min(world.h(x, y, k * math.pi / 32) for k in range(64)) >= clearance
+                and clear_of_occupied(grid, x, y, clearance)):
             return (x, y, rng.uniform(-math.pi, math.pi))
 
 
@@ -140,7 +157,8 @@ def main():
     ap.add_argument("--rate", type=float, default=0.5, help="turn rate, rad/s")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--first", type=int, default=1, help="the first trial to run (the poses of earlier ones are drawn, not run)")
-    ap.add_argument("--clearance", type=float, default=0.3, help="least distance to a wall, m")
+    ap.add_argument("--clearance", type=float, default=0.3,
+                    help="least distance to a wall and to every occupied cell, m (the node's ~clearance may be as large)")
     args = ap.parse_args()
 
     import fdml
@@ -156,7 +174,8 @@ def main():
     rospy.Subscriber(args.node + "/hypotheses", PoseArray, lambda m: latest.__setitem__("hyps", m))
     rospy.Subscriber(args.node + "/status", String, lambda m: latest.__setitem__("status", m.data))
     map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
-    map_pub.publish(occupancy_grid(args.map))
+    grid = occupancy_grid(args.map)
+    map_pub.publish(grid)
     deadline = time.time() + 60
     while not latest.get("status", "").startswith("map "):
         if time.time() > deadline:
@@ -168,7 +187,7 @@ def main():
     rng = random.Random(args.seed)
     held = unique = 0
     for trial in range(args.trials):
-        truth0 = random_pose(world, rng, args.clearance)
+        truth0 = random_pose(world, rng, args.clearance, grid)
         if trial + 1 < args.first:
             continue
         robot = TurningRobot(rospy, fdml, world, truth0, args.rate)

@@ -434,6 +434,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
       v.thin_walls = thin;
       variants.push_back({label, std::make_unique<Localizer>(occupancy_to_map(grid, v)), {}});
     }
+    // With a clearance, also the grid without it, on the same readings.
+    if (clearance > 0) variants.push_back({"no clearance", std::make_unique<Localizer>(occupancy_to_map(grid)), {}});
     // Four worlds, one per growth t, all holding W⁻'s region.
     const Point2 seed = [&] {
       const Workspace& inner = interval.inner();
