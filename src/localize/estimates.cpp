@@ -115,6 +115,11 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
     best = l;
     return true;
   };
+  // The loss is not convex (h jumps at every edge a ray grazes): local least squares starts from
+  // each component's few best voxel centres, not only from the best.
+  constexpr std::size_t kStarts = 8;
+  constexpr int kMultiStart = 8;  // components, best first, that get every start
+  std::vector<std::vector<std::pair<double, Pose<double>>>> starts(res.components);
   detail::parallel_for(0, res.components, [&](int c) {
     Estimate& e = res.estimates[c];
     const Pose<double> centre = e.pose;
@@ -122,10 +127,20 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
     improves(centre, e.loss);
     const auto& mem = members[c];
     const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
+    auto& best = starts[c];
     for (std::size_t t = 0; t < mem.size(); t += stride) {
       const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
       const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
-      if (improves(q, e.loss)) e.pose = q;
+      const double l = loss(q, rs);
+      if (best.size() == kStarts && !(l < best.back().first)) continue;
+      if (!feasible(q, rs)) continue;
+      if (best.size() == kStarts) best.pop_back();
+      best.insert(std::upper_bound(best.begin(), best.end(), l, [](double a, const auto& b) { return a < b.first; }),
+                  {l, q});
+    }
+    if (!best.empty() && best.front().first < e.loss) {
+      e.loss = best.front().first;
+      e.pose = best.front().second;
     }
     if (std::isinf(e.loss)) {
       e.pose = feasible_in_box(centre, e.box);
@@ -139,10 +154,18 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   const int nref = std::min<int>(o.refine_estimates, res.components);
   detail::parallel_for(0, nref, [&](int r) {
     Estimate& e = res.estimates[order[r]];
-    double l = e.loss;
-    e.pose = compass_search(e.pose, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
-                            [&](const Pose<double>& t) { return improves(t, l); }, [] { return false; });
-    e.loss = l;
+    auto& from = starts[order[r]];
+    if (from.empty() || from.front().first > e.loss) from.insert(from.begin(), {e.loss, e.pose});
+    if (r >= kMultiStart) from.resize(1);  // far down the ranking, one start is enough
+    for (const auto& [l0, q0] : from) {  // the best first: a later start must do better
+      double l = l0;
+      const Pose<double> q = compass_search(q0, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
+                                            [&](const Pose<double>& t) { return improves(t, l); }, [] { return false; });
+      if (l < e.loss) {
+        e.loss = l;
+        e.pose = q;
+      }
+    }
   });
   std::stable_sort(res.estimates.begin(), res.estimates.end(),
                    [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });

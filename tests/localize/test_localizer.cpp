@@ -9,6 +9,8 @@
 
 #include "fdml/cspace/grid.hpp"
 #include "fdml/error.hpp"
+#include "fdml/geometry/map_interval.hpp"
+#include "fdml/io/map.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/localize/localizer.hpp"
 #include "test_support.hpp"
@@ -337,6 +339,31 @@ TEST(Localizer, EstimatesArePosesInTheMap) {
   }
   EXPECT_GT(estimates, 100u) << "too few components to test";
   EXPECT_LT(without_feasible_pose * 20, estimates) << "most components should hold a pose in W";
+}
+
+// The loss jumps where a ray grazes an edge, so a local search from the best voxel centre alone
+// can stop short of the truth: on nav2's depot, exact readings after seven uneven turns gave a
+// unique answer whose estimate was 7 cm off with a loss of 0.048 (the truth's is 0). Local least
+// squares from each component's best few voxel centres finds the truth.
+TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
+  const MapInterval depot = occupancy_to_map(read_occupancy_yaml(test::map_path("ros/depot.yaml")));
+  const Localizer L(depot);
+  const RayShooter shooter(depot.nominal());
+  const Pose<double> q{15.516592811426019, 14.64299777933135, 0.4887991933513791};
+  std::vector<Motion<double>> gs;
+  double turned = 0;
+  for (const double t : {0.0, 0.8079565865955335, 0.7984639738720711, 0.8123998154733125, 0.8328558140730113,
+                         0.7852854564725197, 0.8241827616307695, 0.8260242955962741})
+    gs.push_back({0, 0, turned += t});
+  LocalizeOptions o;
+  o.resolution = 256;
+  o.tolerance = 0.02;
+  const Result r = L.localize(readings(shooter, q, gs), o);
+  ASSERT_EQ(r.status, Status::Unique);
+  EXPECT_NEAR(r.estimates[0].pose.x, q.x, 0.01);
+  EXPECT_NEAR(r.estimates[0].pose.y, q.y, 0.01);
+  EXPECT_NEAR(angle_difference(r.estimates[0].pose.theta, q.theta), 0, 0.005);
+  EXPECT_LT(r.estimates[0].loss, 1e-4);
 }
 
 TEST(Localizer, SquareRoomIsAmbiguous) {
