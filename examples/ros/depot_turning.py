@@ -4,14 +4,15 @@
 Start a roscore and the node first, then run this script:
 
     roscore -p 11311 &
-    build/bin/fdml_node _mode:=turn _beams:=8 _turn_step:=0.785 &     # installed: rosrun fdml fdml_node ...
+    build/bin/fdml_node _mode:=turn _beams:=8 _turn_step:=0.785 _clearance:=0.25 &  # installed: rosrun fdml fdml_node ...
     PYTHONPATH=build/python python3 examples/ros/depot_turning.py --trials 10
 
 Each trial puts a simulated robot at a random pose of the map and turns it in place at --rate rad/s.
 The script publishes what a robot and map_server would: the map (latched /map), odom -> base_link on
 /tf and a laser's /scan (72 beams, the laser on the base's axis). It calls
-/fdml_node/global_localization and reports whether ~hypotheses held the truth, how long after the
-call the answer came, and how far a unique answer was from the truth. The scans come from the map's
+/fdml_node/global_localization and reports whether ~hypotheses held the truth (a pose within 0.1 m and
+0.1 rad) and whether one of ~hypothesis_boxes holds it, how long after the call the answer came, and
+how far a unique answer was from the truth. The scans come from the map's
 nominal world (walls in the middle of their pixels), which the grid's meaning allows.
 """
 import argparse
@@ -139,6 +140,12 @@ def clear_of_occupied(grid, x, y, clearance):
     return True
 
 
+def in_box(pose, row):
+    """Whether the pose lies in a row of ~hypothesis_boxes: x, y and θ ranges (θ max may pass π)."""
+    x0, x1, y0, y1, t0, t1 = row
+    return x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1 and (pose[2] - t0) % (2 * math.pi) <= t1 - t0
+
+
 def random_pose(world, rng, clearance, grid):
     """A pose of the world whose position is `clearance` from its walls and from every occupied cell."""
     xmin, xmax, ymin, ymax = world.bbox
@@ -165,7 +172,7 @@ def main():
     import rospy
     from geometry_msgs.msg import PoseArray
     from nav_msgs.msg import OccupancyGrid
-    from std_msgs.msg import String
+    from std_msgs.msg import Float64MultiArray, String
     from std_srvs.srv import Trigger
 
     world = fdml.Localizer(args.map).workspace
@@ -173,6 +180,7 @@ def main():
     latest = {}
     rospy.Subscriber(args.node + "/hypotheses", PoseArray, lambda m: latest.__setitem__("hyps", m))
     rospy.Subscriber(args.node + "/status", String, lambda m: latest.__setitem__("status", m.data))
+    rospy.Subscriber(args.node + "/hypothesis_boxes", Float64MultiArray, lambda m: latest.__setitem__("boxes", m))
     map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
     grid = occupancy_grid(args.map)
     map_pub.publish(grid)
@@ -185,7 +193,7 @@ def main():
     service = rospy.ServiceProxy(args.node + "/global_localization", Trigger)
 
     rng = random.Random(args.seed)
-    held = unique = 0
+    held = boxed = unique = 0
     for trial in range(args.trials):
         truth0 = random_pose(world, rng, args.clearance, grid)
         if trial + 1 < args.first:
@@ -193,13 +201,14 @@ def main():
         robot = TurningRobot(rospy, fdml, world, truth0, args.rate)
         time.sleep(0.3)  # tf and scans flowing before the call
         latest.pop("hyps", None)
+        latest.pop("boxes", None)
         called = time.time()
         try:
             reply = service()
         finally:
             answered = time.time()
             robot.stop()
-        while "hyps" not in latest and time.time() < answered + 10:
+        while ("hyps" not in latest or "boxes" not in latest) and time.time() < answered + 10:
             time.sleep(0.05)
         hyps = latest.get("hyps")
         if not reply.success or hyps is None:
@@ -211,9 +220,12 @@ def main():
                    abs(angle_between(yaw(p.orientation), truth[2]))) for p in hyps.poses]
         holds = any(dxy <= 0.1 and dth <= 0.1 for dxy, dth in errors)
         held += holds
-        line = "trial %d: truth (%.2f, %.2f, %+.2f), %d hypotheses, truth %s, answer %.1f s after the call" % (
+        data = latest["boxes"].data if "boxes" in latest else []
+        in_a_box = any(in_box(truth, data[6 * i:6 * i + 6]) for i in range(len(data) // 6))
+        boxed += in_a_box
+        line = "trial %d: truth (%.2f, %.2f, %+.2f), %d hypotheses, truth %s, %s, answer %.1f s after the call" % (
             trial + 1, truth[0], truth[1], angle_between(truth[2], 0), len(hyps.poses), "held" if holds else "NOT held",
-            answered - called)
+            "in a certified box" if in_a_box else "in NO certified box", answered - called)
         if not holds:
             nearest = min(range(len(errors)), key=lambda k: errors[k][0])
             line += "; nearest hypothesis %.3f m, %.3f rad off (%s)" % (errors[nearest] + (latest.get("status", ""),))
@@ -222,11 +234,11 @@ def main():
             line += ", unique: %.3f m, %.3f rad off" % errors[0]
         print(line, flush=True)
     ran = args.trials - args.first + 1
-    print("%d of %d trials had a hypothesis within 0.1 m and 0.1 rad of the truth, %d unique "
-          "(one turn at %.2f rad/s takes %.1f s)" % (
-        held, ran, unique, args.rate, 2 * math.pi / args.rate))
+    print("%d of %d trials had a hypothesis within 0.1 m and 0.1 rad of the truth, %d the truth in a certified box, "
+          "%d unique (one turn at %.2f rad/s takes %.1f s)" % (
+        held, ran, boxed, unique, args.rate, 2 * math.pi / args.rate))
     rospy.signal_shutdown("done")
-    return 0 if held == ran else 1
+    return 0 if held == ran and boxed == ran else 1
 
 
 if __name__ == "__main__":

@@ -124,7 +124,7 @@ Answer Localization::localize() const {
     a.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     a.status = to_string(s.result.status);
     for (const BaseHypothesis& h : s.hypotheses)
-      a.hypotheses.push_back({{h.pose.x, h.pose.y, h.pose.theta}, h.covariance, h.loss, h.voxels});
+      a.hypotheses.push_back({{h.pose.x, h.pose.y, h.pose.theta}, h.covariance, h.box, h.loss, h.voxels});
     a.summary = a.status + ": " + std::to_string(a.hypotheses.size()) + " hypothesis(es) from " +
                 std::to_string(impl_->session->size()) + " readings, " + std::to_string(s.result.cloud.size()) +
                 " voxels at n = " + std::to_string(o.resolution) + ", " + std::to_string(static_cast<long>(a.ms)) + " ms";

@@ -47,6 +47,8 @@ struct Settings {
 struct Hypothesis {
   Pose2 pose;                       ///< the base in the map frame, at the latest reading
   std::array<double, 9> covariance{};  ///< row-major (x, y, θ)
+  /// The certified box of the base now: x, y and θ ranges (θ max may exceed π when it wraps).
+  std::array<double, 6> box{};
   double loss = 0;
   std::size_t voxels = 0;
 };

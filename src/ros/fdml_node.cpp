@@ -8,6 +8,7 @@
 #include <ros/ros.h>
 #include <sensor_msgs/LaserScan.h>
 #include <sensor_msgs/Range.h>
+#include <std_msgs/Float64MultiArray.h>
 #include <std_msgs/String.h>
 #include <std_srvs/Trigger.h>
 #include <tf2/utils.h>
@@ -75,6 +76,7 @@ class FdmlNode {
       return;
     }
     hypotheses_pub_ = pnh_.advertise<geometry_msgs::PoseArray>("hypotheses", 1, true);
+    boxes_pub_ = pnh_.advertise<std_msgs::Float64MultiArray>("hypothesis_boxes", 1, true);
     status_pub_ = pnh_.advertise<std_msgs::String>("status", 1, true);
     initialpose_pub_ = nh_.advertise<geometry_msgs::PoseWithCovarianceStamped>("initialpose", 1);
     map_sub_ = nh_.subscribe("map", 1, &FdmlNode::on_map, this);
@@ -217,6 +219,17 @@ class FdmlNode {
     poses.header.stamp = last.stamp;
     for (const auto& h : a.hypotheses) poses.poses.push_back(to_msg(h.pose));
     hypotheses_pub_.publish(poses);
+    // One row per hypothesis, in the PoseArray's order: the box that holds the base for every pose
+    // of the component's certified box (PoseArray has no room for it).
+    std_msgs::Float64MultiArray boxes;
+    boxes.layout.dim.resize(2);
+    boxes.layout.dim[0].label = "hypotheses";
+    boxes.layout.dim[0].size = static_cast<std::uint32_t>(a.hypotheses.size());
+    boxes.layout.dim[0].stride = static_cast<std::uint32_t>(6 * a.hypotheses.size());
+    boxes.layout.dim[1].label = "xmin,xmax,ymin,ymax,thetamin,thetamax";
+    boxes.layout.dim[1].size = boxes.layout.dim[1].stride = 6;
+    for (const auto& h : a.hypotheses) boxes.data.insert(boxes.data.end(), h.box.begin(), h.box.end());
+    boxes_pub_.publish(boxes);
     if (a.status != "unique" || !publish_initialpose_ || a.hypotheses.empty()) return;
     geometry_msgs::PoseWithCovarianceStamped init;
     init.header = poses.header;
@@ -231,7 +244,7 @@ class FdmlNode {
   ros::NodeHandle nh_, pnh_{"~"};
   tf2_ros::Buffer tf_;
   tf2_ros::TransformListener listener_;
-  ros::Publisher hypotheses_pub_, status_pub_, initialpose_pub_;
+  ros::Publisher hypotheses_pub_, boxes_pub_, status_pub_, initialpose_pub_;
   ros::Subscriber map_sub_, scan_sub_, range_sub_;
   ros::ServiceServer service_;
 

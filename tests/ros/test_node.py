@@ -84,6 +84,18 @@ def near(pose, truth, xy=0.1, theta=0.1):
     return math.hypot(pose.position.x - truth[0], pose.position.y - truth[1]) <= xy and abs(d) <= theta
 
 
+def in_box(truth, row):
+    """Whether the pose lies in a ~hypothesis_boxes row (θ max may pass π)."""
+    x0, x1, y0, y1, t0, t1 = row
+    dt = (truth[2] - t0) % (2 * math.pi)
+    return x0 <= truth[0] <= x1 and y0 <= truth[1] <= y1 and dt <= t1 - t0
+
+
+def rows(boxes):
+    assert boxes.layout.dim[1].size == 6 and len(boxes.data) == 6 * boxes.layout.dim[0].size
+    return [boxes.data[6 * i:6 * i + 6] for i in range(boxes.layout.dim[0].size)]
+
+
 def compact(poses):
     return [(round(p.position.x, 3), round(p.position.y, 3), round(yaw(p.orientation), 3)) for p in poses]
 
@@ -143,7 +155,7 @@ def test_one_scan_gives_hypotheses_that_hold_the_truth_and_an_initialpose(ros):
 
 def test_turning_in_place_collects_one_beam_per_turn_step(ros):
     from geometry_msgs.msg import PoseArray
-    from std_msgs.msg import String
+    from std_msgs.msg import Float64MultiArray, String
     rospy = ros
     base0 = (0.5, 1.0, 0.4)
     node = start_node("fdml_turn", {"mode": "turn", "beams": 8, "turn_step": 0.6, "resolution": 128,
@@ -151,12 +163,19 @@ def test_turning_in_place_collects_one_beam_per_turn_step(ros):
     try:
         status, _s = latest(rospy, "/fdml_turn/status", String)
         hyps, _h = latest(rospy, "/fdml_turn/hypotheses", PoseArray)
+        boxes, _b = latest(rospy, "/fdml_turn/hypothesis_boxes", Float64MultiArray)
         give_map(rospy, status)
         world = World(rospy, base0, turn_rate=0.8)
         r, answer = localize_in(rospy, world, "fdml_turn", hyps)
         truth = world.base_at(answer.header.stamp.to_sec())  # the base at the last reading
         assert any(near(p, truth, 0.2, 0.12) for p in answer.poses), (r.message, truth, compact(answer.poses))
         assert not any(near(p, base0, 0.2, 0.12) for p in answer.poses)
+        # Each hypothesis has its certified box, in the same order, and one holds the truth.
+        wait_for(lambda: "m" in boxes, 10, "~hypothesis_boxes")
+        box_rows = rows(boxes["m"])
+        assert len(box_rows) == len(answer.poses)
+        assert all(in_box((p.position.x, p.position.y, yaw(p.orientation)), b) for p, b in zip(answer.poses, box_rows))
+        assert any(in_box(truth, b) for b in box_rows), (r.message, truth, box_rows)
     finally:
         stop(node)
 
