@@ -521,10 +521,15 @@ TEST(OccupancyWorlds, ClearanceKeepsTheTruth) {
   // No trials in front of faces: no point of an occupied pixel keeps a clearance over a pixel.
   for (const double c : {0.06, 0.1, 0.2})
     run_both(MapCase(room, with_clearance(c, seed)), test::scaled(20, 4), 0, test::resolution(64, 24), rng, t);
+  // With C6′ and C7 as well: the clearance changes positions only.
+  OccupancyOptions all = with_clearance(0.1, seed);
+  all.unknown = UnknownPixels::Obstacle;
+  all.thin_walls = ThinWalls::Solid;
+  run_both(MapCase(room, all), test::scaled(20, 4), 0, test::resolution(64, 24), rng, t);
   const OccupancyGrid depot = read_occupancy_yaml(test::map_path("ros/depot.yaml"));
   run_both(MapCase(depot, with_clearance(0.15, {10, 5})), test::scaled(6, 1), 0, test::resolution(128, 32), rng, t);
   if (HasFatalFailure()) return;
-  expect_truth_always(t, test::scaled(60, 12));
+  expect_truth_always(t, test::scaled(66, 10));
 }
 
 // What C8 drops: positions within reach of an occupied pixel's every point, and the room behind a
