@@ -22,6 +22,7 @@
 #include "cli/stats.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/error.hpp"
+#include "fdml/io/measurements.hpp"
 #include "fdml/geometry/map_interval.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 #include "fdml/io/map.hpp"
@@ -338,8 +339,8 @@ Result timed_query(const Localizer& L, const MeasurementSet& set, const Localize
   const Grid g(L.map().outer().bbox(), o.resolution);
   const bool in = r.cloud.contains(g.cell_x(set.truth->x), g.cell_y(set.truth->y), g.cell_theta(set.truth->theta));
   if (!in && o.mode == Mode::Certified && r.status != Status::BudgetExceeded)
-    std::fprintf(stderr, "bench: %s: the truth (%.17g, %.17g, %.17g) is not in the certified cloud\n",
-                 L.workspace().name().c_str(), set.truth->x, set.truth->y, set.truth->theta);
+    std::fprintf(stderr, "bench: %s: the truth (%.17g, %.17g, %.17g) is not in the certified cloud; its readings:\n%s\n",
+                 L.workspace().name().c_str(), set.truth->x, set.truth->y, set.truth->theta, to_json(set).c_str());
   st.add(r, t, in);
   return r;
 }
@@ -432,10 +433,11 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
       OccupancyOptions v = base;
       v.unknown = unknown;
       v.thin_walls = thin;
-      variants.push_back({label, std::make_unique<Localizer>(occupancy_to_map(grid, v)), {}});
+      variants.push_back({label, std::make_unique<Localizer>(occupancy_to_map(grid, v).renamed(stem + " (" + label + ")")), {}});
     }
     // With a clearance, also the grid without it, on the same readings.
-    if (clearance > 0) variants.push_back({"no clearance", std::make_unique<Localizer>(occupancy_to_map(grid)), {}});
+    if (clearance > 0)
+      variants.push_back({"no clearance", std::make_unique<Localizer>(occupancy_to_map(grid).renamed(stem + " (no clearance)")), {}});
     // Four worlds, one per growth t, all holding W⁻'s region.
     const Point2 seed = [&] {
       const Workspace& inner = interval.inner();
