@@ -419,18 +419,34 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   std::size_t any = 0;
   while (!free.on[any]) ++any;
 
-  // W⁺: the region of pixels not occupied that holds W⁻ (8-connected: made well-composed, its
-  // 4-components are its 8-components), and the occupied (or frame) pixels that touch it, since a
-  // wall face may lie anywhere inside those. Behind a face is the obstacle, so an occupied pixel
-  // joins no two regions (proofs/04 C6).
+  // The robot's region R: the pixels not occupied 8-connected to W⁻ (made well-composed, its
+  // 4-components are its 8-components); `home` = R and the occupied (or frame) pixels that touch
+  // it, where it may stand.
   detail::make_well_composed(open, Bias::Grow);
   labels = detail::label_components(open, sizes);
   detail::keep_component(open, labels, labels[any]);
   const PixelMask region = open;
-  open = grow8(open, blocked);
-  detail::make_well_composed(open, Bias::Grow);
-  labels = detail::label_components(open, sizes);
-  detail::keep_component(open, labels, labels[any]);
+  auto grown_component = [&](PixelMask m) {
+    m = grow8(m, blocked);
+    detail::make_well_composed(m, Bias::Grow);
+    labels = detail::label_components(m, sizes);
+    detail::keep_component(m, labels, labels[any]);
+    return m;
+  };
+  const PixelMask home = grown_component(region);
+  // W⁺: every pixel not occupied grown the same way (a wall face may lie anywhere inside the
+  // occupied pixels that touch one), the part joined to `home`. Free pixels walled off from R are
+  // free space a ray once reached: growth from them may open a way through (proofs/04 C6).
+  {
+    PixelMask every = image_open;
+    for (std::size_t p = 0; p < every.on.size(); ++p) every.on[p] = every.on[p] || region.on[p];
+    every = grow8(every, blocked);
+    for (std::size_t p = 0; p < every.on.size(); ++p) every.on[p] = every.on[p] || home.on[p];
+    detail::make_well_composed(every, Bias::Grow);
+    labels = detail::label_components(every, sizes);
+    detail::keep_component(every, labels, labels[any]);
+    open = std::move(every);
+  }
 
   // Positions: free pixels, and the part of a bordering occupied pixel in front of its wall face.
   auto raster = std::make_shared<PixelRaster>();
@@ -443,7 +459,7 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   raster->origin_y = corner.y;
   const PixelMask stand = grow8(free_pixels, blocked);
   raster->on.resize(stand.on.size());
-  for (std::size_t p = 0; p < stand.on.size(); ++p) raster->on[p] = stand.on[p] && open.on[p];
+  for (std::size_t p = 0; p < stand.on.size(); ++p) raster->on[p] = stand.on[p] && home.on[p];
   if (o.clearance > 0)
     keep_clear_positions(raster->on, nx, ny, occupied, image_open, o.clearance / g.resolution, seed_pixel,
                          g.name + ": clearance " + clearance + " m");
@@ -454,7 +470,7 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
     for (int i = 0; i < 2 * nx; ++i) {
       const bool in_region = region.at(i / 2, j / 2);
       half.set(i, j, in_region);
-      half_blocked.set(i, j, open.at(i / 2, j / 2) && !in_region);
+      half_blocked.set(i, j, home.at(i / 2, j / 2) && !in_region);
     }
   half = grow8(half, half_blocked);
   detail::make_well_composed(half, Bias::Grow);
@@ -462,13 +478,14 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   const std::size_t any_x = any % nx, any_y = any / nx;
   detail::keep_component(half, labels, labels[(2 * any_y) * (2 * nx) + 2 * any_x]);
 
-  // Seams: a pixel edge between two occupied pixels of W⁺ that no region pixel touches both of.
-  // A region pixel touching both would be one of the four beside the edge's two pixels.
+  // Seams: a pixel edge between two occupied pixels of W⁺ that no pixel not occupied (of any
+  // region) touches both of; such a pixel would be one of the four beside the edge's two pixels.
   std::vector<Edge> walls;
+  const auto unoccupied = [&](int i, int j) { return image_open.at(i, j) || region.at(i, j); };
   auto seam = [&](int i0, int j0, int i1, int j1, int di, int dj) {  // pixels (i0, j0), (i1, j1); (di, dj) across
-    if (!open.at(i0, j0) || !open.at(i1, j1) || region.at(i0, j0) || region.at(i1, j1)) return false;
-    return !region.at(i0 + di, j0 + dj) && !region.at(i0 - di, j0 - dj) && !region.at(i1 + di, j1 + dj) &&
-           !region.at(i1 - di, j1 - dj);
+    if (!open.at(i0, j0) || !open.at(i1, j1) || unoccupied(i0, j0) || unoccupied(i1, j1)) return false;
+    return !unoccupied(i0 + di, j0 + dj) && !unoccupied(i0 - di, j0 - dj) && !unoccupied(i1 + di, j1 + dj) &&
+           !unoccupied(i1 - di, j1 - dj);
   };
   for (int i = 0; i + 1 < nx; ++i)  // vertical edges x = i + 1, merged along y
     for (int j = 0; j < ny;) {

@@ -275,44 +275,6 @@ OccupancyGrid mid_pixel_room() {
   return g;
 }
 
-// Whether the world meets the model: its pixels lie in the region of pixels not occupied (C6′:
-// free) that holds pixel (pi, pj), 8-connected, or in a pixel touching that region. Growth from
-// both sides of a one-pixel wall can join two regions, which the model rules out.
-bool meets_model(const World& wd, int pi, int pj, UnknownPixels unknown) {
-  const OccupancyGrid& g = *wd.g;
-  auto open = [&](int i, int j) {
-    if (i < 0 || j < 0 || i >= g.width || j >= g.height) return false;
-    const Occupancy c = g.at(i, g.height - 1 - j);
-    return unknown == UnknownPixels::Obstacle ? c == Occupancy::Free : c != Occupancy::Occupied;
-  };
-  std::vector<std::uint8_t> region(std::size_t(g.width) * g.height, 0);
-  std::queue<std::pair<int, int>> q;
-  q.push({pi, pj});
-  region[std::size_t(pj) * g.width + pi] = 1;
-  while (!q.empty()) {
-    const auto [i, j] = q.front();
-    q.pop();
-    for (int dj = -1; dj <= 1; ++dj)
-      for (int di = -1; di <= 1; ++di)
-        if (open(i + di, j + dj) && !region[std::size_t(j + dj) * g.width + i + di]) {
-          region[std::size_t(j + dj) * g.width + i + di] = 1;
-          q.push({i + di, j + dj});
-        }
-  }
-  auto in_region = [&](int i, int j) { return i >= 0 && j >= 0 && i < g.width && j < g.height && region[std::size_t(j) * g.width + i]; };
-  for (int j = 0; j < wd.h; ++j)
-    for (int i = 0; i < wd.w; ++i) {
-      if (!wd.at(i, j)) continue;
-      const int a = i / kSub, b = j / kSub;
-      if (in_region(a, b)) continue;
-      bool touches = false;
-      for (int dj = -1; dj <= 1; ++dj)
-        for (int di = -1; di <= 1; ++di) touches = touches || in_region(a + di, b + dj);
-      if (!touches) return false;
-    }
-  return true;
-}
-
 // `in_front_of_faces`: the robot stands only in the grown part of occupied pixels, in front of a
 // wall face (the positions whose lower bound C5 step 2b decides).
 void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& total, int& skipped,
@@ -338,7 +300,9 @@ void run(const MapCase& m, int trials, int n, Rng& rng, int& in_cloud, int& tota
     const bool solid = m.thin == ThinWalls::Solid;
     // C7 and C8 assume that each occupied pixel keeps a point of its obstacle: no pixel cleared whole.
     const World wd = make_world(g, steps, {si, sj}, closed, solid || clearance > 0);
-    if (!meets_model(wd, si / kSub, sj / kSub, m.unknown) || (solid && !meets_solid_runs(wd))) {
+    // Growth keeps every world pixel within a pixel of one not occupied: C6's (M2) holds; C7's
+    // (M4) need not.
+    if (solid && !meets_solid_runs(wd)) {
       ++skipped;
       continue;
     }
