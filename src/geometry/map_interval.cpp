@@ -434,11 +434,12 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
     return m;
   };
   const PixelMask home = grown_component(region);
-  // W⁺: every pixel not occupied grown the same way (a wall face may lie anywhere inside the
+  // W⁺: R and every free pixel grown the same way (a wall face may lie anywhere inside the
   // occupied pixels that touch one), the part joined to `home`. Free pixels walled off from R are
-  // free space a ray once reached: growth from them may open a way through (proofs/04 C6).
+  // free space a ray once reached: growth from them may open a way through; unknown space walled
+  // off from R stays out (proofs/04 C6).
   {
-    PixelMask every = image_open;
+    PixelMask every = free_pixels;
     for (std::size_t p = 0; p < every.on.size(); ++p) every.on[p] = every.on[p] || region.on[p];
     every = grow8(every, blocked);
     for (std::size_t p = 0; p < every.on.size(); ++p) every.on[p] = every.on[p] || home.on[p];
@@ -478,10 +479,10 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   const std::size_t any_x = any % nx, any_y = any / nx;
   detail::keep_component(half, labels, labels[(2 * any_y) * (2 * nx) + 2 * any_x]);
 
-  // Seams: a pixel edge between two occupied pixels of W⁺ that no pixel not occupied (of any
-  // region) touches both of; such a pixel would be one of the four beside the edge's two pixels.
+  // Seams: a pixel edge between two occupied pixels of W⁺ that no free pixel and no pixel of R
+  // touches both of; such a pixel would be one of the four beside the edge's two pixels.
   std::vector<Edge> walls;
-  const auto unoccupied = [&](int i, int j) { return image_open.at(i, j) || region.at(i, j); };
+  const auto unoccupied = [&](int i, int j) { return free_pixels.at(i, j) || region.at(i, j); };
   auto seam = [&](int i0, int j0, int i1, int j1, int di, int dj) {  // pixels (i0, j0), (i1, j1); (di, dj) across
     if (!open.at(i0, j0) || !open.at(i1, j1) || unoccupied(i0, j0) || unoccupied(i1, j1)) return false;
     return !unoccupied(i0 + di, j0 + dj) && !unoccupied(i0 - di, j0 - dj) && !unoccupied(i1 + di, j1 + dj) &&

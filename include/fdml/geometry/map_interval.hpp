@@ -144,15 +144,16 @@ struct OccupancyOptions {
 /// part of an obstacle's surface somewhere inside it; an unknown pixel may be either; the robot
 /// stands in mapped free space. Outside the image counts as occupied.
 /// - W⁻ = the free pixels 4-connected to the seed (default: the largest such region);
-/// - W⁺ = the pixels that are not occupied, of any region, and the occupied ones 8-adjacent to
-///   those (a wall face may lie anywhere inside them), 8-connected to W⁻;
+/// - W⁺ = the pixels of the robot's region R (below) and the free pixels of any region, and the
+///   occupied ones 8-adjacent to those (a wall face may lie anywhere inside them), 8-connected to
+///   W⁻; unknown space walled off from R stays out;
 /// - positions = the free pixels of the robot's region R (the pixels not occupied 8-connected to
 ///   W⁻) and the occupied pixels 8-adjacent to R and to a free pixel (the free space in front of
 ///   a wall face); unknown pixels hold no position;
 /// - nominal = the pixels not occupied grown by half a pixel into the occupied ones (walls in the
 ///   middle of their pixels), for predictions only;
-/// - walls = the pixel edges between two occupied pixels of W⁺ that no pixel not occupied
-///   touches both of (the seams of walls two or more pixels thick), merged into runs.
+/// - walls = the pixel edges between two occupied pixels of W⁺ that no free pixel and no pixel
+///   of R touches both of (the seams of walls two or more pixels thick), merged into runs.
 /// - strips (ThinWalls::Solid) = in each straight run of occupied pixels, the part over its
 ///   inner pixels (all but the two ends) whose neighbours across the run are not occupied, once
 ///   per side a ray may come from (proofs/04 C7).
