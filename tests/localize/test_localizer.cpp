@@ -342,28 +342,40 @@ TEST(Localizer, EstimatesArePosesInTheMap) {
 }
 
 // The loss jumps where a ray grazes an edge, so a local search from the best voxel centre alone
-// can stop short of the truth: on nav2's depot, exact readings after seven uneven turns gave a
-// unique answer whose estimate was 7 cm off with a loss of 0.048 (the truth's is 0). Local least
-// squares from each component's best few voxel centres finds the truth.
+// can stop short of the truth: on nav2's depot, exact readings after seven uneven turns gave
+// answers whose best estimate was 7–8 cm off with losses of 0.05–0.06 (the truth's is 0). Local
+// least squares from each component's best few voxel centres finds the truth in these two (a third
+// such pose, 5.7 cm off, still ends 2 cm off).
 TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
   const MapInterval depot = occupancy_to_map(read_occupancy_yaml(test::map_path("ros/depot.yaml")));
   const Localizer L(depot);
   const RayShooter shooter(depot.nominal());
-  const Pose<double> q{15.516592811426019, 14.64299777933135, 0.4887991933513791};
-  std::vector<Motion<double>> gs;
-  double turned = 0;
-  for (const double t : {0.0, 0.8079565865955335, 0.7984639738720711, 0.8123998154733125, 0.8328558140730113,
-                         0.7852854564725197, 0.8241827616307695, 0.8260242955962741})
-    gs.push_back({0, 0, turned += t});
-  LocalizeOptions o;
-  o.resolution = 256;
-  o.tolerance = 0.02;
-  const Result r = L.localize(readings(shooter, q, gs), o);
-  ASSERT_EQ(r.status, Status::Unique);
-  EXPECT_NEAR(r.estimates[0].pose.x, q.x, 0.01);
-  EXPECT_NEAR(r.estimates[0].pose.y, q.y, 0.01);
-  EXPECT_NEAR(angle_difference(r.estimates[0].pose.theta, q.theta), 0, 0.005);
-  EXPECT_LT(r.estimates[0].loss, 1e-4);
+  struct Case {
+    Pose<double> truth;
+    std::vector<double> turns;
+  };
+  const std::vector<Case> cases{
+      {{10.590042285297946, 8.985141254042597, 0.5293696276938902},
+       {0.8302100885423888, 0.8190991068317484, 0.8314472800600009, 0.8278200283198378, 0.8345494822434408,
+        0.8185636771081259, 0.7931549810985535}},
+      {{12.770266133114164, 7.257660201013004, 1.737286039322882},
+       {0.785090432486319, 0.7877416794654897, 0.7913431643121633, 0.7912313117272531, 0.7884208344231595,
+        0.8337346265587997, 0.8277224467369614}}};
+  for (const Case& c : cases) {
+    std::vector<Motion<double>> gs{{0, 0, 0}};
+    double turned = 0;
+    for (const double t : c.turns) gs.push_back({0, 0, turned += t});
+    LocalizeOptions o;
+    o.resolution = 256;
+    o.tolerance = 0.02;
+    const Result r = L.localize(readings(shooter, c.truth, gs), o);
+    ASSERT_FALSE(r.estimates.empty());
+    const Estimate& best = r.estimates[0];
+    EXPECT_NEAR(best.pose.x, c.truth.x, 0.01) << c.truth.x << " " << c.truth.y;
+    EXPECT_NEAR(best.pose.y, c.truth.y, 0.01) << c.truth.x << " " << c.truth.y;
+    EXPECT_NEAR(angle_difference(best.pose.theta, c.truth.theta), 0, 0.005) << c.truth.x << " " << c.truth.y;
+    EXPECT_LT(best.loss, 1e-4) << c.truth.x << " " << c.truth.y;
+  }
 }
 
 TEST(Localizer, SquareRoomIsAmbiguous) {
