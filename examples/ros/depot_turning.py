@@ -129,12 +129,12 @@ def clear_of_occupied(grid, x, y, clearance):
     """Whether (x, y) is at least `clearance` from every point of every occupied cell of the message."""
     res, ox, oy = grid.info.resolution, grid.info.origin.position.x, grid.info.origin.position.y
     w, h = grid.info.width, grid.info.height
-    c, reach = (x - ox) / res, (y - oy) / res
+    u, v = (x - ox) / res, (y - oy) / res  # in cells
     r = int(math.ceil(clearance / res)) + 1
-    for row in range(max(0, int(reach) - r), min(h, int(reach) + r + 1)):
-        for col in range(max(0, int(c) - r), min(w, int(c) + r + 1)):
+    for row in range(max(0, int(v) - r), min(h, int(v) + r + 1)):
+        for col in range(max(0, int(u) - r), min(w, int(u) + r + 1)):
             if grid.data[row * w + col] == 100:
-                dx, dy = max(col - c, 0, c - col - 1), max(row - reach, 0, reach - row - 1)
+                dx, dy = max(col - u, 0, u - col - 1), max(row - v, 0, v - row - 1)
                 if math.hypot(dx, dy) * res < clearance:
                     return False
     return True

@@ -345,22 +345,17 @@ Result timed_query(const Localizer& L, const MeasurementSet& set, const Localize
   return r;
 }
 
+// The distance from p to the nearest edge of w.
+double distance_to_walls(const Workspace& w, Point2 p) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Edge& e : w.edges()) best = std::min(best, distance_to_segment(p, e.a, e.b));
+  return best;
+}
+
 // Occupancy grids against the worlds they allow: readings from a world whose wall faces lie t =
 // 0, 1/4, 1/2 or 3/4 pixel inside the occupied pixels (occupancy_world), localized on the grid
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
-// The distance from p to the nearest edge of w.
-double distance_to_walls(const Workspace& w, Point2 p) {
-  double best2 = std::numeric_limits<double>::infinity();
-  for (const Edge& e : w.edges()) {
-    const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y, len2 = ex * ex + ey * ey;
-    const double t = len2 > 0 ? std::clamp(((p.x - e.a.x) * ex + (p.y - e.a.y) * ey) / len2, 0.0, 1.0) : 0.0;
-    const double dx = e.a.x + t * ex - p.x, dy = e.a.y + t * ey - p.y;
-    best2 = std::min(best2, dx * dx + dy * dy);
-  }
-  return std::sqrt(best2);
-}
-
 int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, int polish, bool heuristic,
                   double clearance, const std::string& csv) {
   const double noise = 0.01;

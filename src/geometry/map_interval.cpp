@@ -240,38 +240,18 @@ void keep_clear_positions(std::vector<std::uint8_t>& on, int nx, int ny, const P
   }
   // 8-connected parts: a robot that moves keeps its clearance along a connected path, and the
   // closed pixels that path crosses are 8-connected.
-  std::vector<int> label(on.size(), -1);
-  std::vector<std::size_t> sizes, stack;
-  for (std::size_t start = 0; start < on.size(); ++start) {
-    if (!on[start] || label[start] >= 0) continue;
-    const int id = static_cast<int>(sizes.size());
-    sizes.push_back(0);
-    label[start] = id;
-    stack.push_back(start);
-    while (!stack.empty()) {
-      const std::size_t q = stack.back();
-      stack.pop_back();
-      ++sizes.back();
-      const int qi = static_cast<int>(q % nx), qj = static_cast<int>(q / nx);
-      for (int b = -1; b <= 1; ++b)
-        for (int a = -1; a <= 1; ++a) {
-          const int i = qi + a, j = qj + b;
-          if (i < 0 || j < 0 || i >= nx || j >= ny) continue;
-          const std::size_t k = static_cast<std::size_t>(j) * nx + i;
-          if (on[k] && label[k] < 0) {
-            label[k] = id;
-            stack.push_back(k);
-          }
-        }
-    }
-  }
+  PixelMask kept(nx, ny);
+  kept.on = on;
+  std::vector<std::size_t> sizes;
+  const std::vector<int> label = detail::label_components(kept, sizes, detail::Neighbours::Eight);
   if (sizes.empty()) throw InvalidWorkspace(what + ": no position of the map has that clearance");
   int keep = largest(sizes);
   if (seed) {
     keep = label[static_cast<std::size_t>(seed->second) * nx + seed->first];
     if (keep < 0) throw InvalidWorkspace(what + ": the seed is nearer than that clearance to an occupied pixel");
   }
-  for (std::size_t k = 0; k < on.size(); ++k) on[k] = label[k] == keep;
+  detail::keep_component(kept, label, keep);
+  on = std::move(kept.on);
 }
 
 // Lattice point p of a mask with `per_pixel` points per pixel and a frame of `frame` pixels
@@ -426,28 +406,25 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   labels = detail::label_components(open, sizes);
   detail::keep_component(open, labels, labels[any]);
   const PixelMask region = open;
-  auto grown_component = [&](PixelMask m) {
+  // `m` grown by the blocked pixels that touch it, with `also` added, made well-composed, the
+  // component holding W⁻.
+  auto grown_component = [&](PixelMask m, const PixelMask* also) {
     m = grow8(m, blocked);
+    if (also)
+      for (std::size_t p = 0; p < m.on.size(); ++p) m.on[p] = m.on[p] || also->on[p];
     detail::make_well_composed(m, Bias::Grow);
     labels = detail::label_components(m, sizes);
     detail::keep_component(m, labels, labels[any]);
     return m;
   };
-  const PixelMask home = grown_component(region);
+  const PixelMask home = grown_component(region, nullptr);
   // W⁺: R and every free pixel grown the same way (a wall face may lie anywhere inside the
   // occupied pixels that touch one), the part joined to `home`. Free pixels walled off from R are
   // free space a ray once reached: growth from them may open a way through; unknown space walled
   // off from R stays out (proofs/04 C6).
-  {
-    PixelMask every = free_pixels;
-    for (std::size_t p = 0; p < every.on.size(); ++p) every.on[p] = every.on[p] || region.on[p];
-    every = grow8(every, blocked);
-    for (std::size_t p = 0; p < every.on.size(); ++p) every.on[p] = every.on[p] || home.on[p];
-    detail::make_well_composed(every, Bias::Grow);
-    labels = detail::label_components(every, sizes);
-    detail::keep_component(every, labels, labels[any]);
-    open = std::move(every);
-  }
+  PixelMask reached = free_pixels;
+  for (std::size_t p = 0; p < reached.on.size(); ++p) reached.on[p] = reached.on[p] || region.on[p];
+  open = grown_component(std::move(reached), &home);
 
   // Positions: free pixels, and the part of a bordering occupied pixel in front of its wall face.
   auto raster = std::make_shared<PixelRaster>();

@@ -73,7 +73,9 @@ void make_well_composed(PixelMask& m, Bias bias) {
   }
 }
 
-std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes) {
+std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes, Neighbours neighbours) {
+  static constexpr int kDi[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, kDj[8] = {0, 0, -1, 1, -1, -1, 1, 1};
+  const int count = neighbours == Neighbours::Four ? 4 : 8;
   std::vector<int> label(m.on.size(), -1);
   sizes.clear();
   std::vector<std::size_t> stack;
@@ -88,10 +90,10 @@ std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& 
       stack.pop_back();
       ++sizes[id];
       const int i = static_cast<int>(p % m.width), j = static_cast<int>(p / m.width);
-      const int ni[4] = {i - 1, i + 1, i, i}, nj[4] = {j, j, j - 1, j + 1};
-      for (int k = 0; k < 4; ++k) {
-        if (!m.at(ni[k], nj[k])) continue;
-        const std::size_t q = static_cast<std::size_t>(nj[k]) * m.width + ni[k];
+      for (int k = 0; k < count; ++k) {
+        const int ni = i + kDi[k], nj = j + kDj[k];
+        if (!m.at(ni, nj)) continue;
+        const std::size_t q = static_cast<std::size_t>(nj) * m.width + ni;
         if (label[q] < 0) {
           label[q] = id;
           stack.push_back(q);

@@ -33,8 +33,12 @@ enum class Bias { Shrink, Grow };
 /// so that every boundary is a set of disjoint simple lattice curves.
 void make_well_composed(PixelMask& m, Bias bias);
 
-/// 4-connected components: a label per pixel (−1 for off pixels) and the pixel count of each.
-std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes);
+/// Which pixels count as a pixel's neighbours: those sharing an edge, or a corner too.
+enum class Neighbours { Four, Eight };
+
+/// Connected components: a label per pixel (−1 for off pixels) and the pixel count of each.
+std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes,
+                                  Neighbours neighbours = Neighbours::Four);
 
 /// Keeps only the pixels labelled `keep`.
 void keep_component(PixelMask& m, const std::vector<int>& labels, int keep);

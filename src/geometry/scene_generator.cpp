@@ -23,12 +23,6 @@ Ring star_polygon(Rng& rng, int n, double radius, double roughness, Point2 centr
   return ring;
 }
 
-double distance_to_segment(Point2 p, Point2 a, Point2 b) {
-  const double dx = b.x - a.x, dy = b.y - a.y, l2 = dx * dx + dy * dy;
-  const double t = l2 > 0 ? std::clamp(((p.x - a.x) * dx + (p.y - a.y) * dy) / l2, 0.0, 1.0) : 0.0;
-  return std::hypot(p.x - (a.x + t * dx), p.y - (a.y + t * dy));
-}
-
 double distance_to_ring(Point2 p, const Ring& r) {
   double d = INFINITY;
   for (std::size_t i = 0; i < r.size(); ++i) d = std::min(d, distance_to_segment(p, r[i], r[(i + 1) % r.size()]));

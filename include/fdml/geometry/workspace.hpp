@@ -55,4 +55,7 @@ class Workspace {
 /// Signed area of a ring (positive when counter-clockwise).
 double signed_area(const Ring& ring);
 
+/// Euclidean distance from p to the segment [a, b], in double (for sampling, never a decision).
+double distance_to_segment(Point2 p, Point2 a, Point2 b);
+
 }  // namespace fdml
