@@ -12,8 +12,9 @@ The script publishes what a robot and map_server would: the map (latched /map), 
 /tf and a laser's /scan (72 beams, the laser on the base's axis). It calls
 /fdml_node/global_localization and reports whether ~hypotheses held the truth (a pose within 0.1 m and
 0.1 rad) and whether one of ~hypothesis_boxes holds it, how long after the call the answer came, and
-how far a unique answer was from the truth. The scans come from the map's
-nominal world (walls in the middle of their pixels), which the grid's meaning allows.
+how far a unique answer was from the truth. The scans come from a world that the grid's meaning
+allows (fdml.occupancy_world): its free pixels grown by 0, 1/4, 1/2 or 3/4 pixel into the occupied ones,
+in turn from trial to trial, no occupied pixel cleared whole.
 """
 import argparse
 import math
@@ -84,18 +85,23 @@ def angle_between(a, b):
 
 class TurningRobot:
     """Publishes /tf_static (base_link -> laser, the `mount`), /tf (odom -> base_link) and /scan
-    (`beams` beams around the laser, ranges from `world`) of a base turning in place at `rate` rad/s."""
+    (`beams` beams around the laser, ranges from `world`) of a base turning in place at `rate` rad/s.
+    Each scan sweeps its beams in order over `sweep` seconds while the base turns (time_increment), as a
+    spinning scanner does, and is published when its last beam is in."""
 
-    def __init__(self, rospy, fdml, world, base0, rate, odom_frame=(1.0, -0.5, 0.3), mount=(0, 0, 0), beams=72):
+    def __init__(self, rospy, fdml, world, base0, rate, odom_frame=(1.0, -0.5, 0.3), mount=(0, 0, 0), beams=72,
+                 sweep=0.1):
         from sensor_msgs.msg import LaserScan
         from tf2_msgs.msg import TFMessage
         self.rospy, self.fdml, self.world, self.LaserScan, self.TFMessage = rospy, fdml, world, LaserScan, TFMessage
         self.base0, self.rate, self.odom_frame, self.mount, self.beams = base0, rate, odom_frame, mount, beams
+        self.sweep = sweep
         self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=50)
         self.static_pub = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
         self.scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
         self.static_pub.publish(TFMessage([transform(rospy.Time.now(), "base_link", "laser", mount)]))
         self.t0 = time.time()
+        self.first_tf = None
         self.running = True
         self.thread = threading.Thread(target=self.loop, daemon=True)
         self.thread.start()
@@ -110,19 +116,31 @@ class TurningRobot:
             base = self.base_at(now)
             self.tf_pub.publish(self.TFMessage([transform(stamp, "odom", "base_link",
                                                           self.fdml.between(self.odom_frame, base))]))
-            sensor = self.fdml.compose(base, self.mount)
+            self.first_tf = self.first_tf or now
             s = self.LaserScan()
-            s.header.stamp, s.header.frame_id = stamp, "laser"
+            began = now - self.sweep
+            s.header.stamp, s.header.frame_id = self.rospy.Time.from_sec(began), "laser"
             s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, 2 * math.pi / self.beams, 0.05, 30.0
             s.angle_max = s.angle_min + (self.beams - 1) * s.angle_increment
-            s.ranges = [self.world.h(sensor[0], sensor[1], sensor[2] + s.angle_min + i * s.angle_increment)
-                        for i in range(self.beams)]
-            self.scan_pub.publish(s)
+            s.time_increment, s.scan_time = self.sweep / self.beams, self.sweep
+            s.ranges = []
+            for i in range(self.beams):
+                sensor = self.fdml.compose(self.base_at(began + i * s.time_increment), self.mount)
+                s.ranges.append(self.world.h(sensor[0], sensor[1], sensor[2] + s.angle_min + i * s.angle_increment))
+            if began >= self.first_tf:  # odometry covers the whole sweep
+                self.scan_pub.publish(s)
             time.sleep(0.05)
 
     def stop(self):
         self.running = False
         self.thread.join()
+
+
+class RayWorld:
+    """h(x, y, theta) on a workspace through a Localizer's ray index (Workspace.h builds one per call)."""
+
+    def __init__(self, fdml, workspace):
+        self.workspace, self.h = workspace, fdml.Localizer(workspace).predict
 
 
 def clear_of_occupied(grid, x, y, clearance):
@@ -146,12 +164,13 @@ def in_box(pose, row):
     return x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1 and (pose[2] - t0) % (2 * math.pi) <= t1 - t0
 
 
-def random_pose(world, rng, clearance, grid):
-    """A pose of the world whose position is `clearance` from its walls and from every occupied cell."""
-    xmin, xmax, ymin, ymax = world.bbox
+def random_pose(nominal, rng, clearance, grid):
+    """A pose of the nominal world (a RayWorld) whose position is `clearance` from its walls and from every
+    occupied cell, and so from every wall of every world the grid allows."""
+    xmin, xmax, ymin, ymax = nominal.workspace.bbox
     while True:
         x, y = rng.uniform(xmin, xmax), rng.uniform(ymin, ymax)
-        if (world.contains(x, y) and min(world.h(x, y, k * math.pi / 32) for k in range(64)) >= clearance
+        if (nominal.workspace.contains(x, y) and min(nominal.h(x, y, k * math.pi / 32) for k in range(64)) >= clearance
                 and clear_of_occupied(grid, x, y, clearance)):
             return (x, y, rng.uniform(-math.pi, math.pi))
 
@@ -175,7 +194,7 @@ def main():
     from std_msgs.msg import Float64MultiArray, String
     from std_srvs.srv import Trigger
 
-    world = fdml.Localizer(args.map).workspace
+    nominal = RayWorld(fdml, fdml.Localizer(args.map).workspace)
     rospy.init_node("depot_turning", anonymous=True, disable_signals=True)
     latest = {}
     rospy.Subscriber(args.node + "/hypotheses", PoseArray, lambda m: latest.__setitem__("hyps", m))
@@ -195,9 +214,11 @@ def main():
     rng = random.Random(args.seed)
     held = boxed = unique = 0
     for trial in range(args.trials):
-        truth0 = random_pose(world, rng, args.clearance, grid)
+        truth0 = random_pose(nominal, rng, args.clearance, grid)
         if trial + 1 < args.first:
             continue
+        quarters = trial % 4
+        world = RayWorld(fdml, fdml.occupancy_world(args.map, quarters, truth0[0], truth0[1]))
         robot = TurningRobot(rospy, fdml, world, truth0, args.rate)
         time.sleep(0.3)  # tf and scans flowing before the call
         latest.pop("hyps", None)
@@ -223,8 +244,8 @@ def main():
         data = latest["boxes"].data if "boxes" in latest else []
         in_a_box = any(in_box(truth, data[6 * i:6 * i + 6]) for i in range(len(data) // 6))
         boxed += in_a_box
-        line = "trial %d: truth (%.2f, %.2f, %+.2f), %d hypotheses, truth %s, %s, answer %.1f s after the call" % (
-            trial + 1, truth[0], truth[1], angle_between(truth[2], 0), len(hyps.poses), "held" if holds else "NOT held",
+        line = "trial %d: faces %d/4 pixel inside, truth (%.2f, %.2f, %+.2f), %d hypotheses, truth %s, %s, answer %.1f s after the call" % (
+            trial + 1, quarters, truth[0], truth[1], angle_between(truth[2], 0), len(hyps.poses), "held" if holds else "NOT held",
             "in a certified box" if in_a_box else "in NO certified box", answered - called)
         if not holds:
             nearest = min(range(len(errors)), key=lambda k: errors[k][0])

@@ -174,6 +174,15 @@ PYBIND11_MODULE(fdml, m) {
         return fdml::RayShooter(w).h(x, y, theta);
       }, "Ray length h(x, y, theta) (builds a ray-shooting index per call; use Localizer.predict for many)");
 
+  m.def("occupancy_world", [](const std::string& path, int quarters, double x, double y) {
+    if (!std::isfinite(x) || !std::isfinite(y)) throw py::value_error("occupancy_world: x and y must be finite");
+    return fdml::occupancy_world(fdml::read_occupancy_yaml(path), quarters, {x, y});
+  }, py::arg("path"), py::arg("quarters"), py::arg("x"), py::arg("y"),
+  "A world that a map_server .yaml grid's meaning allows, for simulating a robot on the grid: its free pixels "
+  "grown by quarters/4 pixel (0 to 3) into the occupied ones, no occupied pixel cleared whole, unknown pixels "
+  "as obstacles; the part holding the free point (x, y). Simulate on it rather than on Workspace.load(yaml), "
+  "whose walls lie mid-pixel and clear walls one pixel thick whole");
+
   py::class_<fdml::Measurement>(m, "Measurement")
       .def(py::init([](double dx, double dy, double dtheta, py::object distance, py::object tolerance, py::object max_range) {
              fdml::Measurement r;

@@ -74,39 +74,53 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
     if (!s) throw std::runtime_error(path + ": " + o.scan_topic + " does not hold sensor_msgs/LaserScan");
     ++out.scans;
     if (o.mode == "scan" && !out.readings.empty()) continue;
-    std::optional<Pose2> base, mounting;
+    // Beam j is measured time_increment·j after the stamp (the scanner sweeps while the base moves).
+    const double dt = std::isfinite(s->time_increment) && s->time_increment > 0 ? s->time_increment : 0.0;
+    const auto beam_time = [&](int j) { return s->header.stamp + ros::Duration(std::min(dt * j, 60.0)); };
+    const auto base_at = [&](const ros::Time& t) -> std::optional<Pose2> {
+      try {
+        if (o.odom_topic.empty()) return pose_of(tf.lookupTransform(o.odom_frame, o.base_frame, t).transform);
+        if (auto b = odom_at(odom, t.toSec())) return b;
+        why = "the scan at " + std::to_string(t.toSec()) + " s is outside the odometry's time span";
+      } catch (const tf2::TransformException& e) {
+        why = e.what();
+      }
+      return std::nullopt;
+    };
+    std::optional<Pose2> mounting;
     try {
       mounting = pose_of(tf.lookupTransform(o.base_frame, s->header.frame_id, s->header.stamp).transform);
-      if (o.odom_topic.empty()) {
-        base = pose_of(tf.lookupTransform(o.odom_frame, o.base_frame, s->header.stamp).transform);
-      } else {
-        base = odom_at(odom, s->header.stamp.toSec());
-        if (!base) why = "the scan at " + std::to_string(s->header.stamp.toSec()) + " s is outside the odometry's time span";
-      }
     } catch (const tf2::TransformException& e) {
       why = e.what();
     }
-    if (!base || !mounting) continue;
-    if (out.readings.empty()) {
-      out.mounting = *mounting;
-      out.sensor_frame = s->header.frame_id;
-    }
+    if (!mounting || !base_at(s->header.stamp)) continue;
     const int n = static_cast<int>(s->ranges.size());
+    std::vector<BagReading> taken;
     if (o.mode == "scan") {
       if (with_transform++ < o.scan_index) continue;
       const std::vector<int> wanted = o.beam_indices.empty() ? pick_beams(n, o.beams) : o.beam_indices;
       for (const int i : wanted)
         if (i < 0 || i >= n) throw std::runtime_error(path + ": beam index " + std::to_string(i) + " is outside the scan's " +
                                                       std::to_string(n) + " beams");
-      for (const int j : usable_beams(s->ranges, s->range_min, wanted))
-        out.readings.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp.toSec()});
+      for (const int j : usable_beams(s->ranges, s->range_min, wanted)) {
+        const auto base = base_at(beam_time(j));
+        if (!base) break;
+        taken.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, beam_time(j).toSec()});
+      }
+      if (taken.size() < usable_beams(s->ranges, s->range_min, wanted).size()) continue;
     } else {
-      if (!out.readings.empty() && !turned_by(out.readings.back().odom.theta, base->theta, o.turn_step)) continue;
       const int j = usable_beam_ahead(s->ranges, s->range_min, s->angle_min, s->angle_increment);
       if (j < 0) continue;
-      out.readings.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp.toSec()});
-      if (static_cast<int>(out.readings.size()) == o.beams) break;
+      const auto base = base_at(beam_time(j));
+      if (!base || (!out.readings.empty() && !turned_by(out.readings.back().odom.theta, base->theta, o.turn_step))) continue;
+      taken.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, beam_time(j).toSec()});
     }
+    if (out.readings.empty()) {
+      out.mounting = *mounting;
+      out.sensor_frame = s->header.frame_id;
+    }
+    out.readings.insert(out.readings.end(), taken.begin(), taken.end());
+    if (o.mode == "turn" && static_cast<int>(out.readings.size()) == o.beams) break;
   }
   if (out.scans == 0) throw std::runtime_error(path + ": no message on " + o.scan_topic);
   if (out.readings.empty())

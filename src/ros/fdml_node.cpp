@@ -137,18 +137,26 @@ class FdmlNode {
     const auto mounting = lookup(base_frame_, s->header.frame_id, s->header.stamp);
     if (!mounting) return;
     const int n = static_cast<int>(s->ranges.size());
+    // A scanner sweeps while the base moves: beam j is measured time_increment·j after the stamp
+    // (REP-117's LaserScan), so each beam takes the odometry of its own time.
+    const double dt = std::isfinite(s->time_increment) && s->time_increment > 0 ? s->time_increment : 0.0;
+    const auto beam_time = [&](int j) { return s->header.stamp + ros::Duration(std::min(dt * j, 60.0)); };
     if (mode_ == "scan") {
-      const Pose2 odom = lookup(odom_frame_, base_frame_, s->header.stamp).value_or(Pose2{});
       const auto wanted = beam_indices_.empty() ? fdml::ros_bridge::pick_beams(n, beams_) : beam_indices_;
-      for (const int j : fdml::ros_bridge::usable_beams(s->ranges, s->range_min, wanted))
-        readings_.push_back({odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp});
+      std::vector<Reading> taken;
+      for (const int j : fdml::ros_bridge::usable_beams(s->ranges, s->range_min, wanted)) {
+        const auto odom = lookup(odom_frame_, base_frame_, beam_time(j));
+        if (!odom) return;  // the next scan, then
+        taken.push_back({*odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, beam_time(j)});
+      }
+      readings_ = std::move(taken);
       collecting_ = false;
     } else {
-      const auto odom = lookup(odom_frame_, base_frame_, s->header.stamp);
-      if (!odom || !keep_turn_reading(*odom)) return;
       const int j = fdml::ros_bridge::usable_beam_ahead(s->ranges, s->range_min, s->angle_min, s->angle_increment);
       if (j < 0) return;
-      readings_.push_back({*odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, s->header.stamp});
+      const auto odom = lookup(odom_frame_, base_frame_, beam_time(j));
+      if (!odom || !keep_turn_reading(*odom)) return;
+      readings_.push_back({*odom, *mounting, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, beam_time(j)});
       if (static_cast<int>(readings_.size()) >= beams_) collecting_ = false;
     }
     if (!collecting_) collected_.notify_all();

@@ -133,6 +133,30 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
         fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), clearance=0.05)
 
 
+def test_occupancy_world_puts_the_faces_a_quarter_pixel_in_per_step(tmp_path):
+    # A 10 x 10 room of free pixels inside a wall one pixel thick, at 0.1 m a pixel, and a pillar of
+    # one pixel (x in [0.3, 0.4], y in [0.8, 0.9]) free on every side. Growth moves the room's faces a
+    # quarter pixel into the wall per step; from 2/4 on it would clear the pillar whole, which keeps
+    # its obstacle instead (the grid's meaning: every occupied pixel holds part of one).
+    rows = ["#" * 12] + ["#" + "." * 10 + "#" for _ in range(10)] + ["#" * 12]
+    rows[3] = rows[3][:3] + "#" + rows[3][4:]
+    (tmp_path / "room.pgm").write_bytes(b"P5\n12 12\n255\n" + bytes(0 if c == "#" else 254 for r in rows for c in r))
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\n"
+                                        "occupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n")
+    path = str(tmp_path / "room.yaml")
+    for q in range(4):
+        world = fdml.Localizer(fdml.occupancy_world(path, q, 0.6, 0.6))
+        assert world.predict(0.6, 0.6, 0.0) == pytest.approx(0.5 + 0.025 * q, abs=1e-9)
+        assert world.predict(0.6, 0.6, -math.pi / 2) == pytest.approx(0.5 + 0.025 * q, abs=1e-9)
+        assert world.predict(0.35, 0.6, math.pi / 2) == pytest.approx(0.2 + (0.025 if q == 1 else 0), abs=1e-9)
+    with pytest.raises(fdml.InvalidWorkspace):
+        fdml.occupancy_world(path, 4, 0.6, 0.6)
+    with pytest.raises(fdml.InvalidWorkspace, match="not free"):
+        fdml.occupancy_world(path, 1, 0.05, 0.05)  # a wall pixel
+    with pytest.raises(fdml.IoError):
+        fdml.occupancy_world(str(tmp_path / "none.yaml"), 1, 0.6, 0.6)
+
+
 def test_suggest_ranks_motions_that_tell_the_components_apart():
     ws = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
     loc = fdml.Localizer(ws)

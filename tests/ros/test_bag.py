@@ -121,6 +121,33 @@ def test_turning_in_place_one_beam_per_turn(tmp_path, odom_topic):
     assert not holds(j["base_estimates"], truth0), "the base turned 4 rad: its first pose is not where it is now"
 
 
+def test_a_scan_swept_while_the_base_turns_takes_each_beams_own_odometry(tmp_path):
+    # 360 beams over 0.1 s while the base turns at 3 rad/s: the last beam is 0.3 rad on from the first.
+    truth0, rate, sweep, odom_frame = (0.8825, 0.3716, -1.5744), 3.0, 0.1, (1.0, 2.0, -0.5)
+    t0 = rospy.Time(100)
+
+    def base_at(t):
+        return fdml.compose(truth0, (0, 0, rate * (t - t0.to_sec())))
+
+    path = str(tmp_path / "swept.bag")
+    with rosbag.Bag(path, "w") as bag:
+        bag.write("/tf_static", TFMessage([transform(t0, "base_link", "laser", MOUNT)]), t0)
+        for k in range(21):
+            t = t0 + rospy.Duration(0.01 * k)
+            bag.write("/tf", TFMessage([transform(t, "odom", "base_link", fdml.between(odom_frame, base_at(t.to_sec())))]), t)
+        s = scan(t0 + rospy.Duration(0.05), (0, 0, 0))
+        s.time_increment, s.scan_time = sweep / 360, sweep
+        for i in range(360):
+            sensor = fdml.compose(base_at(s.header.stamp.to_sec() + i * s.time_increment), MOUNT)
+            s.ranges[i] = LAB.h(sensor[0], sensor[1], sensor[2] + s.angle_min + i * s.angle_increment)
+        bag.write("/scan", s, s.header.stamp)
+    r = localize(["--bag", path, "--beams", "8", "--tolerance", "0.01"])
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert j["bag"]["last_stamp"] > s.header.stamp.to_sec() + 0.08  # the stamp of the last beam taken
+    assert holds(j["base_estimates"], base_at(j["bag"]["last_stamp"])), r.stdout
+
+
 def test_chosen_beams_of_a_scan(tmp_path):
     truth = (1.5, 0.5, 0.4)
     path = str(tmp_path / "chosen.bag")

@@ -59,11 +59,13 @@ def stop(proc):
     return out
 
 
-def World(rospy, base0, turn_rate=0.0):
-    """The lab's scans from a laser mounted off the base's axis (MOUNT), 360 beams, odom offset."""
+def World(rospy, base0, turn_rate=0.0, sweep=0.1):
+    """The lab's scans from a laser mounted off the base's axis (MOUNT), 360 beams swept over `sweep` s,
+    odom offset."""
     import fdml
     lab = fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly"))
-    return TurningRobot(rospy, fdml, lab, base0, turn_rate, odom_frame=(2.0, -1.0, 0.7), mount=MOUNT, beams=360)
+    return TurningRobot(rospy, fdml, lab, base0, turn_rate, odom_frame=(2.0, -1.0, 0.7), mount=MOUNT, beams=360,
+                        sweep=sweep)
 
 
 def wait_for(pred, seconds, what):
@@ -176,6 +178,29 @@ def test_turning_in_place_collects_one_beam_per_turn_step(ros):
         assert len(box_rows) == len(answer.poses)
         assert all(in_box((p.position.x, p.position.y, yaw(p.orientation)), b) for p, b in zip(answer.poses, box_rows))
         assert any(in_box(truth, b) for b in box_rows), (r.message, truth, box_rows)
+    finally:
+        stop(node)
+
+
+def test_a_scan_swept_while_the_base_turns_takes_each_beams_own_odometry(ros):
+    # At 3 rad/s a sweep of 0.1 s turns the base by 0.3 rad between the first beam and the last: read
+    # with the odometry of the scan's stamp, the late beams point that far off, and the truth leaves
+    # the certified box (it did in 3 of 3 runs with time_increment ignored).
+    from geometry_msgs.msg import PoseArray
+    from std_msgs.msg import Float64MultiArray, String
+    rospy = ros
+    node = start_node("fdml_sweep", {"beams": 12, "resolution": 128, "tolerance": 0.02, "collect_timeout": 20,
+                                     "publish_initialpose": False})
+    try:
+        status, _s = latest(rospy, "/fdml_sweep/status", String)
+        hyps, _h = latest(rospy, "/fdml_sweep/hypotheses", PoseArray)
+        boxes, _b = latest(rospy, "/fdml_sweep/hypothesis_boxes", Float64MultiArray)
+        give_map(rospy, status)
+        world = World(rospy, (0.8825, 0.3716, -1.5744), turn_rate=3.0, sweep=0.1)
+        r, answer = localize_in(rospy, world, "fdml_sweep", hyps)
+        truth = world.base_at(answer.header.stamp.to_sec())  # the base at the scan's last beam taken
+        wait_for(lambda: "m" in boxes, 10, "~hypothesis_boxes")
+        assert any(in_box(truth, b) for b in rows(boxes["m"])), (r.message, truth, rows(boxes["m"]))
     finally:
         stop(node)
 
