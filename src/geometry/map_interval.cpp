@@ -451,6 +451,15 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
       half_blocked.set(i, j, home.at(i / 2, j / 2) && !in_region);
     }
   half = grow8(half, half_blocked);
+  // Every occupied pixel holds part of an obstacle (M5): one that growth from two sides would clear
+  // (a wall one pixel thick, a speckle) keeps its faces on its edges, or rays the robot's sensor
+  // stops at would pass it in the predictions, and the estimates would fit a world with no such wall.
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i)
+      if (half_blocked.at(2 * i, 2 * j) && occupied.at(i, j) && half.at(2 * i, 2 * j) && half.at(2 * i + 1, 2 * j) &&
+          half.at(2 * i, 2 * j + 1) && half.at(2 * i + 1, 2 * j + 1))
+        for (int b = 0; b < 2; ++b)
+          for (int a = 0; a < 2; ++a) half.set(2 * i + a, 2 * j + b, false);
   detail::make_well_composed(half, Bias::Grow);
   labels = detail::label_components(half, sizes);
   const std::size_t any_x = any % nx, any_y = any / nx;

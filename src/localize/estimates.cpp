@@ -72,8 +72,15 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
       std::max<std::size_t>(8, 20000 / std::max<std::size_t>(1, static_cast<std::size_t>(res.components)));
   // Compass search inside a component's box: each axis a step either way, steps halved when no
   // move is `better`, until `done`.
-  auto compass_search = [](Pose<double> q, const std::array<double, 6>& box, std::array<double, 3> step,
-                           int iterations, auto&& better, auto&& done) {
+  auto in_box = [](Pose<double>& t, const std::array<double, 6>& box) {
+    if (t.x < box[0] || t.x > box[1] || t.y < box[2] || t.y > box[3]) return false;
+    const double dth = angle_difference(t.theta, box[4]);
+    if ((dth < 0 ? dth + 2 * std::numbers::pi : dth) > box[5] - box[4]) return false;
+    t.theta = wrap_angle(t.theta);
+    return true;
+  };
+  auto compass_search = [&](Pose<double> q, const std::array<double, 6>& box, std::array<double, 3> step,
+                            int iterations, auto&& better, auto&& done) {
     for (int it = 0; it < iterations && !done(); ++it) {
       bool improved = false;
       for (int axis = 0; axis < 3; ++axis)
@@ -81,10 +88,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
           Pose<double> t = q;
           double* v = axis == 0 ? &t.x : axis == 1 ? &t.y : &t.theta;
           *v += sgn * step[axis];
-          if (t.x < box[0] || t.x > box[1] || t.y < box[2] || t.y > box[3]) continue;
-          const double dth = angle_difference(t.theta, box[4]);
-          if ((dth < 0 ? dth + 2 * std::numbers::pi : dth) > box[5] - box[4]) continue;
-          t.theta = wrap_angle(t.theta);
+          if (!in_box(t, box)) continue;
           if (better(t)) {
             q = t;
             improved = true;
@@ -147,7 +151,73 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
       e.loss = loss(e.pose, rs);
     }
   });
-  // Local least squares (compass search inside the component's box) for the best candidates.
+  // Where every ray keeps hitting the same edges the loss is smooth, and Levenberg–Marquardt steps
+  // (Jacobian by central differences) reach its minimum, where axis steps crawl along a slanted
+  // valley. A step is taken only when it lowers the loss at a feasible pose inside the box.
+  auto levenberg_marquardt = [&](Pose<double> q, double& l, const std::array<double, 6>& box) {
+    const std::size_t k = rs.size();
+    auto residuals = [&](const Pose<double>& t, std::vector<double>& r) {
+      for (std::size_t i = 0; i < k; ++i) {
+        const double h = reading_of(t, rs[i].motion);
+        r[i] = rs[i].no_return() ? std::max(0.0, rs[i].max_range - h) : rs[i].distance - h;
+      }
+    };
+    std::vector<double> r(k), rp(k), rm(k), J(3 * k);
+    constexpr double kStep = 1e-6;  // m and rad: far below a voxel, far above rounding
+    double lambda = 1e-3;
+    for (int it = 0; it < 20 && lambda < 1e6 && l > 0; ++it) {
+      residuals(q, r);
+      for (int a = 0; a < 3; ++a) {
+        Pose<double> p = q, m = q;
+        (a == 0 ? p.x : a == 1 ? p.y : p.theta) += kStep;
+        (a == 0 ? m.x : a == 1 ? m.y : m.theta) -= kStep;
+        residuals(p, rp);
+        residuals(m, rm);
+        for (std::size_t i = 0; i < k; ++i) J[a * k + i] = (rp[i] - rm[i]) / (2 * kStep);
+      }
+      double A[3][3] = {}, g[3] = {};
+      for (int a = 0; a < 3; ++a) {
+        for (std::size_t i = 0; i < k; ++i) g[a] += J[a * k + i] * r[i];
+        for (int c = 0; c < 3; ++c)
+          for (std::size_t i = 0; i < k; ++i) A[a][c] += J[a * k + i] * J[c * k + i];
+      }
+      bool stepped = false;
+      while (!stepped && lambda < 1e6) {
+        double M[3][3], b[3];
+        for (int a = 0; a < 3; ++a) {
+          for (int c = 0; c < 3; ++c) M[a][c] = A[a][c];
+          M[a][a] += lambda * A[a][a] + 1e-12;
+          b[a] = -g[a];
+        }
+        // Cramer's rule on the 3 × 3 system.
+        auto det3 = [](double m[3][3]) {
+          return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                 m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+        };
+        const double d = det3(M);
+        double delta[3] = {0, 0, 0};
+        for (int a = 0; a < 3 && d != 0; ++a) {
+          double Ma[3][3];
+          for (int row = 0; row < 3; ++row)
+            for (int c = 0; c < 3; ++c) Ma[row][c] = c == a ? b[row] : M[row][c];
+          delta[a] = det3(Ma) / d;
+        }
+        Pose<double> t{q.x + delta[0], q.y + delta[1], q.theta + delta[2]};
+        const double before = l;
+        if (d != 0 && std::isfinite(delta[0] + delta[1] + delta[2]) && in_box(t, box) && improves(t, l)) {
+          q = t;
+          lambda = std::max(lambda / 4, 1e-9);
+          stepped = true;
+          if (before - l <= 1e-12 * before) return q;  // converged to rounding
+        } else {
+          lambda *= 8;
+        }
+      }
+    }
+    return q;
+  };
+  // Local least squares (compass search inside the component's box, then Levenberg–Marquardt) for
+  // the best candidates.
   std::vector<int> order(res.components);
   for (int c = 0; c < res.components; ++c) order[c] = c;
   std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
@@ -166,6 +236,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
         e.pose = q;
       }
     }
+    if (r < kMultiStart) e.pose = levenberg_marquardt(e.pose, e.loss, e.box);
   });
   std::stable_sort(res.estimates.begin(), res.estimates.end(),
                    [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });

@@ -181,7 +181,7 @@ PYBIND11_MODULE(fdml, m) {
   "A world that a map_server .yaml grid's meaning allows, for simulating a robot on the grid: its free pixels "
   "grown by quarters/4 pixel (0 to 3) into the occupied ones, no occupied pixel cleared whole, unknown pixels "
   "as obstacles; the part holding the free point (x, y). Simulate on it rather than on Workspace.load(yaml), "
-  "whose walls lie mid-pixel and clear walls one pixel thick whole");
+  "whose walls lie mid-pixel whatever the grid");
 
   py::class_<fdml::Measurement>(m, "Measurement")
       .def(py::init([](double dx, double dy, double dtheta, py::object distance, py::object tolerance, py::object max_range) {

@@ -4,6 +4,7 @@
 <launch>
   <arg name="mode" default="scan"/>          <!-- scan: beams of one scan; turn: one beam per turn_step while the robot turns -->
   <arg name="beams" default="6"/>
+  <arg name="turn_step" default="0.785398"/> <!-- rad between readings in turn mode -->
   <arg name="resolution" default="256"/>
   <arg name="tolerance" default="0.02"/>     <!-- metres, each reading -->
   <arg name="unknown" default="may-be-free"/> <!-- or obstacle: AMCL's reading of unknown cells -->
@@ -16,6 +17,7 @@
   <node pkg="fdml" type="$(arg node_exe)" name="fdml_node" output="screen">
     <param name="mode" value="$(arg mode)"/>
     <param name="beams" value="$(arg beams)"/>
+    <param name="turn_step" value="$(arg turn_step)"/>
     <param name="resolution" value="$(arg resolution)"/>
     <param name="tolerance" value="$(arg tolerance)"/>
     <param name="unknown" value="$(arg unknown)"/>

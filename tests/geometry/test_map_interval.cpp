@@ -247,7 +247,9 @@ namespace {
 
 // The worlds that benchmarks read occupancy grids against lie between W⁻ and W⁺ (proofs/04 C6)
 // and put a face inside every occupied pixel they reach into, never clearing one.
-TEST(OccupancyWorld, LiesBetweenInnerAndOuterAndKeepsEveryObstacle) {
+// 30 × 20 pixels of 0.1 m: a frame, a wall one pixel thick free on both sides (column 15, rows
+// 0-14: x in [1.5, 1.6] m from the origin), a speckle (column 5, row 10) and a band of unknown pixels.
+OccupancyGrid thin_wall_room() {
   OccupancyGrid g;
   g.width = 30;
   g.height = 20;
@@ -260,9 +262,38 @@ TEST(OccupancyWorld, LiesBetweenInnerAndOuterAndKeepsEveryObstacle) {
     for (int c = 0; c < 30; ++c) {
       Occupancy& v = g.cells[r * 30 + c];
       if (r == 0 || c == 0 || r == 19 || c == 29) v = Occupancy::Occupied;
-      if (c == 15 && r < 15) v = Occupancy::Occupied;  // a wall one pixel thick, free on both sides
+      if (c == 15 && r < 15) v = Occupancy::Occupied;
+      if (c == 5 && r == 10) v = Occupancy::Occupied;
       if (c >= 22 && r >= 5 && r < 8) v = Occupancy::Unknown;
     }
+  return g;
+}
+
+TEST(MapInterval, TheNominalMapKeepsWallsOnePixelThickAndSpeckles) {
+  const OccupancyGrid g = thin_wall_room();
+  const MapInterval m = occupancy_to_map(g);
+  const RayShooter nominal(m.nominal());
+  Rng rng(5);
+  for (int s = 0; s < 200; ++s) {
+    // Half a pixel of growth from each side would clear the wall; it stays whole, faces on its edges.
+    const double y = g.origin_y + 0.55 + rng.uniform(0, 1.3);
+    EXPECT_NEAR(nominal.h(g.origin_x + 1.45, y, 0), 0.05, 1e-9) << y;
+    EXPECT_NEAR(nominal.h(g.origin_x + 1.65, y, M_PI), 0.05, 1e-9) << y;
+    // The speckle, x in [0.5, 0.6] and y in [0.9, 1.0] m: rays across it stop at its edge.
+    const double ys = g.origin_y + 0.9 + rng.uniform(0.001, 0.099);
+    EXPECT_NEAR(nominal.h(g.origin_x + 0.25, ys, 0), 0.25, 1e-9) << ys;
+  }
+  // The frame's inner faces stay mid-pixel: walls two sides can see only from one side.
+  EXPECT_NEAR(nominal.h(g.origin_x + 0.75, g.origin_y + 0.55, M_PI), 0.7, 1e-9);
+  for (int s = 0; s < 4000; ++s) {
+    const Point2 p{rng.uniform(g.origin_x, g.origin_x + 3), rng.uniform(g.origin_y, g.origin_y + 2)};
+    if (m.inner().locate(p) == Location::Inside) EXPECT_NE(m.nominal().locate(p), Location::Outside) << p.x << " " << p.y;
+    if (m.nominal().locate(p) == Location::Inside) EXPECT_NE(m.outer().locate(p), Location::Outside) << p.x << " " << p.y;
+  }
+}
+
+TEST(OccupancyWorld, LiesBetweenInnerAndOuterAndKeepsEveryObstacle) {
+  const OccupancyGrid g = thin_wall_room();
   const MapInterval m = occupancy_to_map(g);
   const Point2 at{g.origin_x + 1.05, g.origin_y + 1.05};
   Rng rng(3);
@@ -277,8 +308,7 @@ TEST(OccupancyWorld, LiesBetweenInnerAndOuterAndKeepsEveryObstacle) {
       if (m.inner().locate(p) == Location::Inside) EXPECT_NE(in_world, Location::Outside) << q << " " << p.x << " " << p.y;
       if (in_world == Location::Inside) EXPECT_NE(m.outer().locate(p), Location::Outside) << q << " " << p.x << " " << p.y;
     }
-    // The one-pixel wall (x in [1.5, 1.6] m from the origin, rows 0-14) stays: a ray across it from
-    // the free pixel before it ends inside it.
+    // The one-pixel wall stays: a ray across it from the free pixel before it ends inside it.
     const RayShooter shooter(w);
     for (int s = 0; s < 200; ++s) {
       const double y = g.origin_y + 0.55 + rng.uniform(0, 1.3);

@@ -342,10 +342,11 @@ TEST(Localizer, EstimatesArePosesInTheMap) {
 }
 
 // The loss jumps where a ray grazes an edge, so a local search from the best voxel centre alone
-// can stop short of the truth: on nav2's depot, exact readings after seven uneven turns gave
-// answers whose best estimate was 7–8 cm off with losses of 0.05–0.06 (the truth's is 0). Local
-// least squares from each component's best few voxel centres finds the truth in these two (a third
-// such pose, 5.7 cm off, still ends 2 cm off).
+// can stop short of the truth. On nav2's depot, exact readings after seven uneven turns: in the
+// first three cases, local least squares from each component's best voxel centre alone ended
+// 2.6–10 cm off (losses 0.003–0.022; the truth's is 0), and from each component's best few it finds
+// the truth; in the last two, compass steps alone ended 3.0 and 3.7 cm off (losses 0.0017 and
+// 0.0071), and Levenberg–Marquardt after them reaches the truth to rounding.
 TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
   const MapInterval depot = occupancy_to_map(read_occupancy_yaml(test::map_path("ros/depot.yaml")));
   const Localizer L(depot);
@@ -355,12 +356,21 @@ TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
     std::vector<double> turns;
   };
   const std::vector<Case> cases{
-      {{10.590042285297946, 8.985141254042597, 0.5293696276938902},
-       {0.8302100885423888, 0.8190991068317484, 0.8314472800600009, 0.8278200283198378, 0.8345494822434408,
-        0.8185636771081259, 0.7931549810985535}},
-      {{12.770266133114164, 7.257660201013004, 1.737286039322882},
-       {0.785090432486319, 0.7877416794654897, 0.7913431643121633, 0.7912313117272531, 0.7884208344231595,
-        0.8337346265587997, 0.8277224467369614}}};
+      {{3.887541716065198, 3.78826843893248, -0.6851832230168795},
+       {0.8322853184475779, 0.7848348780720084, 0.8069512440569598, 0.8129663945486423,
+        0.8330030295864908, 0.8291567902701444, 0.8318390681819109}},
+      {{27.495758410939622, 12.022464415110585, 1.5716788619378814},
+       {0.80868196467564, 0.7907113031002544, 0.8273481258612165, 0.7999510319918766,
+        0.8280494141338014, 0.8382994373389294, 0.8037503097041669}},
+      {{4.4933804089733655, 14.130241231081278, 0.4435609979923316},
+       {0.8220250467927971, 0.7853677324708085, 0.7834515907464568, 0.8212923342809129,
+        0.8055190224477433, 0.7843448456833915, 0.8363009825424097}},
+      {{29.62528913665061, 1.7932129851264167, -0.5144494831523851},
+       {0.825428455773915, 0.7891190720796303, 0.8093377860285483, 0.7823524354228463,
+        0.8200929513920637, 0.8258742519727688, 0.814381556416643}},
+      {{5.925361443434346, 3.1223497944538345, 0.7795321654960023},
+       {0.8340185002730468, 0.8304261316367574, 0.8087684055756923, 0.8191786825704606,
+        0.8279786246909796, 0.7850867091870228, 0.8196351390122937}}};
   for (const Case& c : cases) {
     std::vector<Motion<double>> gs{{0, 0, 0}};
     double turned = 0;
@@ -371,10 +381,10 @@ TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
     const Result r = L.localize(readings(shooter, c.truth, gs), o);
     ASSERT_FALSE(r.estimates.empty());
     const Estimate& best = r.estimates[0];
-    EXPECT_NEAR(best.pose.x, c.truth.x, 0.01) << c.truth.x << " " << c.truth.y;
-    EXPECT_NEAR(best.pose.y, c.truth.y, 0.01) << c.truth.x << " " << c.truth.y;
-    EXPECT_NEAR(angle_difference(best.pose.theta, c.truth.theta), 0, 0.005) << c.truth.x << " " << c.truth.y;
-    EXPECT_LT(best.loss, 1e-4) << c.truth.x << " " << c.truth.y;
+    EXPECT_NEAR(best.pose.x, c.truth.x, 1e-3) << c.truth.x << " " << c.truth.y;
+    EXPECT_NEAR(best.pose.y, c.truth.y, 1e-3) << c.truth.x << " " << c.truth.y;
+    EXPECT_NEAR(angle_difference(best.pose.theta, c.truth.theta), 0, 1e-3) << c.truth.x << " " << c.truth.y;
+    EXPECT_LT(best.loss, 1e-8) << c.truth.x << " " << c.truth.y;
   }
 }
 

@@ -212,12 +212,13 @@ def test_the_launch_file_starts_the_node_with_its_parameters(ros, tmp_path):
     (pkg / "package.xml").write_text(open(os.environ["FDML_PACKAGE_XML"]).read())
     os.symlink(os.path.abspath(NODE), str(pkg / "fdml_node"))
     env = dict(os.environ, ROS_PACKAGE_PATH=str(tmp_path))
-    launch = subprocess.Popen(["roslaunch", os.environ["FDML_LAUNCH"], "beams:=9", "unknown:=obstacle"], env=env,
+    launch = subprocess.Popen(["roslaunch", os.environ["FDML_LAUNCH"], "beams:=9", "unknown:=obstacle", "turn_step:=0.6"], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         rospy.wait_for_service("/fdml_node/global_localization", timeout=60)
         assert rospy.get_param("/fdml_node/beams") == 9
         assert rospy.get_param("/fdml_node/unknown") == "obstacle"
+        assert rospy.get_param("/fdml_node/turn_step") == 0.6
         assert rospy.get_param("/fdml_node/resolution") == 256
     finally:
         launch.send_signal(2)

@@ -151,7 +151,8 @@ struct OccupancyOptions {
 ///   W⁻) and the occupied pixels 8-adjacent to R and to a free pixel (the free space in front of
 ///   a wall face); unknown pixels hold no position;
 /// - nominal = the pixels not occupied grown by half a pixel into the occupied ones (walls in the
-///   middle of their pixels), for predictions only;
+///   middle of their pixels), except that an occupied pixel this growth would clear whole (a wall
+///   one pixel thick, a speckle) stays whole, for predictions only;
 /// - walls = the pixel edges between two occupied pixels of W⁺ that no free pixel and no pixel
 ///   of R touches both of (the seams of walls two or more pixels thick), merged into runs.
 /// - strips (ThinWalls::Solid) = in each straight run of occupied pixels, the part over its
