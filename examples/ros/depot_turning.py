@@ -4,12 +4,12 @@
 Start a roscore and the node first, then run this script:
 
     roscore -p 11311 &
-    build/bin/fdml_node _mode:=turn _beams:=8 _turn_step:=0.785 _clearance:=0.25 &  # installed: rosrun fdml fdml_node ...
-    PYTHONPATH=build/python python3 examples/ros/depot_turning.py --trials 10
+    build/bin/fdml_node _mode:=turn _beams:=8 _turn_step:=0.6 _clearance:=0.25 &  # installed: rosrun fdml fdml_node ...
+    PYTHONPATH=build/python /usr/bin/python3 examples/ros/depot_turning.py --trials 10
 
 Each trial puts a simulated robot at a random pose of the map and turns it in place at --rate rad/s.
 The script publishes what a robot and map_server would: the map (latched /map), odom -> base_link on
-/tf and a laser's /scan (72 beams, the laser on the base's axis). It calls
+/tf and a laser's /scan (72 beams swept over 0.1 s, the laser on the base's axis). It calls
 /fdml_node/global_localization and reports whether ~hypotheses held the truth (a pose within 0.1 m and
 0.1 rad) and whether one of ~hypothesis_boxes holds it, how long after the call the answer came, and
 how far a unique answer was from the truth. The scans come from a world that the grid's meaning
