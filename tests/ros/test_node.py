@@ -205,6 +205,41 @@ def test_a_scan_swept_while_the_base_turns_takes_each_beams_own_odometry(ros):
         stop(node)
 
 
+def test_scans_without_their_transforms_fail_the_call_with_a_reason(ros):
+    import threading
+    from sensor_msgs.msg import LaserScan
+    from std_msgs.msg import String
+    rospy = ros
+    node = start_node("fdml_notf", {"beams": 6, "resolution": 64, "collect_timeout": 3})
+    try:
+        status, _s = latest(rospy, "/fdml_notf/status", String)
+        give_map(rospy, status)
+        scans = rospy.Publisher("/scan", LaserScan, queue_size=5)
+        running = [True]
+
+        def publish():  # a laser frame that no transform names
+            while running[0]:
+                s = LaserScan()
+                s.header.stamp, s.header.frame_id = rospy.Time.now(), "nowhere"
+                s.angle_min, s.angle_increment, s.range_min, s.range_max = -math.pi, math.pi / 180, 0.05, 30.0
+                s.ranges = [1.0] * 360
+                scans.publish(s)
+                time.sleep(0.05)
+
+        t = threading.Thread(target=publish, daemon=True)
+        t.start()
+        try:
+            r = call(rospy, "/fdml_notf/global_localization")
+        finally:
+            running[0] = False
+            t.join()
+        assert not r.success and "timed out" in r.message and "tf" in r.message, r.message
+        wait_for(lambda: "m" in status and "timed out" in status["m"].data, 10, "the reason on ~status")
+    finally:
+        out = stop(node)
+    assert "no transform" in out
+
+
 def test_the_launch_file_starts_the_node_with_its_parameters(ros, tmp_path):
     rospy = ros
     pkg = tmp_path / "fdml"
