@@ -157,10 +157,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   auto levenberg_marquardt = [&](Pose<double> q, double& l, const std::array<double, 6>& box) {
     const std::size_t k = rs.size();
     auto residuals = [&](const Pose<double>& t, std::vector<double>& r) {
-      for (std::size_t i = 0; i < k; ++i) {
-        const double h = reading_of(t, rs[i].motion);
-        r[i] = rs[i].no_return() ? std::max(0.0, rs[i].max_range - h) : rs[i].distance - h;
-      }
+      for (std::size_t i = 0; i < k; ++i) r[i] = residual(t, rs[i]);
     };
     std::vector<double> r(k), rp(k), rm(k), J(3 * k);
     constexpr double kStep = 1e-6;  // m and rad: far below a voxel, far above rounding

@@ -217,11 +217,16 @@ struct Localizer::Impl {
     return shooter.shoot({s.x, s.y}, s.theta).distance;
   }
 
+  // Reading m less its prediction at q; a no-return reading is off only by a hit short of its range.
+  double residual(const Pose<double>& q, const Measurement& m) const {
+    const double h = reading_of(q, m.motion);
+    return m.no_return() ? std::max(0.0, m.max_range - h) : m.distance - h;
+  }
+
   double loss(const Pose<double>& q, const std::vector<Measurement>& rs) const {
     double l = 0;
     for (const Measurement& m : rs) {
-      const double h = reading_of(q, m.motion);
-      const double r = m.no_return() ? std::max(0.0, m.max_range - h) : m.distance - h;
+      const double r = residual(q, m);
       l += r * r;
     }
     return l;

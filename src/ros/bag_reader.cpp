@@ -74,9 +74,8 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
     if (!s) throw std::runtime_error(path + ": " + o.scan_topic + " does not hold sensor_msgs/LaserScan");
     ++out.scans;
     if (o.mode == "scan" && !out.readings.empty()) continue;
-    // Beam j is measured time_increment·j after the stamp (the scanner sweeps while the base moves).
-    const double dt = std::isfinite(s->time_increment) && s->time_increment > 0 ? s->time_increment : 0.0;
-    const auto beam_time = [&](int j) { return s->header.stamp + ros::Duration(std::min(dt * j, 60.0)); };
+    // The scanner sweeps while the base moves: each beam takes the odometry of its own time.
+    const auto beam_time = [&](int j) { return s->header.stamp + ros::Duration(beam_delay(s->time_increment, j)); };
     const auto base_at = [&](const ros::Time& t) -> std::optional<Pose2> {
       try {
         if (o.odom_topic.empty()) return pose_of(tf.lookupTransform(o.odom_frame, o.base_frame, t).transform);
@@ -102,12 +101,13 @@ BagReadings read_bag(const std::string& path, const BagOptions& o) {
       for (const int i : wanted)
         if (i < 0 || i >= n) throw std::runtime_error(path + ": beam index " + std::to_string(i) + " is outside the scan's " +
                                                       std::to_string(n) + " beams");
-      for (const int j : usable_beams(s->ranges, s->range_min, wanted)) {
+      const std::vector<int> usable = usable_beams(s->ranges, s->range_min, wanted);
+      for (const int j : usable) {
         const auto base = base_at(beam_time(j));
         if (!base) break;
         taken.push_back({*base, s->angle_min + j * s->angle_increment, s->ranges[j], s->range_max, beam_time(j).toSec()});
       }
-      if (taken.size() < usable_beams(s->ranges, s->range_min, wanted).size()) continue;
+      if (taken.size() < usable.size()) continue;  // a beam outside the odometry: the next scan
     } else {
       const int j = usable_beam_ahead(s->ranges, s->range_min, s->angle_min, s->angle_increment);
       if (j < 0) continue;

@@ -160,6 +160,11 @@ int usable_beam_ahead(const std::vector<float>& ranges, float range_min, double 
 
 bool turned_by(double from, double to, double step) { return std::abs(wrap_angle(to - from)) >= step; }
 
+double beam_delay(double time_increment, int j) {
+  const double dt = std::isfinite(time_increment) && time_increment > 0 ? time_increment : 0.0;
+  return std::min(dt * j, 60.0);
+}
+
 std::vector<int> pick_beams(int n, int k) {
   std::vector<int> out;
   if (n <= 0 || k <= 0) return out;

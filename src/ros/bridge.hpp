@@ -100,5 +100,9 @@ std::vector<int> usable_beams(const std::vector<float>& ranges, float range_min,
 int usable_beam_ahead(const std::vector<float>& ranges, float range_min, double angle_min, double angle_increment);
 /// Whether the heading `to` is at least `step` away from `from`, the short way round.
 bool turned_by(double from, double to, double step);
+/// Seconds after a LaserScan's stamp at which beam j was measured: j·time_increment, as the
+/// scanner sweeps (REP-117); 0 for a time_increment that is not a positive number, and at most
+/// 60 s, so that a malformed message cannot overflow a ros::Duration.
+double beam_delay(double time_increment, int j);
 
 }  // namespace fdml::ros_bridge

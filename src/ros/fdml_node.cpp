@@ -137,10 +137,10 @@ class FdmlNode {
     const auto mounting = lookup(base_frame_, s->header.frame_id, s->header.stamp);
     if (!mounting) return;
     const int n = static_cast<int>(s->ranges.size());
-    // A scanner sweeps while the base moves: beam j is measured time_increment·j after the stamp
-    // (REP-117's LaserScan), so each beam takes the odometry of its own time.
-    const double dt = std::isfinite(s->time_increment) && s->time_increment > 0 ? s->time_increment : 0.0;
-    const auto beam_time = [&](int j) { return s->header.stamp + ros::Duration(std::min(dt * j, 60.0)); };
+    // A scanner sweeps while the base moves: each beam takes the odometry of its own time.
+    const auto beam_time = [&](int j) {
+      return s->header.stamp + ros::Duration(fdml::ros_bridge::beam_delay(s->time_increment, j));
+    };
     if (mode_ == "scan") {
       const auto wanted = beam_indices_.empty() ? fdml::ros_bridge::pick_beams(n, beams_) : beam_indices_;
       std::vector<Reading> taken;

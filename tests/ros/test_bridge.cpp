@@ -95,5 +95,15 @@ TEST(RosBridge, BeamsAreTheNextUsableOnesInOrder) {
   EXPECT_TRUE(turned_by(0.0, -0.8, 0.785));
 }
 
+TEST(RosBridge, EachBeamIsDelayedByItsShareOfTheSweep) {
+  EXPECT_DOUBLE_EQ(beam_delay(0.1 / 360, 0), 0.0);
+  EXPECT_DOUBLE_EQ(beam_delay(0.1 / 360, 180), 0.05);
+  EXPECT_DOUBLE_EQ(beam_delay(0.0, 359), 0.0);  // a driver that fills in no timing
+  EXPECT_DOUBLE_EQ(beam_delay(-1e-4, 10), 0.0);
+  EXPECT_DOUBLE_EQ(beam_delay(NAN, 10), 0.0);
+  EXPECT_DOUBLE_EQ(beam_delay(INFINITY, 10), 0.0);
+  EXPECT_DOUBLE_EQ(beam_delay(1e300, 1000), 60.0);  // bounded: a ros::Duration cannot overflow
+}
+
 }  // namespace
 }  // namespace fdml::ros_bridge
