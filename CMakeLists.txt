@@ -68,16 +68,23 @@ add_library(fdml
   src/io/occupancy_yaml.cpp
 )
 add_library(fdml::fdml ALIAS fdml)
-# The sanitizer builds (scripts/sanitize) compile at -O1, where the tests spend most of their time
-# in the enclosure's interval operations. That file is built for speed there: -O3 with a high inline
-# limit; CGAL_NDEBUG, which drops CGAL's own validity assertions inside every interval operation (as
-# NDEBUG does in Release); and no use-after-scope poisoning, which otherwise writes the shadow of
-# every interval local (CGAL keeps them in memory) on each call. Heap, global and stack-overflow
-# checks and UBSan stay. Measured under ASan on LabTest.ZeroReadings* pinned to one core, before E9
-# was restored: 37 s with -O3 alone, 20 s with CGAL_NDEBUG, 5 s with both (9 s with E9).
+# The enclosure's interval operations are where classification spends its time. That file is
+# built with a high inline limit and CGAL_NDEBUG, which drops CGAL's own validity assertions inside
+# every interval operation (an interval whose lower end exceeds its upper one; FDML_ASSERT stays
+# on). With CGAL's assertions GCC kept the interval constructor, its products and clip() out of
+# line; without them the answers are the same bytes and the lab scan's median at n = 200 fell from
+# 27-32 ms to 15-20 ms (bench/RESULTS.md, 2026-12-20). The sanitizer builds (scripts/sanitize)
+# compile at -O1, so there the file is -O3 as well, and without use-after-scope poisoning, which
+# otherwise writes the shadow of every interval local (CGAL keeps them in memory) on each call;
+# heap, global and stack-overflow checks and UBSan stay. Measured under ASan on LabTest.ZeroReadings*
+# pinned to one core, before E9 was restored: 37 s with -O3 alone, 20 s with CGAL_NDEBUG, 5 s with
+# both (9 s with E9).
 if(CMAKE_BUILD_TYPE STREQUAL "Sanitize")
   set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS
                               "-O3;-finline-limit=2000;-fno-sanitize-address-use-after-scope" COMPILE_DEFINITIONS CGAL_NDEBUG)
+else()
+  set_source_files_properties(src/cspace/enclosure.cpp PROPERTIES COMPILE_OPTIONS "-finline-limit=2000"
+                              COMPILE_DEFINITIONS CGAL_NDEBUG)
 endif()
 set(FDML_HAVE_OPENCL OFF)
 if(FDML_WITH_OPENCL)
