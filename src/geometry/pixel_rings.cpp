@@ -46,14 +46,12 @@ bool in_triangle(IPoint p, IPoint a, IPoint b, IPoint c) {
 std::size_t PixelMask::count() const { return static_cast<std::size_t>(std::count(on.begin(), on.end(), 1)); }
 
 void make_well_composed(PixelMask& m, Bias bias) {
-  // Block (i, j) holds pixels (i, j), (i+1, j), (i, j+1), (i+1, j+1).
+  // Block (i, j) holds pixels (i, j), (i+1, j), (i, j+1), (i+1, j+1). Blocks are visited from the
+  // last to the first, and a fix revisits the four blocks around its pixel before the visit goes
+  // on: the order of a stack holding every block at the start, without that stack.
   std::vector<std::pair<int, int>> work;
-  for (int j = -1; j < m.height; ++j)
-    for (int i = -1; i < m.width; ++i) work.emplace_back(i, j);
   auto settable = [&](int i, int j) { return i >= 0 && j >= 0 && i < m.width && j < m.height; };
-  while (!work.empty()) {
-    const auto [i, j] = work.back();
-    work.pop_back();
+  auto fix = [&](int i, int j) {
     const bool a = m.at(i, j), b = m.at(i + 1, j), c = m.at(i, j + 1), d = m.at(i + 1, j + 1);
     int pi, pj;
     if (a && d && !b && !c) {
@@ -63,14 +61,23 @@ void make_well_composed(PixelMask& m, Bias bias) {
       if (bias == Bias::Shrink) pi = i + 1, pj = j;
       else pi = i, pj = j;
     } else {
-      continue;
+      return;
     }
     // Growing never needs a pixel outside the image: there the block has no diagonal pair.
     FDML_ASSERT(settable(pi, pj));
     m.set(pi, pj, bias == Bias::Grow);
     for (int dj = -1; dj <= 0; ++dj)
       for (int di = -1; di <= 0; ++di) work.emplace_back(pi + di, pj + dj);
-  }
+  };
+  for (int j = m.height - 1; j >= -1; --j)
+    for (int i = m.width - 1; i >= -1; --i) {
+      fix(i, j);
+      while (!work.empty()) {
+        const auto [wi, wj] = work.back();
+        work.pop_back();
+        fix(wi, wj);
+      }
+    }
 }
 
 std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes, Neighbours neighbours) {
@@ -78,29 +85,30 @@ std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& 
   const int count = neighbours == Neighbours::Four ? 4 : 8;
   std::vector<int> label(m.on.size(), -1);
   sizes.clear();
-  std::vector<std::size_t> stack;
-  for (std::size_t s = 0; s < m.on.size(); ++s) {
-    if (!m.on[s] || label[s] >= 0) continue;
-    const int id = static_cast<int>(sizes.size());
-    sizes.push_back(0);
-    label[s] = id;
-    stack.push_back(s);
-    while (!stack.empty()) {
-      const std::size_t p = stack.back();
-      stack.pop_back();
-      ++sizes[id];
-      const int i = static_cast<int>(p % m.width), j = static_cast<int>(p / m.width);
-      for (int k = 0; k < count; ++k) {
-        const int ni = i + kDi[k], nj = j + kDj[k];
-        if (!m.at(ni, nj)) continue;
-        const std::size_t q = static_cast<std::size_t>(nj) * m.width + ni;
-        if (label[q] < 0) {
-          label[q] = id;
-          stack.push_back(q);
+  std::vector<std::pair<int, int>> stack;  // pixel coordinates: no division per pixel
+  for (int sj = 0; sj < m.height; ++sj)
+    for (int si = 0; si < m.width; ++si) {
+      const std::size_t s = static_cast<std::size_t>(sj) * m.width + si;
+      if (!m.on[s] || label[s] >= 0) continue;
+      const int id = static_cast<int>(sizes.size());
+      sizes.push_back(0);
+      label[s] = id;
+      stack.emplace_back(si, sj);
+      while (!stack.empty()) {
+        const auto [i, j] = stack.back();
+        stack.pop_back();
+        ++sizes[id];
+        for (int k = 0; k < count; ++k) {
+          const int ni = i + kDi[k], nj = j + kDj[k];
+          if (!m.at(ni, nj)) continue;
+          const std::size_t q = static_cast<std::size_t>(nj) * m.width + ni;
+          if (label[q] < 0) {
+            label[q] = id;
+            stack.emplace_back(ni, nj);
+          }
         }
       }
     }
-  }
   return label;
 }
 
