@@ -52,6 +52,7 @@ add_library(fdml
   src/cspace/grid.cpp
   src/cspace/enclosure.cpp
   src/cspace/refine.cpp
+  src/cspace/list_index.cpp
   src/cspace/dense.cpp
   src/cspace/heuristic.cpp
   src/cloud/voxel_cloud.cpp

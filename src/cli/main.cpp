@@ -323,7 +323,7 @@ int main(int argc, char** argv) {
   std::string map, meas_file, mode = "certified", cloud_file;
   int resolution = 200, max_outliers = 0, subdivision = 1, polish = LocalizeOptions{}.polish;
   std::size_t polish_max = LocalizeOptions{}.polish_max_voxels;
-  bool as_json = false, no_timings = false;
+  bool as_json = false, no_timings = false, no_map_index = false;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
   loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
@@ -368,6 +368,8 @@ int main(int argc, char** argv) {
   loc->add_option("--subdivide", subdivision, "certified: keep a voxel only if one of its S^3 sub-voxels fits every reading (1-8)");
   loc->add_option("--polish", polish, "certified: voxels of small components need one of their P^3 sub-voxels to fit every reading (1 = off, default 8)");
   loc->add_option("--polish-max-voxels", polish_max, "--polish applies to components of at most this many voxels (default 64)");
+  loc->add_flag("--no-map-index", no_map_index,
+                "certified: enclose every edge at the first levels instead of starting from the map's index of edge lists (for comparison)");
   std::string device = "cpu";
   loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
@@ -494,6 +496,7 @@ int main(int argc, char** argv) {
       o.subdivision = subdivision;
       o.polish = polish;
       o.polish_max_voxels = polish_max;
+      o.map_index = !no_map_index;
       o.relative_tolerance = rel_tol;
       o.motion_tolerance_xy = mtol_xy;
       o.motion_tolerance_theta = mtol_th;

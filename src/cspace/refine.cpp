@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -23,6 +24,9 @@ const std::uint32_t* all_edges(std::size_t m) {
   }
   return all.data();
 }
+
+// Inherited lists this short are not worth a look-up in the index.
+constexpr std::size_t kIndexWorth = 48;
 
 // Whether the mask marks a cell of this grid's cells [i0, i1] × [j0, j1] (a coarser mask's cell
 // covers each of its fine cells).
@@ -45,7 +49,7 @@ bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const I
 
 }  // namespace
 
-bool classify_box(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
+bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded,
                   std::uint64_t* edge_tests) {
   const Grid& g = *p.grid;
@@ -76,14 +80,23 @@ bool classify_box(const Problem& p, const Box& b, const std::vector<const std::v
       if (!exclude(i)) return false;
       continue;
     }
-    const EdgeList outer{p.edges, in[i] ? in[i]->data() : all,
-                         in[i] ? in[i]->size() : p.edges->size(), &out[i]};
+    const std::uint32_t* outer_in = in[i] ? in[i]->data() : all;
+    std::size_t n_outer = in[i] ? in[i]->size() : p.edges->size();
+    const std::vector<std::uint32_t>* li = p.inner_edges ? in[m + i] : nullptr;
+    const std::uint32_t* inner_in = li ? li->data() : all;
+    std::size_t n_inner = li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0);
+    // The index's lists serve every fan inside theirs: the shorter list wins.
+    // Proof: proofs/04-completeness.md (C9).
+    if (ListIndex::Lists from; p.prune && p.list_index && (n_outer > kIndexWorth || n_inner > kIndexWorth) &&
+                               p.list_index->find(fan, from)) {
+      if (from.n_outer < n_outer) outer_in = from.outer, n_outer = from.n_outer;
+      if (p.inner_edges && from.n_inner < n_inner) inner_in = from.inner, n_inner = from.n_inner;
+    }
+    const EdgeList outer{p.edges, outer_in, n_outer, &out[i]};
     if (edge_tests) *edge_tests += outer.n_in;
     BoxClass cls;
     if (p.inner_edges) {
-      const std::vector<std::uint32_t>* li = in[m + i];
-      const EdgeList inner{p.inner_edges, li ? li->data() : all,
-                           li ? li->size() : p.inner_edges->size(), &out[m + i]};
+      const EdgeList inner{p.inner_edges, inner_in, n_inner, &out[m + i]};
       if (edge_tests) *edge_tests += inner.n_in;
       cls = classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, ms.reading, p.prune, nullptr,
                               nullptr, p.entry_edges);
@@ -142,22 +155,56 @@ struct Refiner {
   const RefineLimits& limits;
   tbb::enumerable_thread_specific<std::vector<std::uint64_t>> found;
   tbb::enumerable_thread_specific<RefineStats> stats;
+  // Spare list sets, per thread. A thread that waits in parallel_for may run another box's task
+  // meanwhile, so a box takes a set off the stack and puts it back when done.
+  using ListSets = std::vector<std::vector<std::vector<std::uint32_t>>>;
+  tbb::enumerable_thread_specific<ListSets> pool;
   std::atomic<std::uint64_t> voxels{0};
   std::atomic<bool> abort{false};
+  // Boxes of more than this many cells an axis are not classified (0: every box is); set when the
+  // index's coarsest fans hold every measurement's fan of a box that size.
+  int widest = 0;
+  bool too_wide(const Box& b) const {
+    return widest > 0 && !b.leaf() && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
+  }
 
   void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
+    if (!has_parent && too_wide(b)) {
+      // Wider than the index's coarsest fans: split unclassified (keeping a box is always sound),
+      // and let the children start from the index's lists instead of every edge.
+      if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return;
+      Box kids[8];
+      const int nk = split(b, kids);
+      detail::parallel_for(0, nk, [&](int c) {
+        RoundingGuard guard;
+        run(kids[c], parent_lists, false, excluded);
+      });
+      return;
+    }
     RefineStats& st = stats.local();
     ++st.boxes;
     if ((st.boxes & 255) == 0 && std::chrono::steady_clock::now() > limits.deadline) {
       abort = true;
       return;
     }
-    std::vector<const std::vector<std::uint32_t>*> in(p.lists(), nullptr);
+    std::array<const std::vector<std::uint32_t>*, 64> parents{};
+    const std::span<const std::vector<std::uint32_t>* const> in(parents.data(), p.lists());
     if (has_parent)
-      for (std::size_t i = 0; i < in.size(); ++i) in[i] = &parent_lists[i];
+      for (std::size_t i = 0; i < in.size(); ++i) parents[i] = &parent_lists[i];
+    // The box's lists, from this thread's spares: a box would otherwise allocate each list anew.
+    ListSets& spares = pool.local();
     std::vector<std::vector<std::uint32_t>> lists;
+    if (!spares.empty()) {
+      lists = std::move(spares.back());
+      spares.pop_back();
+    }
+    struct GiveBack {
+      ListSets& to;
+      std::vector<std::vector<std::uint32_t>>& lists;
+      ~GiveBack() { to.push_back(std::move(lists)); }
+    } give_back{spares, lists};
     if (!classify_box(p, b, in, lists, excluded, &st.edge_tests)) return;
     if (b.leaf()) {
       found.local().push_back(voxel_key(b.i0, b.j0, b.k0));
@@ -195,6 +242,28 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
   return false;
 }
 
+// The widest boxes (cells an axis) whose fans the index's coarsest level holds for every
+// measurement: a cell of that level (n / 2^l cells, rounded down; its headings fit a sector), when
+// the motions' offsets and the position tolerance stay within a fifth of the cell (its block is
+// widened by a quarter). 0: none (classify every box).
+int index_widest(const Problem& p) {
+  if (!p.prune || !p.list_index || p.list_index->empty()) return 0;
+  const int cells = p.grid->n() >> p.list_index->first_level();
+  if (cells < 2) return 0;
+  const BBox2& box = p.grid->box();
+  const double slack = 0.2 * std::min(box.width(), box.height()) / (1 << p.list_index->first_level());
+  for (const MeasurementSpec& ms : p.measurements) {
+    double reach = p.pos_tol;
+    if (ms.table.has_offset) {
+      const auto [xl, xh] = ms.table.offset_x.query(0, ms.table.n - 1);
+      const auto [yl, yh] = ms.table.offset_y.query(0, ms.table.n - 1);
+      reach += std::max({std::abs(xl), std::abs(xh), std::abs(yl), std::abs(yh)});
+    }
+    if (!(reach < slack)) return 0;
+  }
+  return cells;
+}
+
 }  // namespace
 
 bool box_lists(const Problem& p, const Box& b, BoxLists& out) {
@@ -213,11 +282,12 @@ bool any_survivor(const Problem& p, const Box& root, long max_boxes, const BoxLi
 }
 
 std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, RefineStats& stats) {
-  FDML_ASSERT(p.measurements.size() <= 32);
-  Refiner r{p, limits, {}, {}};
+  FDML_ASSERT(p.measurements.size() <= 32 && p.lists() <= 64);
+  Refiner r{p, limits, {}, {}, {}};
   {
     RoundingGuard guard;
     const int n = p.grid->n();
+    r.widest = index_widest(p);
     r.run(Box{0, n, 0, n, 0, n}, {}, false, 0);
   }
   std::vector<std::uint64_t> keys;

@@ -3,9 +3,11 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "cspace/enclosure.hpp"
+#include "cspace/list_index.hpp"
 #include "fdml/cloud/voxel_cloud.hpp"
 #include "fdml/cspace/grid.hpp"
 
@@ -35,6 +37,9 @@ struct Problem {
   double pos_tol = 0;    ///< motion tolerance δxy
   int max_outliers = 0;
   bool prune = true;
+  /// With pruning: lists for coarse fans, used where shorter than the inherited ones; boxes too
+  /// wide for its coarsest level are split without being classified (null: none).
+  const ListIndex* list_index = nullptr;
   /// Edge lists a box carries: one per measurement, two for a map interval (W⁺ first, then W⁻).
   std::size_t lists() const { return inner_edges ? 2 * measurements.size() : measurements.size(); }
 };
@@ -98,7 +103,7 @@ void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<do
 
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
 /// writes the children's lists. Exposed for tests. Proof: proofs/04-completeness.md (C, C2).
-bool classify_box(const Problem& p, const Box& b, const std::vector<const std::vector<std::uint32_t>*>& in,
+bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests);
 
 }  // namespace fdml::detail

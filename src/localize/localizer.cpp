@@ -108,6 +108,11 @@ Localizer& Localizer::operator=(Localizer&&) noexcept = default;
 const Workspace& Localizer::workspace() const { return impl_->w; }
 const MapInterval& Localizer::map() const { return impl_->map; }
 
+MapIndexInfo Localizer::map_index() const {
+  const detail::ListIndex& index = impl_->list_index();
+  return {impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level()};
+}
+
 double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {
   const Pose<double> s = compose(q, g);
   if (!std::isfinite(s.x) || !std::isfinite(s.y) || !std::isfinite(s.theta) || impl_->w.locate({s.x, s.y}) == Location::Outside)

@@ -135,6 +135,22 @@ struct Localizer::Impl {
 
   const int max_cells = Grid::max_cells(map.outer().bbox());
 
+  // The map's index of edge lists for coarse fans, built on first use (once per map, for every
+  // resolution and reading).
+  mutable std::once_flag list_index_once;
+  mutable detail::ListIndex list_index_;
+  mutable double list_index_ms = 0;
+  const detail::ListIndex& list_index() const {
+    std::call_once(list_index_once, [this] {
+      const auto t0 = Clock::now();
+      RoundingGuard guard;
+      list_index_ = detail::ListIndex(edges, map.exact() ? nullptr : &inner_edges, map.exact() ? nullptr : &entry_edges,
+                                      map.outer().bbox(), {});
+      list_index_ms = query::ms_since(t0);
+    });
+    return list_index_;
+  }
+
   // Grids finer than the arithmetic resolves on this map are refused rather than trusted.
   void check_cells(int cells) const {
     if (cells <= max_cells) return;
@@ -249,6 +265,7 @@ struct Localizer::Impl {
     p.pos_tol = o.motion_tolerance_xy;
     p.max_outliers = o.max_outliers;
     p.prune = o.prune_edges;
+    if (o.prune_edges && o.map_index) p.list_index = &list_index();
     p.measurements.resize(rs.size());
     detail::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
       const Measurement& m = rs[i];

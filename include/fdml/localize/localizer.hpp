@@ -62,6 +62,11 @@ struct LocalizeOptions {
   /// Prune inherited edge lists (DESIGN §3) and tighten boxes of positions cut by one wall
   /// (proofs/03 E8); off, the plain enclosure that dense classification equals, for tests.
   bool prune_edges = true;
+  /// With prune_edges, start from the map's index of edge lists for coarse fans (built on the
+  /// first query that uses it, once per map) instead of enclosing every edge at the first levels.
+  /// The answer stays certified; off, the first levels enclose every edge, for comparison.
+  /// Proof: proofs/04-completeness.md (C9).
+  bool map_index = true;
   /// Certified: classify on the grid of subdivision·n cells and keep a voxel of n only when one
   /// of its subdivision³ sub-voxels survives. Each test holds for a whole box, so a voxel that
   /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
@@ -187,6 +192,13 @@ std::vector<Motion<double>> default_candidates();
 /// Real bounds of voxel (i, j, k) of a resolution-n grid over `box` (nearest doubles).
 std::array<double, 6> voxel_bounds(const BBox2& box, int n, int i, int j, int k);
 
+/// The map's index of edge lists for coarse fans (LocalizeOptions::map_index), once built.
+struct MapIndexInfo {
+  double build_ms = 0;        ///< wall time of its build
+  std::size_t bytes = 0;      ///< memory it holds
+  int first_level = -1, last_level = -1;  ///< quadtree levels held (2^l cells an axis); -1: none
+};
+
 /// Preprocesses a workspace once (ray-shooting index, edge data), then answers many queries.
 /// Thread-safe: localize() is const and may run concurrently.
 class Localizer {
@@ -205,6 +217,11 @@ class Localizer {
   const Workspace& workspace() const;
   /// The map interval it was built for.
   const MapInterval& map() const;
+  /// Builds the map's index of edge lists now if no query has (a robot may call it at start-up, so
+  /// that its first answer does not wait for it), and describes it. Thread-safe. The build
+  /// encloses the map's edges once per block and sector of its coarsest level (1,024 fans), and
+  /// those lists once per block and sector of the next (8,192).
+  MapIndexInfo map_index() const;
 
   /// Every pose consistent with the readings, as a cloud, components and ranked estimates.
   /// \throws InvalidMeasurement (empty set, NaN motion, distance ≤ 0, bad tolerance, more than

@@ -1,0 +1,146 @@
+#include "cspace/list_index.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "common/parallel.hpp"
+
+namespace fdml::detail {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Whether direction d lies in the closed cone from u counter-clockwise to w (narrower than π).
+bool in_cone(Point2 u, Point2 w, Point2 d) {
+  if ((d.x == u.x && d.y == u.y) || (d.x == w.x && d.y == w.y)) return true;
+  const Interval dx(d.x), dy(d.y);
+  return (dy * u.x - dx * u.y).inf() >= 0 && (Interval(w.y) * dx - Interval(w.x) * dy).inf() >= 0;
+}
+
+}  // namespace
+
+ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner,
+                     const std::vector<EdgeData>* entry, const BBox2& box, const Options& o)
+    : interval_(inner != nullptr), box_(box) {
+  if (o.first_level < 3 || o.last_level < o.first_level) return;  // wider sectors are not narrow fans
+  // One table of headings for every level, eight cells to a sector step of the finest level: a
+  // sector of level l is the cells [s·u − 1, s·u + 3u] for u of them a step, so the sectors of a
+  // level nest in those of the level above (proofs/05 A1), and the cell added at each end keeps a
+  // fan whose cone starts or ends where a sector's nominal arc does inside it (no ties).
+  const int finest = o.last_level;
+  const HeadingTable table = make_heading_table(1 << (finest + 3), 0, 0, 0, 0);
+  const int n_table = table.n;
+  std::vector<std::uint32_t> all_outer(outer.size()), all_inner(inner ? inner->size() : 0);
+  for (std::uint32_t e = 0; e < all_outer.size(); ++e) all_outer[e] = e;
+  for (std::uint32_t e = 0; e < all_inner.size(); ++e) all_inner[e] = e;
+  const std::size_t kinds = interval_ ? 2 : 1;
+  for (int l = o.first_level; l <= o.last_level; ++l) {
+    Level lv;
+    lv.level = l;
+    lv.cells = 1 << l;
+    lv.sectors = 2 << l;
+    const double w = box.width(), h = box.height();
+    const double scale = 1.0 / lv.cells, margin = 0.25 / lv.cells;
+    for (int a = 0; a < lv.cells; ++a) {
+      // Dyadic fractions times the box: a child's bounds are its parent's or between them.
+      lv.x0.push_back(box.xmin + w * (a * scale) - w * margin);
+      lv.x1.push_back(box.xmin + w * ((a + 1) * scale) + w * margin);
+      lv.y0.push_back(box.ymin + h * (a * scale) - h * margin);
+      lv.y1.push_back(box.ymin + h * ((a + 1) * scale) + h * margin);
+    }
+    const int u = 1 << (finest + 2 - l);
+    for (int s = 0; s < lv.sectors; ++s) {
+      lv.cw.push_back(table.cw[static_cast<std::size_t>((s * u - 1 + n_table) % n_table)]);
+      lv.ccw.push_back(table.ccw[static_cast<std::size_t>((s * u + 3 * u) % n_table)]);
+    }
+    const Level* parent = levels_.empty() ? nullptr : &levels_.back();
+    const int regions = lv.cells * lv.cells;
+    std::vector<std::vector<std::uint32_t>> kept(static_cast<std::size_t>(regions) * lv.sectors * kinds);
+    detail::parallel_for(0, regions, [&](int cell) {
+      RoundingGuard guard;
+      const int a = cell % lv.cells, b = cell / lv.cells;
+      std::vector<std::uint32_t> scratch;
+      for (int s = 0; s < lv.sectors; ++s) {
+        Fan fan;
+        fan.px = Interval(lv.x0[static_cast<std::size_t>(a)], lv.x1[static_cast<std::size_t>(a)]);
+        fan.py = Interval(lv.y0[static_cast<std::size_t>(b)], lv.y1[static_cast<std::size_t>(b)]);
+        fan.set_cone(lv.cw[static_cast<std::size_t>(s)], lv.ccw[static_cast<std::size_t>(s)]);
+        // From the parent's lists where its block and sector hold this one's (they do by
+        // construction; the check keeps it so if rounding ever disagreed), else from every edge.
+        Lists from{all_outer.data(), all_outer.size(), all_inner.data(), all_inner.size(), -1};
+        if (parent) {
+          const int pa = a / 2, pb = b / 2, ps = s / 2;
+          const bool holds = parent->x0[static_cast<std::size_t>(pa)] <= fan.px.inf() &&
+                             parent->x1[static_cast<std::size_t>(pa)] >= fan.px.sup() &&
+                             parent->y0[static_cast<std::size_t>(pb)] <= fan.py.inf() &&
+                             parent->y1[static_cast<std::size_t>(pb)] >= fan.py.sup() &&
+                             in_cone(parent->cw[static_cast<std::size_t>(ps)], parent->ccw[static_cast<std::size_t>(ps)], fan.cw) &&
+                             in_cone(parent->cw[static_cast<std::size_t>(ps)], parent->ccw[static_cast<std::size_t>(ps)], fan.ccw);
+          if (holds) lists_at(*parent, pa, pb, ps, from);
+        }
+        const std::size_t slot = (static_cast<std::size_t>(cell) * lv.sectors + s) * kinds;
+        if (!interval_) {
+          classify(outer, from.outer, from.n_outer, kept[slot], fan, Reading{0, kInf}, true);
+        } else {
+          const EdgeList eo{&outer, from.outer, from.n_outer, &kept[slot]};
+          const EdgeList ei{inner, from.inner, from.n_inner, &kept[slot + 1]};
+          // As if the fan met the band W⁺ \ W⁻: the lists then hold for positions on either side.
+          classify_interval(eo, ei, true, fan, Reading{0, kInf}, true, nullptr, nullptr, entry);
+        }
+      }
+    });
+    std::size_t level_entries = 0;
+    for (const auto& k : kept) level_entries += k.size();
+    if (entries_.size() + level_entries > o.max_entries) break;
+    lv.begin.reserve(kept.size() + 1);
+    for (const auto& k : kept) {
+      lv.begin.push_back(entries_.size());
+      entries_.insert(entries_.end(), k.begin(), k.end());
+    }
+    lv.begin.push_back(entries_.size());
+    levels_.push_back(std::move(lv));
+  }
+}
+
+bool ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const {
+  const std::size_t kinds = interval_ ? 2 : 1;
+  const std::size_t slot = ((static_cast<std::size_t>(b) * lv.cells + a) * lv.sectors + s) * kinds;
+  out.outer = entries_.data() + lv.begin[slot];
+  out.n_outer = lv.begin[slot + 1] - lv.begin[slot];
+  if (interval_) {
+    out.inner = entries_.data() + lv.begin[slot + 1];
+    out.n_inner = lv.begin[slot + 2] - lv.begin[slot + 1];
+  }
+  out.level = lv.level;
+  return true;
+}
+
+bool ListIndex::find(const Fan& fan, Lists& out) const {
+  if (!fan.narrow || levels_.empty()) return false;
+  const double cx = 0.5 * (fan.px.inf() + fan.px.sup()), cy = 0.5 * (fan.py.inf() + fan.py.sup());
+  const double angle = std::atan2(fan.cw.y, fan.cw.x);  // a guess of the sector; checked below
+  for (auto lv = levels_.rbegin(); lv != levels_.rend(); ++lv) {
+    const int a = static_cast<int>(std::floor((cx - box_.xmin) / box_.width() * lv->cells));
+    const int b = static_cast<int>(std::floor((cy - box_.ymin) / box_.height() * lv->cells));
+    if (a < 0 || b < 0 || a >= lv->cells || b >= lv->cells) continue;
+    if (!(lv->x0[static_cast<std::size_t>(a)] <= fan.px.inf() && lv->x1[static_cast<std::size_t>(a)] >= fan.px.sup() &&
+          lv->y0[static_cast<std::size_t>(b)] <= fan.py.inf() && lv->y1[static_cast<std::size_t>(b)] >= fan.py.sup()))
+      continue;
+    const int guess = static_cast<int>(std::floor((angle + M_PI) / (2 * M_PI) * lv->sectors));
+    for (const int d : {0, -1, 1, -2}) {
+      const int s = ((guess + d) % lv->sectors + lv->sectors) % lv->sectors;
+      const Point2 u = lv->cw[static_cast<std::size_t>(s)], w = lv->ccw[static_cast<std::size_t>(s)];
+      if (in_cone(u, w, fan.cw) && in_cone(u, w, fan.ccw)) return lists_at(*lv, a, b, s, out);
+    }
+  }
+  return false;
+}
+
+std::size_t ListIndex::bytes() const {
+  std::size_t n = entries_.size() * sizeof(std::uint32_t);
+  for (const Level& lv : levels_)
+    n += lv.begin.size() * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) + lv.cw.size() * 2 * sizeof(Point2);
+  return n;
+}
+
+}  // namespace fdml::detail

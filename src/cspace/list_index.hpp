@@ -1,0 +1,69 @@
+#pragma once
+// A map's index of edge lists for coarse fans (issue "Real building maps"): the lists that
+// classification would inherit at the first levels of refinement, computed once per map for every
+// reading and resolution, so that a query starts from them instead of enclosing every edge.
+// Internal: build and query under a RoundingGuard.
+#include <cstdint>
+#include <vector>
+
+#include "cspace/enclosure.hpp"
+
+namespace fdml::detail {
+
+/// Edge lists by fan: for the blocks of a quadtree over the map's box (each cell widened by a
+/// quarter cell) crossed with overlapping heading sectors (at level l, sectors of a little over
+/// 1.5·2π/2^l starting every π/2^l), the lists that classify() or classify_interval() keep for
+/// that fan with no reading (the interval [0, ∞]). Lists kept for a fan serve every fan inside it,
+/// as a parent's serve its children, whatever the reading. Deterministic: a fixed function of the
+/// map's edges and box. Proof: proofs/04-completeness.md (C9).
+class ListIndex {
+ public:
+  struct Options {
+    int first_level = 3;  ///< coarsest level held (2^l cells an axis)
+    int last_level = 4;   ///< finest level held
+    std::size_t max_entries = std::size_t{24} << 20;  ///< all lists together; finer levels are dropped first
+  };
+  /// A fan's lists: into W⁺'s edges (with walls and strips) and, for a map interval, W⁻'s.
+  struct Lists {
+    const std::uint32_t* outer = nullptr;
+    std::size_t n_outer = 0;
+    const std::uint32_t* inner = nullptr;
+    std::size_t n_inner = 0;
+    int level = -1;
+  };
+
+  ListIndex() = default;
+  /// `inner` and `entry` (W⁻'s edges and their reversal) are null for an exact map. Builds each level
+  /// from the one above, in parallel (its tasks hold their own RoundingGuard).
+  ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner,
+            const std::vector<EdgeData>* entry, const BBox2& box, const Options& options);
+
+  /// The lists of the finest block and sector holding the fan (its positions in the block's
+  /// region, its cone in the sector's, both checked rigorously); false if none does or the fan is
+  /// not narrow. Must run under a RoundingGuard.
+  bool find(const Fan& fan, Lists& out) const;
+
+  bool empty() const { return levels_.empty(); }
+  int first_level() const { return levels_.empty() ? -1 : levels_.front().level; }
+  int last_level() const { return levels_.empty() ? -1 : levels_.back().level; }
+  std::size_t entries() const { return entries_.size(); }
+  std::size_t bytes() const;
+
+ private:
+  struct Level {
+    int level = 0;
+    int cells = 0, sectors = 0;           // 2^l cells an axis, 2^(l+1) sectors
+    std::vector<double> x0, x1, y0, y1;   // each cell's region (widened)
+    std::vector<Point2> cw, ccw;          // each sector's cone
+    std::vector<std::uint64_t> begin;     // (cell, sector) → entries_ offsets, kinds interleaved
+  };
+  const Level* level_for(int l) const;
+  bool lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
+
+  std::vector<Level> levels_;
+  std::vector<std::uint32_t> entries_;
+  bool interval_ = false;
+  BBox2 box_{};
+};
+
+}  // namespace fdml::detail

@@ -1,0 +1,216 @@
+// The map's index of edge lists for coarse fans (proofs/04 C9): for every fan it finds, its lists
+// hold the edge each ray of the fan stops at first, by a ray caster of this file's own.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "cspace/list_index.hpp"
+#include "test_support.hpp"
+
+namespace fdml {
+namespace {
+
+using detail::EdgeData;
+using detail::ListIndex;
+
+// Distance along p + t·(cos φ, sin φ) to segment [a, b], or -1 if the ray misses it (long double,
+// no predicate of the library).
+long double ray_hit(Point2 p, long double phi, Point2 a, Point2 b) {
+  const long double dx = std::cos(phi), dy = std::sin(phi);
+  const long double ex = static_cast<long double>(b.x) - a.x, ey = static_cast<long double>(b.y) - a.y;
+  const long double wx = static_cast<long double>(a.x) - p.x, wy = static_cast<long double>(a.y) - p.y;
+  const long double den = dx * ey - dy * ex;
+  if (den == 0) return -1;
+  const long double t = (wx * ey - wy * ex) / den, s = (wx * dy - wy * dx) / den;
+  if (t < 0 || s < -1e-12L || s > 1 + 1e-12L) return -1;
+  return t;
+}
+
+// The segments (by entry) that the ray meets first, within a relative 1e-9 of the nearest.
+std::vector<std::uint32_t> first_stops(Point2 p, long double phi, const std::vector<Edge>& segments) {
+  long double best = INFINITY;
+  std::vector<long double> t(segments.size());
+  for (std::size_t e = 0; e < segments.size(); ++e) {
+    t[e] = ray_hit(p, phi, segments[e].a, segments[e].b);
+    if (t[e] >= 0) best = std::min(best, t[e]);
+  }
+  std::vector<std::uint32_t> out;
+  for (std::size_t e = 0; e < segments.size(); ++e)
+    if (t[e] >= 0 && t[e] <= best * (1 + 1e-9L) + 1e-12L) out.push_back(static_cast<std::uint32_t>(e));
+  return out;
+}
+
+bool holds_one_of(const std::uint32_t* list, std::size_t n, const std::vector<std::uint32_t>& wanted) {
+  for (std::size_t k = 0; k < n; ++k)
+    if (std::find(wanted.begin(), wanted.end(), list[k]) != wanted.end()) return true;
+  return false;
+}
+
+struct Scene {
+  std::string name;
+  MapInterval map;
+};
+
+std::vector<Scene> scenes() {
+  std::vector<Scene> s;
+  s.push_back({"lab_lidar", MapInterval(read_poly(test::map_path("lab_lidar.poly")))});
+  SceneOptions holes;
+  holes.vertices = 40;
+  holes.holes = 4;
+  s.push_back({"generated, holes", MapInterval(generate_scene(31, holes))});
+  // A grid: W⁺ with its seams, and W⁻ (no strips: those stop rays only from beyond their gate).
+  s.push_back({"depot grid", load_map_interval(test::map_path("ros/depot.yaml"))});
+  return s;
+}
+
+TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
+  long found = 0, rays_outer = 0, rays_inner = 0;
+  for (const Scene& sc : scenes()) {
+    RoundingGuard guard;
+    const MapInterval& m = sc.map;
+    std::vector<EdgeData> outer = detail::make_edge_data(m.outer());
+    detail::append_two_sided(m.walls(), outer);
+    ASSERT_TRUE(m.strips().empty());
+    std::vector<EdgeData> inner, entry;
+    if (!m.exact()) {
+      inner = detail::make_edge_data(m.inner());
+      entry = detail::reversed_edges(inner);
+    }
+    const ListIndex index(outer, m.exact() ? nullptr : &inner, m.exact() ? nullptr : &entry, m.outer().bbox(), {});
+    ASSERT_FALSE(index.empty()) << sc.name;
+    // The stops of W⁺'s list as segments, by entry: its edges, then each wall twice.
+    std::vector<Edge> stops = m.outer().edges();
+    for (const Edge& w : m.walls()) stops.push_back(w), stops.push_back(w);
+    const BBox2& box = m.outer().bbox();
+    Rng rng(7);
+    int tries = 0, here = 0;
+    while (here < test::scaled(300, 40) && ++tries < 20000) {
+      // A fan of level 3 or 4's size, anywhere: a box no wider than a cell, a cone no wider than
+      // a sector step.
+      const int level = 3 + static_cast<int>(rng.next() % 2);
+      const double cw = box.width() / (1 << level), ch = box.height() / (1 << level);
+      const double w = rng.uniform(0, cw), h = rng.uniform(0, ch);
+      const double x0 = rng.uniform(box.xmin - 0.1 * cw, box.xmax - w + 0.1 * cw);
+      const double y0 = rng.uniform(box.ymin - 0.1 * ch, box.ymax - h + 0.1 * ch);
+      const double from = rng.uniform(-std::numbers::pi, std::numbers::pi);
+      const double width = rng.uniform(0.5, 0.95) * std::numbers::pi / (1 << level);
+      detail::Fan fan;
+      fan.px = Interval(x0, x0 + w);
+      fan.py = Interval(y0, y0 + h);
+      fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + width), std::sin(from + width)});
+      ListIndex::Lists lists;
+      if (!index.find(fan, lists)) continue;
+      ++here;
+      for (int r = 0; r < 30; ++r) {
+        const Point2 p{rng.uniform(x0, x0 + w), rng.uniform(y0, y0 + h)};
+        // Strictly inside the cone, off its rounded end vectors; a third near each end, where a
+        // list built for a narrower cone would fail first.
+        const double along = r % 3 == 0 ? rng.uniform(1e-6, 0.02) : r % 3 == 1 ? rng.uniform(0.98, 1 - 1e-6) : rng.uniform(1e-6, 1 - 1e-6);
+        const long double phi = from + width * along;
+        if (m.outer().locate(p) == Location::Inside) {
+          const std::vector<std::uint32_t> first = first_stops(p, phi, stops);
+          ASSERT_FALSE(first.empty());
+          ++rays_outer;
+          ASSERT_TRUE(holds_one_of(lists.outer, lists.n_outer, first))
+              << sc.name << ": level " << lists.level << " outer list misses the first stop of the ray from (" << p.x
+              << ", " << p.y << ") at " << static_cast<double>(phi);
+        }
+        if (!m.exact() && m.inner().locate(p) == Location::Inside) {
+          const std::vector<std::uint32_t> first = first_stops(p, phi, m.inner().edges());
+          ASSERT_FALSE(first.empty());
+          ++rays_inner;
+          ASSERT_TRUE(holds_one_of(lists.inner, lists.n_inner, first))
+              << sc.name << ": level " << lists.level << " inner list misses the first exit of the ray from (" << p.x
+              << ", " << p.y << ") at " << static_cast<double>(phi);
+        }
+      }
+    }
+    found += here;
+    EXPECT_GE(here, test::scaled(300, 40)) << sc.name << ": the index held too few of the fans drawn";
+  }
+  EXPECT_GT(rays_outer, test::scaled(8000, 800));
+  EXPECT_GT(rays_inner, test::scaled(1000, 100));
+  std::printf("%ld fans found, %ld rays on W+ lists, %ld on W- lists\n", found, rays_outer, rays_inner);
+}
+
+// A fan that sticks out of every block or sector is not served, and the lists of a fan inside
+// another's are served from a level at least as fine.
+TEST(ListIndex, FindServesOnlyFansInsideABlockAndSector) {
+  RoundingGuard guard;
+  const Workspace w = read_poly(test::map_path("lab_lidar.poly"));
+  const std::vector<EdgeData> edges = detail::make_edge_data(w);
+  const ListIndex index(edges, nullptr, nullptr, w.bbox(), {});
+  const BBox2& box = w.bbox();
+  detail::Fan wide;
+  wide.px = Interval(box.xmin, box.xmax);
+  wide.py = Interval(box.ymin, box.ymax);
+  wide.set_cone({1, 0}, {0.9, 0.1});
+  ListIndex::Lists lists;
+  EXPECT_FALSE(index.find(wide, lists)) << "a fan over the whole map";
+  detail::Fan wide_cone;
+  wide_cone.px = Interval(box.xmin + 0.01 * box.width(), box.xmin + 0.02 * box.width());
+  wide_cone.py = Interval(box.ymin + 0.01 * box.height(), box.ymin + 0.02 * box.height());
+  wide_cone.set_cone({1, 0}, {std::cos(1.5), std::sin(1.5)});  // wider than a level-3 sector (1.37 rad)
+  EXPECT_FALSE(index.find(wide_cone, lists)) << "a cone wider than every sector";
+  Rng rng(3);
+  int nested = 0;
+  for (int t = 0; t < 200; ++t) {
+    const double cx = rng.uniform(box.xmin, box.xmax), cy = rng.uniform(box.ymin, box.ymax);
+    const double r = rng.uniform(0, box.width() / 16), from = rng.uniform(-3, 3), width = rng.uniform(0.01, 0.3);
+    detail::Fan outer_fan, inner_fan;
+    outer_fan.px = Interval(cx - r, cx + r);
+    outer_fan.py = Interval(cy - r, cy + r);
+    outer_fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + width), std::sin(from + width)});
+    inner_fan.px = Interval(cx - r / 2, cx + r / 2);
+    inner_fan.py = Interval(cy - r / 2, cy + r / 2);
+    inner_fan.set_cone({std::cos(from + width / 4), std::sin(from + width / 4)},
+                       {std::cos(from + width / 2), std::sin(from + width / 2)});
+    ListIndex::Lists a, b;
+    if (!index.find(outer_fan, a)) continue;
+    ASSERT_TRUE(index.find(inner_fan, b));
+    EXPECT_GE(b.level, a.level);
+    ++nested;
+  }
+  EXPECT_GT(nested, 50);
+}
+
+// Built under 1, 2 or 8 threads, the index is the same: every fan gets the same lists.
+TEST(ListIndex, TheSameWhateverTheThreadCount) {
+  const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
+  RoundingGuard guard;
+  std::vector<EdgeData> outer = detail::make_edge_data(m.outer());
+  detail::append_two_sided(m.walls(), outer);
+  const std::vector<EdgeData> inner = detail::make_edge_data(m.inner()), entry = detail::reversed_edges(inner);
+  std::vector<ListIndex> built;
+  for (int threads : {1, 2, 8}) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+    built.emplace_back(outer, &inner, &entry, m.outer().bbox(), ListIndex::Options{});
+  }
+  const BBox2& box = m.outer().bbox();
+  Rng rng(5);
+  int compared = 0;
+  for (int t = 0; t < 500; ++t) {
+    detail::Fan fan;
+    const double x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax), r = box.width() / 40;
+    const double from = rng.uniform(-3.2, 3.2);
+    fan.px = Interval(x - r, x + r);
+    fan.py = Interval(y - r, y + r);
+    fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + 0.1), std::sin(from + 0.1)});
+    ListIndex::Lists a;
+    if (!built[0].find(fan, a)) continue;
+    ++compared;
+    for (std::size_t b = 1; b < built.size(); ++b) {
+      ListIndex::Lists other;
+      ASSERT_TRUE(built[b].find(fan, other));
+      ASSERT_EQ(std::vector<std::uint32_t>(a.outer, a.outer + a.n_outer), std::vector<std::uint32_t>(other.outer, other.outer + other.n_outer));
+      ASSERT_EQ(std::vector<std::uint32_t>(a.inner, a.inner + a.n_inner), std::vector<std::uint32_t>(other.inner, other.inner + other.n_inner));
+    }
+  }
+  EXPECT_GT(compared, 300);
+  EXPECT_EQ(built[0].entries(), built[2].entries());
+}
+
+}  // namespace
+}  // namespace fdml
