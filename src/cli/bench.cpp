@@ -255,7 +255,7 @@ std::vector<Point> read_points(const std::string& csv) {
 }
 
 int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n, int polish,
-              const std::string& csv) {
+              bool map_index, const std::string& csv) {
   const std::vector<int> ns = parse_resolutions(resolutions);
   Workspace w = load_workspace(map);
   std::vector<MeasurementSet> sets;
@@ -266,6 +266,13 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   Localizer L(std::move(w));
   std::printf("scene %s (%zu edges), k = %d, %d poses, certified mode, %d thread(s)\n", name.c_str(), nedges, k, poses,
               threads_in_use());
+  if (map_index) {
+    const MapIndexInfo mi = L.map_index();
+    std::printf("map index: levels %d-%d, %.1f MiB, built in %.0f ms (once per map, before the first query)\n",
+                mi.first_level, mi.last_level, mi.bytes / 1048576.0, mi.build_ms);
+  } else {
+    std::printf("map index: off (--no-map-index)\n");
+  }
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
               "truth%", "peak_MiB");
   std::ofstream out;
@@ -279,6 +286,7 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
     LocalizeOptions o;
     o.resolution = n;
     o.polish = polish;
+    o.map_index = map_index;
     reset_peak_rss();
     L.localize(sets[0].measurements, o);  // warm the per-resolution cache, as a robot would
     for (const MeasurementSet& s : sets) {
@@ -357,20 +365,23 @@ double distance_to_walls(const Workspace& w, Point2 p) {
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
 int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, int polish, bool heuristic,
-                  double clearance, const std::string& csv) {
+                  double clearance, bool map_index, const std::string& csv) {
   const double noise = 0.01;
   LocalizeOptions o;
   o.resolution = n;
   o.tolerance = noise;
   o.polish = polish;
+  o.map_index = map_index;
   std::ofstream out;
   if (!csv.empty()) {
     out.open(csv);
     out << "map,edges_outer,edges_inner,load_ms,mode,n,median_ms,p95_ms,median_voxels,median_components,truth_rate,"
-           "budget_exceeded,peak_rss_mib\n";
+           "budget_exceeded,peak_rss_mib,index_ms,index_mib\n";
   }
   auto row = [&](const std::string& map, std::size_t eo, std::size_t ei, double load_ms, const char* mode, int nn,
-                 const QueryStats& st) {
+                 const QueryStats& st, const Localizer* index_of = nullptr) {
+    // The map index is built by the first query that uses it (the heuristic mode does not).
+    const MapIndexInfo mi = index_of && map_index && std::string(mode) == "certified" ? index_of->map_index() : MapIndexInfo{};
     const double rss = peak_rss_kib() / 1024.0;
     std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %4d %8.1f\n", map.c_str(), mode, nn,
                 percentile(st.ms, 0.5), percentile(st.ms, 0.95), percentile(st.voxels, 0.5), percentile(st.components, 0.5),
@@ -380,7 +391,10 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
       out << map << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
           << "," << percentile(st.ms, 0.95) << "," << percentile(st.voxels, 0.5) << "," << percentile(st.components, 0.5)
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
-          << "\n" << std::flush;
+          << "," << mi.build_ms << "," << mi.bytes / 1048576.0 << "\n" << std::flush;
+    if (mi.first_level >= 0)
+      std::printf("%-22s map index: levels %d-%d, %.1f MiB, built in %.0f ms\n", "", mi.first_level, mi.last_level,
+                  mi.bytes / 1048576.0, mi.build_ms);
   };
   std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "
               "median/p95 ms per warm query\n", k, turn, noise, noise, poses, threads_in_use());
@@ -398,7 +412,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     for (int s = 0; s < poses; ++s) sets.push_back(simulate_readings(lab, random_pose(lab, 1000 + s), k, turn, noise, noise, s));
     L.localize(sets[0].measurements, lo);
     for (const MeasurementSet& set : sets) timed_query(L, set, lo, st);
-    row("lab (exact)", lab.edges().size(), lab.edges().size(), 0, "certified", 200, st);
+    row("lab (exact)", lab.edges().size(), lab.edges().size(), 0, "certified", 200, st, &L);
   }
   for (const std::string& map : split(maps)) {
     const std::string path = resolve_map(map);
@@ -459,12 +473,12 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
       timed_query(world, set, o, exact);
     }
     const std::size_t eo = interval.outer().edges().size(), ei = interval.inner().edges().size();
-    row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert);
+    row(stem + " (grid)", eo, ei, load_ms, "certified", n, cert, &L);
     for (const Variant& v : variants)
       row(stem + " (grid, " + v.label + ")", v.localizer->map().outer().edges().size() + v.localizer->map().strips().size(),
-          v.localizer->map().inner().edges().size(), 0, "certified", n, v.stats);
+          v.localizer->map().inner().edges().size(), 0, "certified", n, v.stats, v.localizer.get());
     if (heuristic) row(stem + " (grid)", eo, ei, load_ms, "heuristic", n, heur);
-    row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact);
+    row(stem + " (world)", worlds[0]->workspace().edges().size(), 0, 0, "certified", n, exact, worlds[0].get());
     auto ratios = [&](const std::string& what, const QueryStats& st) {
       std::printf("%-22s %s: grid/world: voxels %.1fx, components %.1fx (medians)\n", stem.c_str(), what.c_str(),
                   percentile(st.voxels, 0.5) / std::max(1.0, percentile(exact.voxels, 0.5)),
@@ -673,6 +687,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   int subdivision = 1, polish = LocalizeOptions{}.polish;
   app.add_option("--subdivide", subdivision, "--active: localize with sub-voxels (LocalizeOptions::subdivision)");
   app.add_option("--polish", polish, "certified queries: LocalizeOptions::polish (1 = off, the plain classifier)");
+  bool no_map_index = false;
+  app.add_flag("--no-map-index", no_map_index, "--speed, --real-maps: classify without the maps' index of edge lists (for comparison)");
   std::string candidates = "default";
   app.add_option("--candidates", candidates, "--active: default (suggest's) or wide (moves of up to 1 m, sideways too)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
@@ -715,10 +731,12 @@ int run_bench(int, const std::vector<std::string>& args) {
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
     bool heuristic = false;
     for (const std::string& m : split(modes)) heuristic = heuristic || parse_mode(m) == Mode::Heuristic;
-    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, polish, heuristic, clearance, csv);
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, polish, heuristic, clearance, !no_map_index,
+                         csv);
   }
   if (speed)
-    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish, csv);
+    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish,
+                     !no_map_index, csv);
   if (quick) {
     resolutions = "50,100";
     trials = 3;

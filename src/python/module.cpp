@@ -279,6 +279,19 @@ PYBIND11_MODULE(fdml, m) {
       .def_property_readonly("positions", [](const fdml::Localizer& L) { return L.map().positions_note(); },
                              "where the answers assume the robot stands")
       .def_property_readonly("exact_map", [](const fdml::Localizer& L) { return L.map().exact(); })
+      .def("map_index", [](const fdml::Localizer& L) {
+        fdml::MapIndexInfo mi;
+        {
+          py::gil_scoped_release release;
+          mi = L.map_index();
+        }
+        py::dict d;
+        d["build_ms"] = mi.build_ms;
+        d["bytes"] = mi.bytes;
+        d["levels"] = py::make_tuple(mi.first_level, mi.last_level);
+        return d;
+      }, "builds the map's index of edge lists now if no query has (a robot may at start-up), and describes it: "
+         "{'build_ms', 'bytes', 'levels'}")
       .def_property_readonly("workspace", [](const fdml::Localizer& L) { return L.workspace(); },
                              "the nominal map (the map itself when it is exact)")
       .def_property_readonly("bbox", [](const fdml::Localizer& L) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "fdml/error.hpp"
@@ -110,6 +111,13 @@ void Localization::add_beam(const Pose2& odom, double beam_angle, double range, 
 std::size_t Localization::size() const { return impl_->session->size(); }
 
 std::string Localization::positions() const { return impl_->localizer->map().positions_note(); }
+
+std::string Localization::prepare() const {
+  const MapIndexInfo mi = impl_->localizer->map_index();
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "map index built in %.0f ms (%.1f MiB)", mi.build_ms, mi.bytes / 1048576.0);
+  return buf;
+}
 
 Answer Localization::localize() const {
   return translated([&] {

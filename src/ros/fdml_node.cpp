@@ -107,11 +107,12 @@ class FdmlNode {
     g.free_thresh = free_thresh_;
     try {
       auto loc = std::make_unique<fdml::ros_bridge::Localization>(g, settings_);
+      const std::string prepared = loc->prepare();
       std::lock_guard<std::mutex> lock(localizer_mutex_);
       localization_ = std::move(loc);
       map_frame_ = msg->header.frame_id.empty() ? "map" : msg->header.frame_id;
       publish_status("map " + std::to_string(g.width) + " x " + std::to_string(g.height) + " at " +
-                     std::to_string(g.resolution) + " m; positions: " + localization_->positions());
+                     std::to_string(g.resolution) + " m; positions: " + localization_->positions() + "; " + prepared);
     } catch (const std::exception& e) {
       publish_status(std::string("map refused: ") + e.what());
     }

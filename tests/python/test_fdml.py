@@ -133,6 +133,16 @@ def test_map_interval_from_an_occupancy_grid_and_a_tolerance():
         fdml.Localizer(os.path.join(DATA, "lab_lidar.poly"), clearance=0.05)
 
 
+def test_the_map_index_is_built_once_and_described():
+    loc = fdml.Localizer(os.path.join(DATA, "lab_occupancy.yaml"))
+    first = loc.map_index()
+    assert first["levels"] == (3, 4) and first["bytes"] > 0 and first["build_ms"] > 0
+    assert loc.map_index() == first  # built once: the same figures, no second build
+    truth = (0.8825, 0.3716, -1.5744)
+    assert holds(loc.localize(readings(fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly")), truth),
+                              resolution=128).cloud, truth)
+
+
 def test_occupancy_world_puts_the_faces_a_quarter_pixel_in_per_step(tmp_path):
     # A 10 x 10 room of free pixels inside a wall one pixel thick, at 0.1 m a pixel, and a pillar of
     # one pixel (x in [0.3, 0.4], y in [0.8, 0.9]) free on every side. Growth moves the room's faces a
