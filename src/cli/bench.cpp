@@ -325,11 +325,12 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
 
 // Per-query figures of one mode over the poses of a map.
 struct QueryStats {
-  std::vector<double> ms, voxels, components;
+  std::vector<double> ms, voxels, components, bounds;
   int truth_in = 0, over_budget = 0, unique = 0;
   void add(const Result& r, double t, bool truth) {
     unique += r.status == Status::Unique;
     ms.push_back(t);
+    bounds.push_back(static_cast<double>(r.edge_bounds));
     voxels.push_back(static_cast<double>(r.cloud.size()));
     components.push_back(r.components);
     truth_in += truth;
@@ -376,22 +377,23 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
   if (!csv.empty()) {
     out.open(csv);
     out << "map,edges_outer,edges_inner,load_ms,mode,n,median_ms,p95_ms,median_voxels,median_components,truth_rate,"
-           "budget_exceeded,peak_rss_mib,index_ms,index_mib\n";
+           "budget_exceeded,peak_rss_mib,index_ms,index_mib,median_edge_bounds\n";
   }
   auto row = [&](const std::string& map, std::size_t eo, std::size_t ei, double load_ms, const char* mode, int nn,
                  const QueryStats& st, const Localizer* index_of = nullptr) {
     // The map index is built by the first query that uses it (the heuristic mode does not).
     const MapIndexInfo mi = index_of && map_index && std::string(mode) == "certified" ? index_of->map_index() : MapIndexInfo{};
     const double rss = peak_rss_kib() / 1024.0;
-    std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %4d %8.1f\n", map.c_str(), mode, nn,
+    std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %4d %8.1f %9.2f\n", map.c_str(), mode, nn,
                 percentile(st.ms, 0.5), percentile(st.ms, 0.95), percentile(st.voxels, 0.5), percentile(st.components, 0.5),
-                100.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()), st.over_budget, st.unique, rss);
+                100.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()), st.over_budget, st.unique, rss,
+                percentile(st.bounds, 0.5) / 1e6);
     std::fflush(stdout);
     if (out)
       out << map << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
           << "," << percentile(st.ms, 0.95) << "," << percentile(st.voxels, 0.5) << "," << percentile(st.components, 0.5)
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
-          << "," << mi.build_ms << "," << mi.bytes / 1048576.0 << "\n" << std::flush;
+          << "," << mi.build_ms << "," << mi.bytes / 1048576.0 << "," << percentile(st.bounds, 0.5) << "\n" << std::flush;
     if (mi.first_level >= 0)
       std::printf("%-22s map index: levels %d-%d, %.1f MiB, built in %.0f ms\n", "", mi.first_level, mi.last_level,
                   mi.bytes / 1048576.0, mi.build_ms);
@@ -399,8 +401,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
   std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "
               "median/p95 ms per warm query\n", k, turn, noise, noise, poses, threads_in_use());
   if (clearance > 0) std::printf("grids read with a clearance of %g m (proofs/04 C8); truths keep it in their world\n", clearance);
-  std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
-              "comps", "truth", "bx", "uniq", "peakMiB");
+  std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s %9s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
+              "comps", "truth", "bx", "uniq", "peakMiB", "bounds_M");
   {
     // The reference: the lab scan, exact, n = 200.
     const Workspace lab = load_workspace("lab");
@@ -455,6 +457,11 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     }();
     std::vector<std::unique_ptr<Localizer>> worlds;
     for (int q = 0; q < 4; ++q) worlds.push_back(std::make_unique<Localizer>(occupancy_world(grid, q, seed)));
+    // Each map's index is built before its first timed query, as a robot builds it at start-up.
+    if (map_index) {
+      for (const Variant& v : variants) v.localizer->map_index();
+      for (const auto& w : worlds) w->map_index();
+    }
     QueryStats cert, heur, exact;
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];

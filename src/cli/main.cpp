@@ -297,9 +297,12 @@ MeasurementSet bag_measurements(const std::string& path, const BagSettings& b, c
 #endif
 }
 
+// A command answers one query: building the map's index of edge lists would cost it more than the
+// index saves (0.1-0.5 s against a fraction of that on the bundled maps), so it is off unless asked.
 LocalizeOptions options_for(const MeasurementSet& set) {
   LocalizeOptions o;
   o.tolerance = set.tolerance;
+  o.map_index = false;
   return o;
 }
 
@@ -323,7 +326,7 @@ int main(int argc, char** argv) {
   std::string map, meas_file, mode = "certified", cloud_file;
   int resolution = 200, max_outliers = 0, subdivision = 1, polish = LocalizeOptions{}.polish;
   std::size_t polish_max = LocalizeOptions{}.polish_max_voxels;
-  bool as_json = false, no_timings = false, no_map_index = false;
+  bool as_json = false, no_timings = false, map_index = false;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
   loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
@@ -368,8 +371,9 @@ int main(int argc, char** argv) {
   loc->add_option("--subdivide", subdivision, "certified: keep a voxel only if one of its S^3 sub-voxels fits every reading (1-8)");
   loc->add_option("--polish", polish, "certified: voxels of small components need one of their P^3 sub-voxels to fit every reading (1 = off, default 8)");
   loc->add_option("--polish-max-voxels", polish_max, "--polish applies to components of at most this many voxels (default 64)");
-  loc->add_flag("--no-map-index", no_map_index,
-                "certified: enclose every edge at the first levels instead of starting from the map's index of edge lists (for comparison)");
+  loc->add_flag("--map-index", map_index,
+                "certified: build the map's index of edge lists first and start from it; in one query the build costs "
+                "more than it saves (it pays over many queries: the library, Python and ROS use it), for comparison");
   std::string device = "cpu";
   loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
@@ -496,7 +500,7 @@ int main(int argc, char** argv) {
       o.subdivision = subdivision;
       o.polish = polish;
       o.polish_max_voxels = polish_max;
-      o.map_index = !no_map_index;
+      o.map_index = map_index;
       o.relative_tolerance = rel_tol;
       o.motion_tolerance_xy = mtol_xy;
       o.motion_tolerance_theta = mtol_th;

@@ -272,6 +272,12 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   ASSERT_EQ(loc.code, 0) << loc.err;
   const auto j = nlohmann::json::parse(loc.out);
   EXPECT_EQ(j["truth_in_component_box"], true) << loc.out;
+  // With the map's index of edge lists, the truth too, from fewer edge bounds.
+  const CliRun indexed = run_cli("localize --map " + yaml + " --measurements " + mf + " --resolution 128 --json --map-index");
+  ASSERT_EQ(indexed.code, 0) << indexed.err;
+  const auto ji = nlohmann::json::parse(indexed.out);
+  EXPECT_EQ(ji["truth_in_component_box"], true) << indexed.out;
+  EXPECT_LT(ji["edge_bounds"].get<double>(), j["edge_bounds"].get<double>());
 
   const std::string out = ::testing::TempDir() + "/fdml_lab_grid.poly";
   const CliRun conv = run_cli("convert " + yaml + " --out " + out);
