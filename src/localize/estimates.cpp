@@ -1,5 +1,7 @@
 #include "localize/localizer_impl.hpp"
 
+#include <atomic>
+
 namespace fdml {
 using namespace query;
 
@@ -7,7 +9,7 @@ using namespace query;
 // circular gap), an estimate seeded by the best feasible voxel centre, then local least squares
 // for the best refine_estimates of them; sorted by loss.
 void Localizer::Impl::estimate_components(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o,
-                                          const Grid& grid) const {
+                                          const Grid& grid, Clock::time_point deadline) const {
   const auto t3 = Clock::now();
   const BBox2& b = grid.box();
   const int n = res.resolution;
@@ -124,9 +126,18 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   constexpr std::size_t kStarts = 8;
   constexpr int kMultiStart = 8;  // components, best first, that get every start
   std::vector<std::vector<std::pair<double, Pose<double>>>> starts(res.components);
+  // The time budget covers the estimates too: a map of many edges and a cloud of many components
+  // (a campus of look-alike buildings) would otherwise search for minutes after it ran out.
+  std::atomic<int> unsearched{0};
+  auto out_of_time = [&] { return Clock::now() > deadline; };
   detail::parallel_for(0, res.components, [&](int c) {
     Estimate& e = res.estimates[c];
     const Pose<double> centre = e.pose;
+    if (out_of_time()) {
+      e.loss = loss(centre, rs);
+      ++unsearched;
+      return;
+    }
     e.loss = INFINITY;
     improves(centre, e.loss);
     const auto& mem = members[c];
@@ -220,6 +231,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
   const int nref = std::min<int>(o.refine_estimates, res.components);
   detail::parallel_for(0, nref, [&](int r) {
+    if (out_of_time()) return;
     Estimate& e = res.estimates[order[r]];
     auto& from = starts[order[r]];
     if (from.empty() || from.front().first > e.loss) from.insert(from.begin(), {e.loss, e.pose});
@@ -237,6 +249,10 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   });
   std::stable_sort(res.estimates.begin(), res.estimates.end(),
                    [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });
+  if (unsearched > 0 || out_of_time())
+    res.message = "time budget of " + format_ms(o.time_budget_ms) + " ms exceeded while estimating: " +
+                  std::to_string(unsearched.load()) + " of " + std::to_string(res.components) +
+                  " components keep their centres, and the best are not refined (the cloud is complete)";
   res.timing.estimates_ms = ms_since(t3);
 }
 

@@ -234,7 +234,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
     impl_->polish(res, rs, o, *impl_->grid_for(n * o.subdivision), deadline);
     res.timing.polish_ms = ms_since(tp);
   }
-  impl_->estimate_components(res, rs, o, gd->grid);
+  impl_->estimate_components(res, rs, o, gd->grid, deadline);
   res.status = res.components == 0 ? Status::Inconsistent : res.components == 1 ? Status::Unique : Status::Ambiguous;
   res.timing.total_ms = ms_since(t0);
   return res;

@@ -279,9 +279,10 @@ struct Localizer::Impl {
   // LocalizeOptions::polish on the cloud of `res` (polish.cpp; proofs/05 Theorem P).
   void polish(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd,
               std::chrono::steady_clock::time_point deadline) const;
-  // Each component's box and estimate, ranked by loss (estimates.cpp).
+  // Each component's box and estimate, ranked by loss (estimates.cpp). Past the deadline, the
+  // components not yet searched keep their centres, and res.message says how many.
   void estimate_components(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o,
-                           const Grid& grid) const;
+                           const Grid& grid, Clock::time_point deadline) const;
   // The steps of Localizer::localize (localizer.cpp): what the query needs of the memory budget,
   // and the classification of each mode; false when a budget ran out (then res says why).
   double fixed_bytes(const std::vector<Measurement>& rs, const LocalizeOptions& o) const;

@@ -259,6 +259,34 @@ TEST_F(LabTest, MotionToleranceIsCertified) {
   }
 }
 
+// The time budget covers the estimates: past it, the components keep their centres and the result
+// says so, with the cloud complete. A query of fewer than 256 boxes does not look at the clock while
+// it classifies (refine.cpp), so a budget of a nanosecond runs out only after the cloud is done.
+TEST_F(LabTest, EstimatesStopAtTheTimeBudgetAndSaySo) {
+  const Pose<double> q = random_pose();
+  const std::vector<Measurement> ms = readings(shooter, q, rotations(6));
+  LocalizeOptions o;
+  o.resolution = 4;
+  o.tolerance = 0.01;
+  o.polish = 1;  // polish past the budget keeps voxels it would have dropped: compare the plain clouds
+  const Result full = L.localize(ms, o);
+  ASSERT_TRUE(full.message.empty()) << full.message;
+  o.time_budget_ms = 1e-6;
+  const Result cut = L.localize(ms, o);
+  ASSERT_NE(cut.status, Status::BudgetExceeded) << cut.message;
+  EXPECT_EQ(cut.cloud.keys(), full.cloud.keys());
+  EXPECT_NE(cut.message.find("exceeded while estimating"), std::string::npos) << cut.message;
+  ASSERT_EQ(cut.estimates.size(), full.estimates.size());
+  for (const Estimate& e : cut.estimates) {
+    EXPECT_TRUE(std::isfinite(e.loss));
+    // The centre: inside the component's box.
+    EXPECT_GE(e.pose.x, e.box[0]);
+    EXPECT_LE(e.pose.x, e.box[1]);
+    EXPECT_GE(e.pose.y, e.box[2]);
+    EXPECT_LE(e.pose.y, e.box[3]);
+  }
+}
+
 TEST_F(LabTest, ResultsAreIdenticalAcrossThreadCounts) {
   for (int t = 0; t < 3; ++t) {
     const Pose<double> q = random_pose();
