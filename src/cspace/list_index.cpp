@@ -1,5 +1,6 @@
 #include "cspace/list_index.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -56,11 +57,14 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     const Level* parent = levels_.empty() ? nullptr : &levels_.back();
     const int regions = lv.cells * lv.cells;
     std::vector<std::vector<std::uint32_t>> kept(static_cast<std::size_t>(regions) * lv.sectors * kinds);
+    // A level that would not fit is dropped whole; its tasks stop as soon as their count says so
+    // (the count only grows, so whether it overflows does not depend on the threads).
+    std::atomic<std::size_t> counted{0};
+    std::atomic<bool> over{false};
     detail::parallel_for(0, regions, [&](int cell) {
       RoundingGuard guard;
       const int a = cell % lv.cells, b = cell / lv.cells;
-      std::vector<std::uint32_t> scratch;
-      for (int s = 0; s < lv.sectors; ++s) {
+      for (int s = 0; s < lv.sectors && !over.load(std::memory_order_relaxed); ++s) {
         Fan fan;
         fan.px = Interval(lv.x0[static_cast<std::size_t>(a)], lv.x1[static_cast<std::size_t>(a)]);
         fan.py = Interval(lv.y0[static_cast<std::size_t>(b)], lv.y1[static_cast<std::size_t>(b)]);
@@ -87,11 +91,11 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
           // As if the fan met the band W⁺ \ W⁻: the lists then hold for positions on either side.
           classify_interval(eo, ei, true, fan, Reading{0, kInf}, true, nullptr, nullptr, entry);
         }
+        const std::size_t here = kept[slot].size() + (interval_ ? kept[slot + 1].size() : 0);
+        if (entries_.size() + (counted += here) > o.max_entries) over = true;
       }
     });
-    std::size_t level_entries = 0;
-    for (const auto& k : kept) level_entries += k.size();
-    if (entries_.size() + level_entries > o.max_entries) break;
+    if (over) break;
     lv.begin.reserve(kept.size() + 1);
     for (const auto& k : kept) {
       lv.begin.push_back(entries_.size());

@@ -176,6 +176,33 @@ TEST(ListIndex, FindServesOnlyFansInsideABlockAndSector) {
   EXPECT_GT(nested, 50);
 }
 
+// The memory bound: a level that would not fit is dropped whole, and a bound below the first
+// level leaves no index (every box is then classified from every edge, as without one).
+TEST(ListIndex, LevelsThatWouldNotFitAreDropped) {
+  RoundingGuard guard;
+  const Workspace w = read_poly(test::map_path("lab_lidar.poly"));
+  const std::vector<EdgeData> edges = detail::make_edge_data(w);
+  const ListIndex full(edges, nullptr, nullptr, w.bbox(), {});
+  ASSERT_EQ(full.first_level(), 3);
+  ASSERT_EQ(full.last_level(), 4);
+  ListIndex::Options tight;
+  tight.max_entries = full.entries() - 1;
+  const ListIndex one(edges, nullptr, nullptr, w.bbox(), tight);
+  EXPECT_EQ(one.first_level(), 3);
+  EXPECT_EQ(one.last_level(), 3);
+  EXPECT_GT(one.entries(), 0u);
+  EXPECT_LT(one.entries(), full.entries());
+  tight.max_entries = one.entries() - 1;
+  const ListIndex none(edges, nullptr, nullptr, w.bbox(), tight);
+  EXPECT_TRUE(none.empty());
+  detail::Fan fan;
+  fan.px = Interval(w.bbox().xmin, w.bbox().xmin + 0.01);
+  fan.py = Interval(w.bbox().ymin, w.bbox().ymin + 0.01);
+  fan.set_cone({1, 0}, {0.99, 0.01});
+  ListIndex::Lists lists;
+  EXPECT_FALSE(none.find(fan, lists));
+}
+
 // Built under 1, 2 or 8 threads, the index is the same: every fan gets the same lists.
 TEST(ListIndex, TheSameWhateverTheThreadCount) {
   const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
