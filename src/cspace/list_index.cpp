@@ -24,7 +24,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
                      const std::vector<EdgeData>* entry, const BBox2& box, const Options& o)
     : interval_(inner != nullptr), box_(box) {
   if (o.first_level < 3 || o.last_level < o.first_level) return;  // wider sectors are not narrow fans
-  // One table of headings for every level, eight cells to a sector step of the finest level: a
+  // One table of headings for every level, four cells to a sector step of the finest level: a
   // sector of level l is the cells [s·u − 1, s·u + 3u] for u of them a step, so the sectors of a
   // level nest in those of the level above (proofs/05 A1), and the cell added at each end keeps a
   // fan whose cone starts or ends where a sector's nominal arc does inside it (no ties).
