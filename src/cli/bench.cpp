@@ -266,13 +266,8 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   Localizer L(std::move(w));
   std::printf("scene %s (%zu edges), k = %d, %d poses, certified mode, %d thread(s)\n", name.c_str(), nedges, k, poses,
               threads_in_use());
-  if (map_index) {
-    const MapIndexInfo mi = L.map_index();
-    std::printf("map index: levels %d-%d, %.1f MiB, built in %.0f ms (once per map, before the first query)\n",
-                mi.first_level, mi.last_level, mi.bytes / 1048576.0, mi.build_ms);
-  } else {
-    std::printf("map index: off (--no-map-index)\n");
-  }
+  std::printf("map index: %s\n",
+              map_index ? (to_string(L.map_index()) + " (once per map, before the first query)").c_str() : "off (--no-map-index)");
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
               "truth%", "peak_MiB");
   std::ofstream out;
@@ -382,7 +377,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
   auto row = [&](const std::string& map, std::size_t eo, std::size_t ei, double load_ms, const char* mode, int nn,
                  const QueryStats& st, const Localizer* index_of = nullptr) {
     // The map index is built by the first query that uses it (the heuristic mode does not).
-    const MapIndexInfo mi = index_of && map_index && std::string(mode) == "certified" ? index_of->map_index() : MapIndexInfo{};
+    const bool indexed = index_of && map_index && std::string(mode) == "certified";
+    const MapIndexInfo mi = indexed ? index_of->map_index() : MapIndexInfo{};
     const double rss = peak_rss_kib() / 1024.0;
     std::printf("%-22s %-10s %5d %9.1f %9.1f %9.0f %6.0f %6.1f%% %3d %4d %8.1f %9.2f\n", map.c_str(), mode, nn,
                 percentile(st.ms, 0.5), percentile(st.ms, 0.95), percentile(st.voxels, 0.5), percentile(st.components, 0.5),
@@ -394,9 +390,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
           << "," << percentile(st.ms, 0.95) << "," << percentile(st.voxels, 0.5) << "," << percentile(st.components, 0.5)
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
           << "," << mi.build_ms << "," << mi.bytes / 1048576.0 << "," << percentile(st.bounds, 0.5) << "\n" << std::flush;
-    if (mi.first_level >= 0)
-      std::printf("%-22s map index: levels %d-%d, %.1f MiB, built in %.0f ms\n", "", mi.first_level, mi.last_level,
-                  mi.bytes / 1048576.0, mi.build_ms);
+    if (indexed) std::printf("%-22s map index: %s\n", "", to_string(mi).c_str());
   };
   std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "
               "median/p95 ms per warm query\n", k, turn, noise, noise, poses, threads_in_use());

@@ -64,10 +64,12 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     detail::parallel_for(0, regions, [&](int cell) {
       RoundingGuard guard;
       const int a = cell % lv.cells, b = cell / lv.cells;
+      const Interval px(lv.x0[static_cast<std::size_t>(a)], lv.x1[static_cast<std::size_t>(a)]);
+      const Interval py(lv.y0[static_cast<std::size_t>(b)], lv.y1[static_cast<std::size_t>(b)]);
       for (int s = 0; s < lv.sectors && !over.load(std::memory_order_relaxed); ++s) {
         Fan fan;
-        fan.px = Interval(lv.x0[static_cast<std::size_t>(a)], lv.x1[static_cast<std::size_t>(a)]);
-        fan.py = Interval(lv.y0[static_cast<std::size_t>(b)], lv.y1[static_cast<std::size_t>(b)]);
+        fan.px = px;
+        fan.py = py;
         fan.set_cone(lv.cw[static_cast<std::size_t>(s)], lv.ccw[static_cast<std::size_t>(s)]);
         // From the parent's lists where its block and sector hold this one's (they do by
         // construction; the check keeps it so if rounding ever disagreed), else from every edge.
@@ -106,7 +108,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
   }
 }
 
-bool ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const {
+void ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const {
   const std::size_t kinds = interval_ ? 2 : 1;
   const std::size_t slot = ((static_cast<std::size_t>(b) * lv.cells + a) * lv.sectors + s) * kinds;
   out.outer = entries_.data() + lv.begin[slot];
@@ -116,7 +118,6 @@ bool ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const
     out.n_inner = lv.begin[slot + 2] - lv.begin[slot + 1];
   }
   out.level = lv.level;
-  return true;
 }
 
 bool ListIndex::find(const Fan& fan, Lists& out) const {
@@ -134,7 +135,10 @@ bool ListIndex::find(const Fan& fan, Lists& out) const {
     for (const int d : {0, -1, 1, -2}) {
       const int s = ((guess + d) % lv->sectors + lv->sectors) % lv->sectors;
       const Point2 u = lv->cw[static_cast<std::size_t>(s)], w = lv->ccw[static_cast<std::size_t>(s)];
-      if (in_cone(u, w, fan.cw) && in_cone(u, w, fan.ccw)) return lists_at(*lv, a, b, s, out);
+      if (in_cone(u, w, fan.cw) && in_cone(u, w, fan.ccw)) {
+        lists_at(*lv, a, b, s, out);
+        return true;
+      }
     }
   }
   return false;

@@ -58,7 +58,7 @@ class ListIndex {
     std::vector<std::uint64_t> begin;     // (cell, sector) → entries_ offsets, kinds interleaved
   };
   const Level* level_for(int l) const;
-  bool lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
+  void lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
 
   std::vector<Level> levels_;
   std::vector<std::uint32_t> entries_;

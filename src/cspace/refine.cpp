@@ -161,11 +161,12 @@ struct Refiner {
   tbb::enumerable_thread_specific<ListSets> pool;
   std::atomic<std::uint64_t> voxels{0};
   std::atomic<bool> abort{false};
-  // Boxes of more than this many cells an axis are not classified (0: every box is); set when the
-  // index's coarsest fans hold every measurement's fan of a box that size.
+  // Boxes of more than this many cells an axis (at least 2, so never a leaf) are not classified
+  // (0: every box is); set when the index's coarsest fans hold every measurement's fan of a box
+  // that size.
   int widest = 0;
   bool too_wide(const Box& b) const {
-    return widest > 0 && !b.leaf() && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
+    return widest > 0 && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
   }
 
   void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
@@ -174,13 +175,7 @@ struct Refiner {
     if (!has_parent && too_wide(b)) {
       // Wider than the index's coarsest fans: split unclassified (keeping a box is always sound),
       // and let the children start from the index's lists instead of every edge.
-      if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return;
-      Box kids[8];
-      const int nk = split(b, kids);
-      detail::parallel_for(0, nk, [&](int c) {
-        RoundingGuard guard;
-        run(kids[c], parent_lists, false, excluded);
-      });
+      if (mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) descend(b, parent_lists, false, excluded);
       return;
     }
     RefineStats& st = stats.local();
@@ -212,16 +207,21 @@ struct Refiner {
       return;
     }
     // Excluded measurements keep their (stale) list; children skip them by the mask.
+    descend(b, lists, true, excluded);
+  }
+
+  // Runs b's children, in parallel while they are large.
+  void descend(const Box& b, const std::vector<std::vector<std::uint32_t>>& lists, bool has_lists, std::uint32_t excluded) {
     Box kids[8];
     const int nk = split(b, kids);
     const long volume = static_cast<long>(b.i1 - b.i0) * (b.j1 - b.j0) * (b.k1 - b.k0);
     if (volume > 512) {
       detail::parallel_for(0, nk, [&](int c) {
         RoundingGuard guard;
-        run(kids[c], lists, true, excluded);
+        run(kids[c], lists, has_lists, excluded);
       });
     } else {
-      for (int c = 0; c < nk; ++c) run(kids[c], lists, true, excluded);
+      for (int c = 0; c < nk; ++c) run(kids[c], lists, has_lists, excluded);
     }
   }
 };

@@ -128,7 +128,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   std::vector<std::vector<std::pair<double, Pose<double>>>> starts(res.components);
   // The time budget covers the estimates too: a map of many edges and a cloud of many components
   // (a campus of look-alike buildings) would otherwise search for minutes after it ran out.
-  std::atomic<int> unsearched{0};
+  std::atomic<int> unsearched{0}, unrefined{0};
   auto out_of_time = [&] { return Clock::now() > deadline; };
   detail::parallel_for(0, res.components, [&](int c) {
     Estimate& e = res.estimates[c];
@@ -231,7 +231,10 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
   const int nref = std::min<int>(o.refine_estimates, res.components);
   detail::parallel_for(0, nref, [&](int r) {
-    if (out_of_time()) return;
+    if (out_of_time()) {
+      ++unrefined;
+      return;
+    }
     Estimate& e = res.estimates[order[r]];
     auto& from = starts[order[r]];
     if (from.empty() || from.front().first > e.loss) from.insert(from.begin(), {e.loss, e.pose});
@@ -249,10 +252,11 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   });
   std::stable_sort(res.estimates.begin(), res.estimates.end(),
                    [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });
-  if (unsearched > 0 || out_of_time())
+  if (unsearched > 0 || unrefined > 0)
     res.message = "time budget of " + format_ms(o.time_budget_ms) + " ms exceeded while estimating: " +
                   std::to_string(unsearched.load()) + " of " + std::to_string(res.components) +
-                  " components keep their centres, and the best are not refined (the cloud is complete)";
+                  " components keep their centres, and " + std::to_string(unrefined.load()) + " of the " +
+                  std::to_string(nref) + " best are not refined (the cloud is complete)";
   res.timing.estimates_ms = ms_since(t3);
 }
 

@@ -108,6 +108,16 @@ Localizer& Localizer::operator=(Localizer&&) noexcept = default;
 const Workspace& Localizer::workspace() const { return impl_->w; }
 const MapInterval& Localizer::map() const { return impl_->map; }
 
+std::string to_string(const MapIndexInfo& info) {
+  char buf[160];
+  if (info.first_level < 0)
+    std::snprintf(buf, sizeof buf, "no levels, built in %.0f ms", info.build_ms);
+  else
+    std::snprintf(buf, sizeof buf, "levels %d-%d, %.1f MiB, built in %.0f ms", info.first_level, info.last_level,
+                  info.bytes / 1048576.0, info.build_ms);
+  return buf;
+}
+
 MapIndexInfo Localizer::map_index() const {
   const detail::ListIndex& index = impl_->list_index();
   return {impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level()};

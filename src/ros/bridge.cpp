@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <stdexcept>
 
 #include "fdml/error.hpp"
@@ -112,12 +111,7 @@ std::size_t Localization::size() const { return impl_->session->size(); }
 
 std::string Localization::positions() const { return impl_->localizer->map().positions_note(); }
 
-std::string Localization::prepare() const {
-  const MapIndexInfo mi = impl_->localizer->map_index();
-  char buf[160];
-  std::snprintf(buf, sizeof buf, "map index built in %.0f ms (%.1f MiB)", mi.build_ms, mi.bytes / 1048576.0);
-  return buf;
-}
+std::string Localization::prepare() const { return "map index: " + to_string(impl_->localizer->map_index()); }
 
 Answer Localization::localize() const {
   return translated([&] {

@@ -198,6 +198,8 @@ struct MapIndexInfo {
   std::size_t bytes = 0;      ///< memory it holds
   int first_level = -1, last_level = -1;  ///< quadtree levels held (2^l cells an axis); -1: none
 };
+/// "levels 3-4, 11.7 MiB, built in 400 ms" (or "no levels, ..." when none fitted its bound).
+std::string to_string(const MapIndexInfo& info);
 
 /// Preprocesses a workspace once (ray-shooting index, edge data), then answers many queries.
 /// Thread-safe: localize() is const and may run concurrently.
