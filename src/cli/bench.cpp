@@ -254,8 +254,9 @@ std::vector<Point> read_points(const std::string& csv) {
   return out;
 }
 
-int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n, int polish,
-              bool map_index, const std::string& csv) {
+// `base`: the classifier's options (polish, map index, annulus test); resolution is set here.
+int run_speed(const std::string& map, const std::string& resolutions, int poses, int k, int dense_n,
+              const LocalizeOptions& base, const std::string& csv) {
   const std::vector<int> ns = parse_resolutions(resolutions);
   Workspace w = load_workspace(map);
   std::vector<MeasurementSet> sets;
@@ -267,7 +268,8 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   std::printf("scene %s (%zu edges), k = %d, %d poses, certified mode, %d thread(s)\n", name.c_str(), nedges, k, poses,
               threads_in_use());
   std::printf("map index: %s\n",
-              map_index ? (to_string(L.map_index()) + " (once per map, before the first query)").c_str() : "off (--no-map-index)");
+              base.map_index ? (to_string(L.map_index()) + " (once per map, before the first query)").c_str() : "off (--no-map-index)");
+  if (!base.annulus) std::printf("annulus test: off (--no-annulus)\n");
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
               "truth%", "peak_MiB");
   std::ofstream out;
@@ -278,10 +280,8 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   for (const int n : ns) {
     std::vector<double> t, boxes, voxels;
     int truth_in = 0;
-    LocalizeOptions o;
+    LocalizeOptions o = base;
     o.resolution = n;
-    o.polish = polish;
-    o.map_index = map_index;
     reset_peak_rss();
     L.localize(sets[0].measurements, o);  // warm the per-resolution cache, as a robot would
     for (const MeasurementSet& s : sets) {
@@ -360,14 +360,13 @@ double distance_to_walls(const Workspace& w, Point2 p) {
 // 0, 1/4, 1/2 or 3/4 pixel inside the occupied pixels (occupancy_world), localized on the grid
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
-int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, int polish, bool heuristic,
-                  double clearance, bool map_index, const std::string& csv) {
+int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, const LocalizeOptions& base,
+                  bool heuristic, double clearance, const std::string& csv) {
   const double noise = 0.01;
-  LocalizeOptions o;
+  const bool map_index = base.map_index;
+  LocalizeOptions o = base;
   o.resolution = n;
   o.tolerance = noise;
-  o.polish = polish;
-  o.map_index = map_index;
   std::ofstream out;
   if (!csv.empty()) {
     out.open(csv);
@@ -690,6 +689,8 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_option("--polish", polish, "certified queries: LocalizeOptions::polish (1 = off, the plain classifier)");
   bool no_map_index = false;
   app.add_flag("--no-map-index", no_map_index, "--speed, --real-maps: classify without the maps' index of edge lists (for comparison)");
+  bool no_annulus = false;
+  app.add_flag("--no-annulus", no_annulus, "--speed, --real-maps: classify without the annulus test (proofs/03 E11; for comparison)");
   std::string candidates = "default";
   app.add_option("--candidates", candidates, "--active: default (suggest's) or wide (moves of up to 1 m, sideways too)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
@@ -711,6 +712,10 @@ int run_bench(int, const std::vector<std::string>& args) {
     return 0;
   }
   const bool default_res = resolutions_given->count() == 0;
+  LocalizeOptions classifier;
+  classifier.polish = polish;
+  classifier.map_index = !no_map_index;
+  classifier.annulus = !no_annulus;
   const bool default_trials = trials_given->count() == 0 && poses_given->count() == 0;
   if (active) {
     ActiveSetup setup;
@@ -732,12 +737,11 @@ int run_bench(int, const std::vector<std::string>& args) {
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
     bool heuristic = false;
     for (const std::string& m : split(modes)) heuristic = heuristic || parse_mode(m) == Mode::Heuristic;
-    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, polish, heuristic, clearance, !no_map_index,
-                         csv);
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, classifier, heuristic, clearance, csv);
   }
   if (speed)
-    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n, polish,
-                     !no_map_index, csv);
+    return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n,
+                     classifier, csv);
   if (quick) {
     resolutions = "50,100";
     trials = 3;

@@ -326,7 +326,7 @@ int main(int argc, char** argv) {
   std::string map, meas_file, mode = "certified", cloud_file;
   int resolution = 200, max_outliers = 0, subdivision = 1, polish = LocalizeOptions{}.polish;
   std::size_t polish_max = LocalizeOptions{}.polish_max_voxels;
-  bool as_json = false, no_timings = false, map_index = false;
+  bool as_json = false, no_timings = false, map_index = false, no_annulus = false;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
   loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
@@ -374,6 +374,8 @@ int main(int argc, char** argv) {
   loc->add_flag("--map-index", map_index,
                 "certified: build the map's index of edge lists first and start from it; in one query the build costs "
                 "more than it saves (it pays over many queries: the library, Python and ROS use it), for comparison");
+  loc->add_flag("--no-annulus", no_annulus,
+                "certified: without the annulus test (proofs/03 E11): a larger cloud, still certified, for comparison");
   std::string device = "cpu";
   loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
@@ -501,6 +503,7 @@ int main(int argc, char** argv) {
       o.polish = polish;
       o.polish_max_voxels = polish_max;
       o.map_index = map_index;
+      o.annulus = !no_annulus;
       o.relative_tolerance = rel_tol;
       o.motion_tolerance_xy = mtol_xy;
       o.motion_tolerance_theta = mtol_th;

@@ -192,16 +192,14 @@ void Fan::set_cone(Point2 cw_, Point2 ccw_) {
   face_y1 = cw.y <= 0 && ccw.y <= 0;
 }
 
-bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData* wall) {
-  // Back-face test: a ray from a point of W meets the boundary first on an edge whose closed
-  // left side holds the ray's origin (at a vertex, on at least one of its two edges).
-  const Interval side = e.nx * f.px + e.ny * f.py - e.c;
-  if (side.sup() < 0) return false;
-  // A strip bounds only rays from beyond its gate: no smaller box of these positions has one.
-  if (e.gate > 0 && side.sup() <= e.gate) return false;
-  out.may_meet_positions = e.gate == 0 && side.inf() <= 0 && std::min(e.ax, e.bx) <= f.px.sup() && std::max(e.ax, e.bx) >= f.px.inf() &&
-                           std::min(e.ay, e.by) <= f.py.sup() && std::max(e.ay, e.by) >= f.py.inf();
+namespace {
 
+// Encloses the end points of e's part inside the fan (and, with `wall`, on wall's closed free
+// side); false if that part is certainly empty.
+struct Piece {
+  Interval x0, y0, x1, y1;
+};
+[[gnu::always_inline]] inline bool clip_to_fan(const EdgeData& e, const Fan& f, const EdgeData* wall, Piece& out) {
   double s0 = 0, s1 = 1;
   if (f.narrow) {
     // The clip to the cone's two half-planes and the box faces behind it (Fan::set_cone) is the
@@ -218,10 +216,28 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
   if (wall && !clip_left_of(*wall, e.ax, e.ay, e.bx, e.by, s0, s1)) return false;
   // Enclose the clipped piece's end points.
   const Interval dx = Interval(e.bx) - e.ax, dy = Interval(e.by) - e.ay;
-  const Interval e0x = s0 == 0 ? Interval(e.ax) : Interval(e.ax) + dx * s0;
-  const Interval e0y = s0 == 0 ? Interval(e.ay) : Interval(e.ay) + dy * s0;
-  const Interval e1x = s1 == 1 ? Interval(e.bx) : Interval(e.ax) + dx * s1;
-  const Interval e1y = s1 == 1 ? Interval(e.by) : Interval(e.ay) + dy * s1;
+  out.x0 = s0 == 0 ? Interval(e.ax) : Interval(e.ax) + dx * s0;
+  out.y0 = s0 == 0 ? Interval(e.ay) : Interval(e.ay) + dy * s0;
+  out.x1 = s1 == 1 ? Interval(e.bx) : Interval(e.ax) + dx * s1;
+  out.y1 = s1 == 1 ? Interval(e.by) : Interval(e.ay) + dy * s1;
+  return true;
+}
+
+}  // namespace
+
+bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData* wall) {
+  // Back-face test: a ray from a point of W meets the boundary first on an edge whose closed
+  // left side holds the ray's origin (at a vertex, on at least one of its two edges).
+  const Interval side = e.nx * f.px + e.ny * f.py - e.c;
+  if (side.sup() < 0) return false;
+  // A strip bounds only rays from beyond its gate: no smaller box of these positions has one.
+  if (e.gate > 0 && side.sup() <= e.gate) return false;
+  out.may_meet_positions = e.gate == 0 && side.inf() <= 0 && std::min(e.ax, e.bx) <= f.px.sup() && std::max(e.ax, e.bx) >= f.px.inf() &&
+                           std::min(e.ay, e.by) <= f.py.sup() && std::max(e.ay, e.by) >= f.py.inf();
+
+  Piece piece;
+  if (!clip_to_fan(e, f, wall, piece)) return false;
+  const Interval &e0x = piece.x0, &e0y = piece.y0, &e1x = piece.x1, &e1y = piece.y1;
   const Interval ex = hull(e0x, e1x), ey = hull(e0y, e1y);
 
   // Lower bound: the larger of the box-to-box gap and the distance from P to the edge's line.
@@ -253,6 +269,21 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
                       crossed(Interval(e.ax) + gx, Interval(e.ay) + gy, Interval(e.bx) + gx, Interval(e.by) + gy);
   }
   return true;
+}
+
+bool may_meet_annulus(const EdgeData& e, const Fan& f, double r_lo2, double r_hi2) {
+  Piece piece;
+  if (!clip_to_fan(e, f, nullptr, piece)) return false;
+  const Interval ex = hull(piece.x0, piece.x1), ey = hull(piece.y0, piece.y1);
+  // As bound_edge's bounds, with no back-face test: an annulus may meet an edge from either side.
+  const Interval side = e.nx * f.px + e.ny * f.py - e.c;
+  const double gx = gap(f.px, ex), gy = gap(f.py, ey);
+  const double line = std::max({0.0, side.inf(), -side.sup()});
+  const double lo2 = std::max((Interval(gx) * gx + Interval(gy) * gy).inf(), (Interval(line) * line).inf());
+  if (lo2 > r_hi2) return false;
+  const double fx0 = spread(f.px, piece.x0), fy0 = spread(f.py, piece.y0);
+  const double fx1 = spread(f.px, piece.x1), fy1 = spread(f.py, piece.y1);
+  return std::max((Interval(fx0) * fx0 + Interval(fy0) * fy0).sup(), (Interval(fx1) * fx1 + Interval(fy1) * fy1).sup()) >= r_lo2;
 }
 
 ChainMemo& ChainMemo::begin(std::size_t vertices, const Fan& f) {

@@ -66,6 +66,10 @@ struct EdgeBound {
 /// Proof: proofs/03-enclosure.md (E1, E2, E3, E4, E5, E8).
 bool bound_edge(const EdgeData& e, const Fan& fan, EdgeBound& out, const EdgeData* wall = nullptr);
 
+/// Whether e may hold a point p + t·u with p ∈ P, u in the fan's cone and t² ∈ [r_lo2, r_hi2]:
+/// false only if it certainly holds none (either side of e). Proof: proofs/03-enclosure.md (E10).
+bool may_meet_annulus(const EdgeData& e, const Fan& fan, double r_lo2, double r_hi2);
+
 /// Each vertex's tests for chain_hit2 against one fan, computed once: begin() it with the fan
 /// before the first call.
 class ChainMemo {

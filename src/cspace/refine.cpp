@@ -47,6 +47,21 @@ bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const I
   return mask_any(p, mask, g.cell_x(x.inf() - sx), g.cell_x(x.sup() + sx), g.cell_y(y.inf() - sy), g.cell_y(y.sup() + sy));
 }
 
+// The reading's annulus — every point p + t·u of the fan with t in the reading — holds no point
+// where a consistent pose's ray could stop: no edge meets it, and one of its points lies in a
+// cell with no part of W⁺ \ W⁻ (so all of it lies inside W⁻, or outside W⁺). Proof:
+// proofs/03-enclosure.md (E11), proofs/04-completeness.md (C5 step 4).
+bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, std::uint64_t* edge_tests) {
+  if (p.band) {
+    // The point P's centre + r.lo·cw/|cw|, on the cone's first edge.
+    const Interval norm = CGAL::sqrt(Interval(fan.cw.x) * fan.cw.x + Interval(fan.cw.y) * fan.cw.y);
+    const double cx = 0.5 * (fan.px.inf() + fan.px.sup()), cy = 0.5 * (fan.py.inf() + fan.py.sup());
+    const Interval ax = Interval(cx) + Interval(r.lo) * fan.cw.x / norm, ay = Interval(cy) + Interval(r.lo) * fan.cw.y / norm;
+    if (may_meet(p, *p.band, ax, ay)) return false;
+  }
+  return p.edge_grid->annulus_clear(fan, r, edge_tests);
+}
+
 }  // namespace
 
 bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
@@ -103,6 +118,8 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     } else {
       cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
     }
+    if (cls == BoxClass::Undecided && p.prune && p.edge_grid && fan.narrow && annulus_excludes(p, fan, ms.reading, edge_tests))
+      cls = BoxClass::Excluded;
     if (cls == BoxClass::Excluded && !exclude(i)) return false;
   }
   return true;

@@ -6,6 +6,7 @@
 #include <span>
 #include <vector>
 
+#include "cspace/edge_grid.hpp"
 #include "cspace/enclosure.hpp"
 #include "cspace/list_index.hpp"
 #include "fdml/cloud/voxel_cloud.hpp"
@@ -40,6 +41,8 @@ struct Problem {
   /// With pruning: lists for coarse fans, used where shorter than the inherited ones; boxes too
   /// wide for its coarsest level are split without being classified (null: none).
   const ListIndex* list_index = nullptr;
+  /// The boundary edges (W⁻'s and W⁺'s for a map interval) by cell, for the annulus test (null: none).
+  const EdgeGrid* edge_grid = nullptr;
   /// Edge lists a box carries: one per measurement, two for a map interval (W⁺ first, then W⁻).
   std::size_t lists() const { return inner_edges ? 2 * measurements.size() : measurements.size(); }
 };

@@ -88,6 +88,7 @@ struct Localizer::Impl {
   std::vector<detail::EdgeData> edges;        // W⁺
   std::vector<detail::EdgeData> inner_edges;  // W⁻ when the map is an interval
   std::vector<detail::EdgeData> entry_edges;  // W⁻'s edges reversed
+  detail::EdgeGrid edge_grid;                 // W⁺'s and W⁻'s edges by cell: the annulus test
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
   mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // sub-voxel grids finer than polish's masks (kMaxPolishMaskCells)
@@ -131,6 +132,7 @@ struct Localizer::Impl {
       inner_edges = detail::make_edge_data(map.inner());
       entry_edges = detail::reversed_edges(inner_edges);
     }
+    edge_grid = detail::EdgeGrid(edges, map.exact() ? nullptr : &inner_edges);
   }
 
   const int max_cells = Grid::max_cells(map.outer().bbox());
@@ -266,6 +268,7 @@ struct Localizer::Impl {
     p.max_outliers = o.max_outliers;
     p.prune = o.prune_edges;
     if (o.prune_edges && o.map_index) p.list_index = &list_index();
+    if (o.prune_edges && o.annulus) p.edge_grid = &edge_grid;
     p.measurements.resize(rs.size());
     detail::parallel_for(std::size_t{0}, rs.size(), [&](std::size_t i) {
       const Measurement& m = rs[i];

@@ -67,6 +67,11 @@ struct LocalizeOptions {
   /// The answer stays certified; off, the first levels enclose every edge, for comparison.
   /// Proof: proofs/04-completeness.md (C9).
   bool map_index = true;
+  /// With prune_edges, discard a box for a reading when no point at the reading's distance from
+  /// it, along its headings, may lie where a ray could stop (the reading's annulus meets no wall,
+  /// proofs/03 E11): what removes the boxes whose rays graze an obstacle's silhouette but read a
+  /// distance between its near and far walls. Off only for comparison.
+  bool annulus = true;
   /// Certified: classify on the grid of subdivision·n cells and keep a voxel of n only when one
   /// of its subdivision³ sub-voxels survives. Each test holds for a whole box, so a voxel that
   /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
