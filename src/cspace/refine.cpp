@@ -83,12 +83,23 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     excluded |= 1u << i;
     return ++n_excluded <= p.max_outliers;
   };
+  Fan fans[32];
+  for (std::size_t i = 0; i < m; ++i)
+    if (!(excluded & (1u << i))) fans[i] = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
+  // The annulus test first: it asks a few edges near the reading's distance, where the edge
+  // lists below would bound every edge the box inherited.
+  if (p.prune && p.edge_grid && fans[order[0]].narrow)
+    for (std::size_t o = 0; o < m; ++o) {
+      const std::uint32_t i = order[o];
+      if (!(excluded & (1u << i)) && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) && !exclude(i))
+        return false;
+    }
   const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
   for (std::size_t o = 0; o < m; ++o) {
     const std::uint32_t i = order[o];
     if (excluded & (1u << i)) continue;
     const MeasurementSpec& ms = p.measurements[i];
-    const Fan fan = make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol);
+    const Fan& fan = fans[i];
     if (!may_meet(p, *p.mask, fan.px, fan.py)) {
       // The sensor would be inside a wall: this reading (its distance or its motion) is an
       // outlier of every pose of the box.
@@ -118,8 +129,6 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     } else {
       cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
     }
-    if (cls == BoxClass::Undecided && p.prune && p.edge_grid && fan.narrow && annulus_excludes(p, fan, ms.reading, edge_tests))
-      cls = BoxClass::Excluded;
     if (cls == BoxClass::Excluded && !exclude(i)) return false;
   }
   return true;
@@ -259,16 +268,18 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
   return false;
 }
 
-// The widest boxes (cells an axis) whose fans the index's coarsest level holds for every
+// The widest boxes (cells an axis) whose fans the index's finest level holds for every
 // measurement: a cell of that level (n / 2^l cells, rounded down; its headings fit a sector), when
 // the motions' offsets and the position tolerance stay within a fifth of the cell (its block is
-// widened by a quarter). 0: none (classify every box).
+// widened by a quarter). Wider boxes exclude almost nothing, so they are split unclassified.
+// 0: none (classify every box).
 int index_widest(const Problem& p) {
   if (!p.prune || !p.list_index || p.list_index->empty()) return 0;
-  const int cells = p.grid->n() >> p.list_index->first_level();
+  const int level = p.list_index->last_level();
+  const int cells = p.grid->n() >> level;
   if (cells < 2) return 0;
   const BBox2& box = p.grid->box();
-  const double slack = 0.2 * std::min(box.width(), box.height()) / (1 << p.list_index->first_level());
+  const double slack = 0.2 * std::min(box.width(), box.height()) / (1 << level);
   for (const MeasurementSpec& ms : p.measurements) {
     double reach = p.pos_tol;
     if (ms.table.has_offset) {
