@@ -188,7 +188,7 @@ struct Refiner {
   std::atomic<std::uint64_t> voxels{0};
   std::atomic<bool> abort{false};
   // Boxes of more than this many cells an axis (at least 2, so never a leaf) are not classified
-  // (0: every box is); set when the index's coarsest fans hold every measurement's fan of a box
+  // (0: every box is); set when the index's finest fans hold every measurement's fan of a box
   // that size.
   int widest = 0;
   bool too_wide(const Box& b) const {
@@ -199,7 +199,7 @@ struct Refiner {
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
     if (!has_parent && too_wide(b)) {
-      // Wider than the index's coarsest fans: split unclassified (keeping a box is always sound),
+      // Wider than the index's finest fans: split unclassified (keeping a box is always sound),
       // and let the children start from the index's lists instead of every edge.
       if (mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) descend(b, parent_lists, false, excluded);
       return;
