@@ -125,7 +125,7 @@ MapIndexInfo Localizer::map_index() const {
 
 double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {
   const Pose<double> s = compose(q, g);
-  if (!std::isfinite(s.x) || !std::isfinite(s.y) || !std::isfinite(s.theta) || impl_->w.locate({s.x, s.y}) == Location::Outside)
+  if (!std::isfinite(s.x) || !std::isfinite(s.y) || !std::isfinite(s.theta) || impl_->shooter.locate({s.x, s.y}) == Location::Outside)
     return std::numeric_limits<double>::quiet_NaN();
   return impl_->reading_of(q, g);
 }

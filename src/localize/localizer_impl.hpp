@@ -201,10 +201,10 @@ struct Localizer::Impl {
   // A pose whose position or one of whose sensor positions is outside W reads nothing: its loss
   // (rays shot from outside) means nothing, so it cannot be an estimate.
   bool feasible(const Pose<double>& q, const std::vector<Measurement>& rs) const {
-    if (w.locate({q.x, q.y}) == Location::Outside) return false;
+    if (shooter.locate({q.x, q.y}) == Location::Outside) return false;
     for (const Measurement& m : rs) {
       const Pose<double> s = compose(q, m.motion);
-      if (w.locate({s.x, s.y}) == Location::Outside) return false;
+      if (shooter.locate({s.x, s.y}) == Location::Outside) return false;
     }
     return true;
   }
@@ -212,7 +212,7 @@ struct Localizer::Impl {
   // How far the pose's position and sensor positions lie outside W, summed (0: feasible).
   double outside_by(const Pose<double>& q, const std::vector<Measurement>& rs) const {
     auto gap = [&](Point2 p) {
-      if (w.locate(p) != Location::Outside) return 0.0;
+      if (shooter.locate(p) != Location::Outside) return 0.0;
       double d2 = INFINITY;
       for (const Edge& e : w.edges()) {
         const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y, len2 = ex * ex + ey * ey;

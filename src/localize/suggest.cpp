@@ -114,7 +114,7 @@ SuggestResult Localizer::suggest_next(const Result& r, const std::vector<Motion<
         const VoxelIndex idx = VoxelCloud::index_of(r.cloud.keys()[members[c][t]]);
         voxels[c].push_back(idx);
         const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
-        if (samples[c].size() <= hypotheses && impl_->w.locate({q.x, q.y}) == Location::Inside) samples[c].push_back(q);
+        if (samples[c].size() <= hypotheses && impl_->shooter.locate({q.x, q.y}) == Location::Inside) samples[c].push_back(q);
       }
     }
   }

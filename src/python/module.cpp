@@ -246,6 +246,17 @@ PYBIND11_MODULE(fdml, m) {
         return a;
       }, "(N, 6) voxel bounds: xmin, xmax, ymin, ymax, thetamin, thetamax")
       .def_property_readonly("timing_ms", [](const PyResult& p) { return p.r.timing.total_ms; })
+      .def_property_readonly("timings_ms", [](const PyResult& p) {
+        const fdml::Timing& t = p.r.timing;
+        py::dict d;
+        d["setup"] = t.setup_ms;
+        d["classify"] = t.classify_ms;
+        d["polish"] = t.polish_ms;
+        d["components"] = t.components_ms;
+        d["estimates"] = t.estimates_ms;
+        d["total"] = t.total_ms;
+        return d;
+      }, "milliseconds per phase, as the command line's timing_ms: setup, classify, polish, components, estimates, total")
       .def("__repr__", [](const PyResult& p) {
         return "<fdml.Result " + std::string(fdml::to_string(p.r.status)) + ", " + std::to_string(p.r.components) +
                " component(s), " + std::to_string(p.r.cloud.size()) + " voxels>";

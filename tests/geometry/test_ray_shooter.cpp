@@ -152,5 +152,41 @@ TEST(RayShooter, RefusesRaysThatAreNotFinite) {
   EXPECT_THROW(s.shoot_exact_brute_force({0.5, 1}, Point2{nan, 0}), InternalError);
 }
 
+// RayShooter::locate against Workspace::locate on random points and on the adversarial ones of
+// the crossing rule: vertices, points on edges, points level with a vertex, points just beside
+// them and outside the map, on the test scenes and on a map of many short edges.
+TEST(RayShooter, LocatesPointsAsTheWorkspaceDoes) {
+  std::vector<Workspace> maps = test::test_scenes();
+  maps.push_back(load_map_interval(test::map_path("ros/tb3_sandbox.yaml")).nominal());
+  long boundary = 0, inside = 0, total = 0;
+  for (const Workspace& w : maps) {
+    const RayShooter s(w);
+    Rng rng(53);
+    const BBox2 b = w.bbox();
+    const auto& edges = w.edges();
+    for (int trial = 0; trial < test::scaled(40000, 2000); ++trial) {
+      const Edge& e = edges[rng.next() % edges.size()];
+      const Edge& f = edges[rng.next() % edges.size()];
+      Point2 p;
+      switch (trial % 6) {
+        case 0: p = {rng.uniform(b.xmin - 1, b.xmax + 1), rng.uniform(b.ymin - 1, b.ymax + 1)}; break;
+        case 1: p = e.a; break;
+        case 2: p = {e.a.x + 0.5 * (e.b.x - e.a.x), e.a.y + 0.5 * (e.b.y - e.a.y)}; break;
+        case 3: p = {rng.uniform(b.xmin, b.xmax), f.a.y}; break;  // level with a vertex
+        case 4: p = {std::nextafter(e.a.x, INFINITY), std::nextafter(e.a.y, -INFINITY)}; break;
+        default: p = {f.a.x, rng.uniform(b.ymin, b.ymax)}; break;
+      }
+      const Location want = w.locate(p), got = s.locate(p);
+      ASSERT_EQ(static_cast<int>(got), static_cast<int>(want)) << w.name() << " at (" << p.x << ", " << p.y << ")";
+      boundary += want == Location::Boundary;
+      inside += want == Location::Inside;
+      ++total;
+    }
+  }
+  std::printf("%ld points: %ld inside, %ld on the boundary\n", total, inside, boundary);
+  EXPECT_GT(boundary, total / 10);
+  EXPECT_GT(inside, total / 5);
+}
+
 }  // namespace
 }  // namespace fdml

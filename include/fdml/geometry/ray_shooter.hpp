@@ -38,6 +38,9 @@ class RayShooter {
   /// h(x, y, θ) (DESIGN §1). Meaningful for (x, y) in W.
   double h(double x, double y, double theta) const { return shoot({x, y}, theta).distance; }
 
+  /// Where p lies, as Workspace::locate (the same exact predicates and crossing rule), from the
+  /// edges in the cells of p's row to its right: O(√E) where locate is O(E).
+  Location locate(Point2 p) const;
   /// Reference: exact rational test against every edge, no index. O(E) rationals per ray.
   RayHit shoot_exact_brute_force(Point2 origin, Point2 dir) const;
 
