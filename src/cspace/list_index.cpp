@@ -1,5 +1,6 @@
 #include "cspace/list_index.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -57,6 +58,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     const Level* parent = levels_.empty() ? nullptr : &levels_.back();
     const int regions = lv.cells * lv.cells;
     std::vector<std::vector<std::uint32_t>> kept(static_cast<std::size_t>(regions) * lv.sectors * kinds);
+    std::vector<std::vector<float>> bounds(kept.size());  // at each slot's first kind: the sorted list's
     // A level that would not fit is dropped whole; its tasks stop as soon as their count says so
     // (the count only grows, so whether it overflows does not depend on the threads).
     std::atomic<std::size_t> counted{0};
@@ -73,7 +75,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
         fan.set_cone(lv.cw[static_cast<std::size_t>(s)], lv.ccw[static_cast<std::size_t>(s)]);
         // From the parent's lists where its block and sector hold this one's (they do by
         // construction; the check keeps it so if rounding ever disagreed), else from every edge.
-        Lists from{all_outer.data(), all_outer.size(), all_inner.data(), all_inner.size(), -1};
+        Lists from{.outer = all_outer.data(), .n_outer = all_outer.size(), .inner = all_inner.data(), .n_inner = all_inner.size()};
         if (parent) {
           const int pa = a / 2, pb = b / 2, ps = s / 2;
           const bool holds = parent->x0[static_cast<std::size_t>(pa)] <= fan.px.inf() &&
@@ -93,15 +95,38 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
           // As if the fan met the band W⁺ \ W⁻: the lists then hold for positions on either side.
           classify_interval(eo, ei, true, fan, Reading{0, kInf}, true, nullptr, nullptr, entry);
         }
+        // The list a reading prunes, nearest first, with its lower bounds over this fan (plain:
+        // E1–E3, which hold for positions on either side; 0 where bound_edge declines).
+        {
+          std::vector<std::uint32_t>& cut = kept[slot + (interval_ ? 1 : 0)];
+          const std::vector<EdgeData>& edges = interval_ ? *inner : outer;
+          std::vector<std::pair<float, std::uint32_t>> by;
+          by.reserve(cut.size());
+          for (const std::uint32_t e : cut) {
+            EdgeBound eb{};
+            const double lo2 = bound_edge(edges[e], fan, eb) ? eb.lo2 : 0.0;
+            float f = static_cast<float>(lo2);
+            if (static_cast<double>(f) > lo2) f = std::nextafter(f, -std::numeric_limits<float>::infinity());
+            by.push_back({f, e});
+          }
+          std::sort(by.begin(), by.end());
+          for (std::size_t k = 0; k < by.size(); ++k) cut[k] = by[k].second;
+          bounds[slot] = std::vector<float>(by.size());
+          for (std::size_t k = 0; k < by.size(); ++k) bounds[slot][k] = by[k].first;
+        }
         const std::size_t here = kept[slot].size() + (interval_ ? kept[slot + 1].size() : 0);
         if (entries_.size() + (counted += here) > o.max_entries) over = true;
       }
     });
     if (over) break;
     lv.begin.reserve(kept.size() + 1);
-    for (const auto& k : kept) {
+    for (std::size_t slot = 0; slot < kept.size(); ++slot) {
       lv.begin.push_back(entries_.size());
-      entries_.insert(entries_.end(), k.begin(), k.end());
+      entries_.insert(entries_.end(), kept[slot].begin(), kept[slot].end());
+      // The slot's sorted list is its second kind for a map interval, its only one otherwise.
+      const bool sorted = interval_ ? slot % 2 == 1 : true;
+      if (sorted) lo2_.insert(lo2_.end(), bounds[interval_ ? slot - 1 : slot].begin(), bounds[interval_ ? slot - 1 : slot].end());
+      else lo2_.resize(entries_.size(), 0.0f);
     }
     lv.begin.push_back(entries_.size());
     levels_.push_back(std::move(lv));
@@ -113,11 +138,18 @@ void ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const
   const std::size_t slot = ((static_cast<std::size_t>(b) * lv.cells + a) * lv.sectors + s) * kinds;
   out.outer = entries_.data() + lv.begin[slot];
   out.n_outer = lv.begin[slot + 1] - lv.begin[slot];
+  out.lo2 = lo2_.data() + lv.begin[slot];
   if (interval_) {
     out.inner = entries_.data() + lv.begin[slot + 1];
     out.n_inner = lv.begin[slot + 2] - lv.begin[slot + 1];
+    out.lo2 = lo2_.data() + lv.begin[slot + 1];
   }
   out.level = lv.level;
+}
+
+std::size_t ListIndex::Lists::cut_at(double r_hi2) const {
+  const std::size_t n = inner ? n_inner : n_outer;
+  return static_cast<std::size_t>(std::upper_bound(lo2, lo2 + n, r_hi2, [](double v, float b) { return v < b; }) - lo2);
 }
 
 bool ListIndex::find(const Fan& fan, Lists& out) const {
@@ -145,7 +177,7 @@ bool ListIndex::find(const Fan& fan, Lists& out) const {
 }
 
 std::size_t ListIndex::bytes() const {
-  std::size_t n = entries_.size() * sizeof(std::uint32_t);
+  std::size_t n = entries_.size() * (sizeof(std::uint32_t) + sizeof(float));
   for (const Level& lv : levels_)
     n += lv.begin.size() * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) + lv.cw.size() * 2 * sizeof(Point2);
   return n;

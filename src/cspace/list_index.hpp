@@ -24,12 +24,19 @@ class ListIndex {
     std::size_t max_entries = std::size_t{24} << 20;  ///< all lists together; finer levels are dropped first
   };
   /// A fan's lists: into W⁺'s edges (with walls and strips) and, for a map interval, W⁻'s.
+  /// The list that a reading prunes (the exact map's, or W⁻'s) is sorted by its edges' lower
+  /// bounds over the index's fan, rounded down to floats in `lo2`: the edges beyond a reading's
+  /// far end are a suffix (cut_at).
   struct Lists {
     const std::uint32_t* outer = nullptr;
     std::size_t n_outer = 0;
     const std::uint32_t* inner = nullptr;
     std::size_t n_inner = 0;
+    const float* lo2 = nullptr;  ///< beside `inner` for a map interval, else beside `outer`
     int level = -1;
+    /// How many of the sorted list's edges have a lower bound of at most r_hi2: the others are
+    /// beyond the reading for every fan inside the index's (proofs/04 C9).
+    std::size_t cut_at(double r_hi2) const;
   };
 
   ListIndex() = default;
@@ -62,6 +69,7 @@ class ListIndex {
 
   std::vector<Level> levels_;
   std::vector<std::uint32_t> entries_;
+  std::vector<float> lo2_;  // beside entries_: the sorted lists' lower bounds (0 in the others)
   bool interval_ = false;
   BBox2 box_{};
 };

@@ -113,8 +113,11 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     std::size_t n_inner = li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0);
     // The index's lists serve every fan inside theirs: the shorter list wins.
     // Proof: proofs/04-completeness.md (C9).
+    // Its sorted list (the exact map's, or W⁻'s) loses the edges beyond the reading at once.
     if (ListIndex::Lists from; p.prune && p.list_index && (n_outer > kIndexWorth || n_inner > kIndexWorth) &&
                                p.list_index->find(fan, from)) {
+      const std::size_t cut = from.cut_at(ms.reading.hi < INFINITY ? (Interval(ms.reading.hi) * ms.reading.hi).sup() : INFINITY);
+      (p.inner_edges ? from.n_inner : from.n_outer) = cut;
       if (from.n_outer < n_outer) outer_in = from.outer, n_outer = from.n_outer;
       if (p.inner_edges && from.n_inner < n_inner) inner_in = from.inner, n_inner = from.n_inner;
     }
