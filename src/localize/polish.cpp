@@ -71,6 +71,7 @@ void Localizer::Impl::polish(Result& res, const std::vector<Measurement>& rs, co
   std::vector<detail::BoxLists> within(res.components);
   std::vector<char> use_lists(res.components, 0);
   detail::parallel_for(std::size_t{0}, labels.size(), [&](std::size_t a) {
+    if (Clock::now() > deadline) return;  // its voxels then start from every edge, or keep (below)
     const int l = labels[a];
     const detail::Box& b = span[l];
     // A component across θ = ±π spans the whole θ range here: every edge is about as short a list.
