@@ -327,6 +327,7 @@ int main(int argc, char** argv) {
   int resolution = 200, max_outliers = 0, subdivision = 1, polish = LocalizeOptions{}.polish;
   std::size_t polish_max = LocalizeOptions{}.polish_max_voxels;
   bool as_json = false, no_timings = false, map_index = false, no_annulus = false;
+  std::string map_index_cache;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
   loc->add_option("--map", map, "map file (.poly, .wkt, .yaml occupancy grid) or bundled scene name")->required();
@@ -374,6 +375,10 @@ int main(int argc, char** argv) {
   loc->add_flag("--map-index", map_index,
                 "certified: build the map's index of edge lists first and start from it; in one query the build costs "
                 "more than it saves (it pays over many queries: the library, Python and ROS use it), for comparison");
+  loc->add_option("--map-index-cache", map_index_cache,
+                  "certified: read the map's index from FILE, or build it and save it there when FILE does not hold "
+                  "this map's (another map, map options or fdml version, or damaged: a note on stderr says so); "
+                  "implies --map-index. Pays from the second query on a map");
   loc->add_flag("--no-annulus", no_annulus,
                 "certified: without the annulus test (proofs/03 E11): a larger cloud, still certified, for comparison");
   std::string device = "cpu";
@@ -502,8 +507,12 @@ int main(int argc, char** argv) {
       o.subdivision = subdivision;
       o.polish = polish;
       o.polish_max_voxels = polish_max;
-      o.map_index = map_index;
+      o.map_index = map_index || !map_index_cache.empty();
       o.annulus = !no_annulus;
+      if (!map_index_cache.empty() && o.mode == Mode::Certified) {
+        const MapIndexInfo mi = L.map_index(map_index_cache);
+        if (!mi.note.empty()) std::fprintf(stderr, "map index: %s\n", mi.note.c_str());
+      }
       o.relative_tolerance = rel_tol;
       o.motion_tolerance_xy = mtol_xy;
       o.motion_tolerance_theta = mtol_th;

@@ -3,7 +3,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
+#include <istream>
 #include <limits>
+#include <ostream>
+#include <type_traits>
+
+#include "fdml/version.hpp"
 
 #include "common/parallel.hpp"
 
@@ -11,6 +17,67 @@ namespace fdml::detail {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Bump when the lists an index holds change for the same edges (the build, the sort, the layout).
+constexpr std::uint32_t kFormat = 1;
+constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'};
+
+// FNV-1a, 64 bits, over raw bytes taken eight at a time.
+struct Fnv {
+  std::uint64_t h = 1469598103934665603ull;
+  void bytes(const void* p, std::size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    std::size_t i = 0;
+    // Eight bytes a step over the bulk: a checksum of tens of megabytes in a few milliseconds.
+    for (; i + 8 <= n; i += 8) {
+      std::uint64_t w;
+      std::memcpy(&w, c + i, 8);
+      h = (h ^ w) * 1099511628211ull;
+    }
+    for (; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
+  }
+  template <class T>
+  void value(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    bytes(&v, sizeof v);
+  }
+};
+
+// Appends and reads plain values and arrays (this machine's byte order; the key holds it).
+struct Writer {
+  std::string buf;
+  template <class T>
+  void value(const T& v) {
+    buf.append(reinterpret_cast<const char*>(&v), sizeof v);
+  }
+  template <class T>
+  void array(const std::vector<T>& v) {
+    value(static_cast<std::uint64_t>(v.size()));
+    buf.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+};
+struct Reader {
+  const std::string& buf;
+  std::size_t at = 0;
+  bool ok = true;
+  template <class T>
+  T value() {
+    T v{};
+    if (buf.size() - at < sizeof v) return ok = false, v;
+    std::memcpy(&v, buf.data() + at, sizeof v);
+    at += sizeof v;
+    return v;
+  }
+  template <class T>
+  std::vector<T> array(std::uint64_t at_most) {
+    const auto n = value<std::uint64_t>();
+    if (!ok || n > at_most || (buf.size() - at) / sizeof(T) < n) return ok = false, std::vector<T>{};
+    std::vector<T> v(n);
+    std::memcpy(v.data(), buf.data() + at, n * sizeof(T));
+    at += n * sizeof(T);
+    return v;
+  }
+};
 
 // Whether direction d lies in the closed cone from u counter-clockwise to w (narrower than π).
 bool in_cone(Point2 u, Point2 w, Point2 d) {
@@ -174,6 +241,105 @@ bool ListIndex::find(const Fan& fan, Lists& out) const {
     }
   }
   return false;
+}
+
+std::uint64_t ListIndex::key_of(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner, const BBox2& box,
+                                 const Options& o) {
+  Fnv f;
+  f.value(kFormat);
+  f.bytes(version_string, std::strlen(version_string));
+  f.value(std::uint32_t{0x01020304});  // byte order
+  for (const std::vector<EdgeData>* v : {&outer, inner}) {
+    f.value(static_cast<std::uint64_t>(v ? v->size() : ~0ull));
+    if (v)
+      for (const EdgeData& e : *v) {
+        f.value(e.ax), f.value(e.ay), f.value(e.bx), f.value(e.by), f.value(e.gate);
+        f.value(e.prev), f.value(e.next);
+      }
+  }
+  f.value(box.xmin), f.value(box.ymin), f.value(box.xmax), f.value(box.ymax);
+  f.value(o.first_level), f.value(o.last_level), f.value(static_cast<std::uint64_t>(o.max_entries));
+  return f.h;
+}
+
+void ListIndex::write(std::ostream& out, std::uint64_t key) const {
+  Writer w;
+  w.value(box_.xmin), w.value(box_.ymin), w.value(box_.xmax), w.value(box_.ymax);
+  w.value(static_cast<std::uint8_t>(interval_));
+  w.value(static_cast<std::uint32_t>(levels_.size()));
+  for (const Level& lv : levels_) {
+    w.value(lv.level), w.value(lv.cells), w.value(lv.sectors);
+    w.array(lv.x0), w.array(lv.x1), w.array(lv.y0), w.array(lv.y1), w.array(lv.cw), w.array(lv.ccw), w.array(lv.begin);
+  }
+  w.array(entries_);
+  w.array(lo2_);
+  Fnv sum;
+  sum.bytes(w.buf.data(), w.buf.size());
+  out.write(kMagic, sizeof kMagic);
+  auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(&v), sizeof v); };
+  put(kFormat);
+  put(key);
+  put(static_cast<std::uint64_t>(w.buf.size()));
+  put(sum.h);
+  out.write(w.buf.data(), static_cast<std::streamsize>(w.buf.size()));
+}
+
+bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out,
+                     std::string& why) {
+  char magic[sizeof kMagic];
+  std::uint32_t format = 0;
+  std::uint64_t file_key = 0, size = 0, checksum = 0;
+  auto get = [&](auto& v) { return static_cast<bool>(in.read(reinterpret_cast<char*>(&v), sizeof v)); };
+  if (!in.read(magic, sizeof magic) || std::memcmp(magic, kMagic, sizeof kMagic) != 0)
+    return why = "not an fdml map index", false;
+  if (!get(format) || format != kFormat)
+    return why = "cache format " + std::to_string(format) + ", this fdml reads " + std::to_string(kFormat), false;
+  if (!get(file_key) || !get(size) || !get(checksum)) return why = "damaged: its header is cut short", false;
+  if (file_key != key) return why = "the index of another map, map options or fdml version", false;
+  if (size > (std::uint64_t{1} << 36)) return why = "damaged: a payload of " + std::to_string(size) + " bytes", false;
+  std::string buf(size, '\0');
+  if (!in.read(buf.data(), static_cast<std::streamsize>(size))) return why = "damaged: cut short", false;
+  Fnv sum;
+  sum.bytes(buf.data(), buf.size());
+  if (sum.h != checksum) return why = "damaged: its checksum does not match", false;
+  // The checksum catches damage; these checks keep even a file that passes it from indexing
+  // out of range.
+  Reader r{buf};
+  ListIndex idx;
+  idx.box_ = {r.value<double>(), r.value<double>(), r.value<double>(), r.value<double>()};
+  idx.interval_ = r.value<std::uint8_t>() != 0;
+  const auto levels = r.value<std::uint32_t>();
+  const std::size_t kinds = idx.interval_ ? 2 : 1;
+  bool ok = r.ok && levels <= 16 && idx.interval_ == (n_inner > 0);
+  std::uint64_t end = 0;
+  for (std::uint32_t l = 0; ok && l < levels; ++l) {
+    Level lv;
+    lv.level = r.value<int>(), lv.cells = r.value<int>(), lv.sectors = r.value<int>();
+    ok = r.ok && lv.level >= 3 && lv.level <= 12 && lv.cells == (1 << lv.level) && lv.sectors == (2 << lv.level) &&
+         (idx.levels_.empty() || lv.level == idx.levels_.back().level + 1);
+    if (!ok) break;
+    const auto cells = static_cast<std::uint64_t>(lv.cells), slots = cells * cells * lv.sectors * kinds;
+    lv.x0 = r.array<double>(cells), lv.x1 = r.array<double>(cells), lv.y0 = r.array<double>(cells), lv.y1 = r.array<double>(cells);
+    lv.cw = r.array<Point2>(lv.sectors), lv.ccw = r.array<Point2>(lv.sectors), lv.begin = r.array<std::uint64_t>(slots + 1);
+    ok = r.ok && lv.x0.size() == cells && lv.x1.size() == cells && lv.y0.size() == cells && lv.y1.size() == cells &&
+         lv.cw.size() == static_cast<std::size_t>(lv.sectors) && lv.ccw.size() == lv.cw.size() && lv.begin.size() == slots + 1 &&
+         lv.begin.front() == end && std::is_sorted(lv.begin.begin(), lv.begin.end());
+    if (ok) end = lv.begin.back();
+    idx.levels_.push_back(std::move(lv));
+  }
+  if (ok) {
+    idx.entries_ = r.array<std::uint32_t>(end);
+    idx.lo2_ = r.array<float>(end);
+    ok = r.ok && r.at == buf.size() && idx.entries_.size() == end && idx.lo2_.size() == end;
+  }
+  for (const Level& lv : idx.levels_)
+    for (std::size_t slot = 0; ok && slot + 1 < lv.begin.size(); ++slot) {
+      const std::size_t edges = kinds == 2 && slot % 2 == 1 ? n_inner : n_outer;
+      for (std::uint64_t k = lv.begin[slot]; ok && k < lv.begin[slot + 1]; ++k) ok = idx.entries_[k] < edges;
+    }
+  if (!ok) return why = "damaged: its lists do not fit this map", false;
+  out = std::move(idx);
+  return true;
 }
 
 std::size_t ListIndex::bytes() const {

@@ -4,6 +4,8 @@
 // reading and resolution, so that a query starts from them instead of enclosing every edge.
 // Internal: build and query under a RoundingGuard.
 #include <cstdint>
+#include <iosfwd>
+#include <string>
 #include <vector>
 
 #include "cspace/enclosure.hpp"
@@ -49,6 +51,18 @@ class ListIndex {
   /// region, its cone in the sector's, both checked rigorously); false if none does or the fan is
   /// not narrow. Must run under a RoundingGuard.
   bool find(const Fan& fan, Lists& out) const;
+
+  /// What the index is a function of: the edges (end points and strip depths), the box, the
+  /// options, the format and fdml's version. A cache holding another key is another map's.
+  static std::uint64_t key_of(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner, const BBox2& box,
+                              const Options& options);
+  /// The index as bytes: a header (magic, format, key, payload size and checksum), then the payload.
+  void write(std::ostream& out, std::uint64_t key) const;
+  /// Reads what write() wrote for `key`; false, with the reason in `why`, when the bytes are not
+  /// such an index (another format or key) or are damaged (size, checksum, or a list or offset
+  /// out of range for edge counts `n_outer`, `n_inner`). `out` is unchanged then.
+  static bool read(std::istream& in, std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out,
+                   std::string& why);
 
   bool empty() const { return levels_.empty(); }
   int first_level() const { return levels_.empty() ? -1 : levels_.front().level; }

@@ -2,6 +2,11 @@
 
 #include "cspace/heuristic.hpp"
 
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+
 namespace fdml {
 using namespace query;
 
@@ -113,14 +118,68 @@ std::string to_string(const MapIndexInfo& info) {
   if (info.first_level < 0)
     std::snprintf(buf, sizeof buf, "no levels, built in %.0f ms", info.build_ms);
   else
-    std::snprintf(buf, sizeof buf, "levels %d-%d, %.1f MiB, built in %.0f ms", info.first_level, info.last_level,
-                  info.bytes / 1048576.0, info.build_ms);
+    std::snprintf(buf, sizeof buf, "levels %d-%d, %.1f MiB, %s in %.0f ms", info.first_level, info.last_level,
+                  info.bytes / 1048576.0, info.from_cache ? "read from its cache" : "built", info.build_ms);
   return buf;
 }
 
 MapIndexInfo Localizer::map_index() const {
   const detail::ListIndex& index = impl_->list_index();
-  return {impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level()};
+  return {impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level(), impl_->list_index_from_cache, ""};
+}
+
+bool Localizer::Impl::read_list_index(const std::string& path, detail::ListIndex& out, std::string& why) const {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return why = "no cache yet", false;
+  return detail::ListIndex::read(in, list_index_key(), edges.size(), map.exact() ? 0 : inner_edges.size(), out, why);
+}
+
+bool Localizer::Impl::write_list_index(const std::string& path, std::string& why) const {
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (out) list_index_.write(out, list_index_key());
+    if (!out || !out.flush()) {
+      std::remove(tmp.c_str());
+      return why = "could not write " + tmp, false;
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return why = "could not rename " + tmp + " to " + path, false;
+  }
+  return true;
+}
+
+MapIndexInfo Localizer::map_index(const std::string& cache_path) const {
+  if (cache_path.empty()) return map_index();
+  std::string why, note;
+  bool built_here = false;
+  std::call_once(impl_->list_index_once, [&] {
+    const auto t0 = Clock::now();
+    detail::ListIndex read;
+    if (impl_->read_list_index(cache_path, read, why)) {
+      impl_->list_index_ = std::move(read);
+      impl_->list_index_ms = query::ms_since(t0);
+      impl_->list_index_from_cache = true;
+      return;
+    }
+    impl_->build_list_index();
+    built_here = true;
+  });
+  if (!built_here && !impl_->list_index_from_cache) {
+    // Built by an earlier query: the file is written unless it already holds this index.
+    detail::ListIndex read;
+    if (!impl_->read_list_index(cache_path, read, why)) built_here = true;
+  }
+  if (built_here) {
+    note = cache_path + ": " + why + "; built the index";
+    std::string failed;
+    note += impl_->write_list_index(cache_path, failed) ? " and saved it there" : " (" + failed + ")";
+  }
+  MapIndexInfo info = map_index();
+  info.note = note;
+  return info;
 }
 
 double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>& g) const {

@@ -142,16 +142,25 @@ struct Localizer::Impl {
   mutable std::once_flag list_index_once;
   mutable detail::ListIndex list_index_;
   mutable double list_index_ms = 0;
+  mutable bool list_index_from_cache = false;
   const detail::ListIndex& list_index() const {
-    std::call_once(list_index_once, [this] {
-      const auto t0 = Clock::now();
-      RoundingGuard guard;
-      list_index_ = detail::ListIndex(edges, map.exact() ? nullptr : &inner_edges, map.exact() ? nullptr : &entry_edges,
-                                      map.outer().bbox(), {});
-      list_index_ms = query::ms_since(t0);
-    });
+    std::call_once(list_index_once, [this] { build_list_index(); });
     return list_index_;
   }
+  void build_list_index() const {
+    const auto t0 = Clock::now();
+    RoundingGuard guard;
+    list_index_ = detail::ListIndex(edges, map.exact() ? nullptr : &inner_edges, map.exact() ? nullptr : &entry_edges,
+                                    map.outer().bbox(), {});
+    list_index_ms = query::ms_since(t0);
+  }
+  std::uint64_t list_index_key() const {
+    return detail::ListIndex::key_of(edges, map.exact() ? nullptr : &inner_edges, map.outer().bbox(), {});
+  }
+  // Reads the index from `path`; false with the reason when the file is missing or fails a check.
+  bool read_list_index(const std::string& path, detail::ListIndex& out, std::string& why) const;
+  // Writes it to `path` (through a temporary file, renamed); false with the reason on failure.
+  bool write_list_index(const std::string& path, std::string& why) const;
 
   // Grids finer than the arithmetic resolves on this map are refused rather than trusted.
   void check_cells(int cells) const {

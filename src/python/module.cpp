@@ -290,19 +290,26 @@ PYBIND11_MODULE(fdml, m) {
       .def_property_readonly("positions", [](const fdml::Localizer& L) { return L.map().positions_note(); },
                              "where the answers assume the robot stands")
       .def_property_readonly("exact_map", [](const fdml::Localizer& L) { return L.map().exact(); })
-      .def("map_index", [](const fdml::Localizer& L) {
+      .def("map_index", [](const fdml::Localizer& L, const py::object& cache) {
         fdml::MapIndexInfo mi;
+        const std::string path = cache.is_none() ? std::string() : py::str(cache).cast<std::string>();
         {
           py::gil_scoped_release release;
-          mi = L.map_index();
+          mi = L.map_index(path);
         }
+        if (!mi.note.empty()) py::print("map index:", mi.note, py::arg("file") = py::module_::import("sys").attr("stderr"));
         py::dict d;
         d["build_ms"] = mi.build_ms;
         d["bytes"] = mi.bytes;
         d["levels"] = py::make_tuple(mi.first_level, mi.last_level);
+        d["from_cache"] = mi.from_cache;
+        d["note"] = mi.note;
         return d;
-      }, "builds the map's index of edge lists now if no query has (a robot may at start-up), and describes it: "
-         "{'build_ms', 'bytes', 'levels'}")
+      }, py::arg("cache") = py::none(),
+      "builds the map's index of edge lists now if no query has (a robot may at start-up), and describes it: "
+      "{'build_ms', 'bytes', 'levels', 'from_cache', 'note'}. cache: a file (str or path) to read the index "
+      "from, or to save it to when the file does not hold this map's (another map, map options or fdml "
+      "version, or damaged); the note, also printed on stderr, says why it was rebuilt")
       .def_property_readonly("workspace", [](const fdml::Localizer& L) { return L.workspace(); },
                              "the nominal map (the map itself when it is exact)")
       .def_property_readonly("bbox", [](const fdml::Localizer& L) {

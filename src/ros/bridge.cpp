@@ -111,7 +111,10 @@ std::size_t Localization::size() const { return impl_->session->size(); }
 
 std::string Localization::positions() const { return impl_->localizer->map().positions_note(); }
 
-std::string Localization::prepare() const { return "map index: " + to_string(impl_->localizer->map_index()); }
+std::string Localization::prepare(const std::string& cache) const {
+  const MapIndexInfo mi = impl_->localizer->map_index(cache);
+  return "map index: " + to_string(mi) + (mi.note.empty() ? "" : " (" + mi.note + ")");
+}
 
 Answer Localization::localize() const {
   return translated([&] {

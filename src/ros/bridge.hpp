@@ -80,9 +80,9 @@ class Localization {
   Answer localize() const;
   /// Where the answers assume the robot stands, in words.
   std::string positions() const;
-  /// Builds what the first answer would otherwise wait for (the map's index of edge lists) and
-  /// says what it cost.
-  std::string prepare() const;
+  /// Builds what the first answer would otherwise wait for (the map's index of edge lists), or
+  /// reads it from `cache` (a file; "" for none; Localizer::map_index), and says what it cost.
+  std::string prepare(const std::string& cache = "") const;
 
  private:
   struct Impl;

@@ -10,6 +10,7 @@
   <arg name="unknown" default="may-be-free"/> <!-- or obstacle: AMCL's reading of unknown cells -->
   <arg name="thin_walls" default="may-have-gaps"/> <!-- or solid: a straight run of occupied cells is one wall -->
   <arg name="clearance" default="0"/>        <!-- metres the laser keeps from every obstacle: robot radius less its offset -->
+  <arg name="map_index_cache" default=""/>   <!-- a file for the map's index: read at start-up, or built and saved there -->
   <arg name="base_frame" default="base_link"/>
   <arg name="odom_frame" default="odom"/>
   <arg name="scan" default="scan"/>
@@ -23,6 +24,7 @@
     <param name="unknown" value="$(arg unknown)"/>
     <param name="thin_walls" value="$(arg thin_walls)"/>
     <param name="clearance" value="$(arg clearance)"/>
+    <param name="map_index_cache" value="$(arg map_index_cache)"/>
     <param name="base_frame" value="$(arg base_frame)"/>
     <param name="odom_frame" value="$(arg odom_frame)"/>
     <remap from="scan" to="$(arg scan)"/>

@@ -63,6 +63,7 @@ class FdmlNode {
     pnh_.param("clearance", settings_.clearance, 0.0);
     pnh_.param("max_outliers", settings_.max_outliers, 0);
     pnh_.param("time_budget_ms", settings_.time_budget_ms, 20000.0);
+    pnh_.param("map_index_cache", map_index_cache_, std::string());  // a file for the map's index: read, or built and saved
     pnh_.param("occupied_thresh", occupied_thresh_, 1.0);  // map_server publishes 100 for occupied pixels
     pnh_.param("free_thresh", free_thresh_, 0.0);          // and 0 for free ones
     if (!(free_thresh_ >= 0 && free_thresh_ < occupied_thresh_ && occupied_thresh_ <= 1)) {
@@ -107,7 +108,7 @@ class FdmlNode {
     g.free_thresh = free_thresh_;
     try {
       auto loc = std::make_unique<fdml::ros_bridge::Localization>(g, settings_);
-      const std::string prepared = loc->prepare();
+      const std::string prepared = loc->prepare(map_index_cache_);
       std::lock_guard<std::mutex> lock(localizer_mutex_);
       localization_ = std::move(loc);
       map_frame_ = msg->header.frame_id.empty() ? "map" : msg->header.frame_id;
@@ -261,6 +262,7 @@ class FdmlNode {
   int beams_ = 6;
   std::vector<int> beam_indices_;
   double turn_step_ = M_PI / 4, collect_timeout_ = 60, occupied_thresh_ = 1.0, free_thresh_ = 0.0;
+  std::string map_index_cache_;
   bool publish_initialpose_ = true;
   fdml::ros_bridge::Settings settings_;
 

@@ -278,6 +278,21 @@ TEST(Cli, OccupancyGridMapLocalizesAndConverts) {
   const auto ji = nlohmann::json::parse(indexed.out);
   EXPECT_EQ(ji["truth_in_component_box"], true) << indexed.out;
   EXPECT_LT(ji["edge_bounds"].get<double>(), j["edge_bounds"].get<double>());
+  // With a cache file: built and saved the first time, read the second (the same answer), and
+  // a cache of another map is rebuilt with a note on stderr.
+  const std::string cache = ::testing::TempDir() + "/fdml_lab_grid.index";
+  std::filesystem::remove(cache);
+  const std::string cached = "localize --map " + yaml + " --measurements " + mf + " --resolution 128 --json --no-timings --map-index-cache " + cache;
+  const CliRun c1 = run_cli(cached), c2 = run_cli(cached);
+  ASSERT_EQ(c1.code, 0) << c1.err;
+  ASSERT_EQ(c2.code, 0) << c2.err;
+  EXPECT_NE(c1.err.find("no cache yet; built the index and saved it there"), std::string::npos) << c1.err;
+  EXPECT_EQ(c2.err.find("map index"), std::string::npos) << c2.err;
+  EXPECT_EQ(c1.out, c2.out);
+  EXPECT_EQ(nlohmann::json::parse(c2.out)["edge_bounds"], ji["edge_bounds"]);
+  const CliRun foreign = run_cli("localize --map lab_lidar --measurements " + mf + " --resolution 64 --json --map-index-cache " + cache);
+  ASSERT_EQ(foreign.code, 0) << foreign.err;
+  EXPECT_NE(foreign.err.find("the index of another map"), std::string::npos) << foreign.err;
 
   const std::string out = ::testing::TempDir() + "/fdml_lab_grid.poly";
   const CliRun conv = run_cli("convert " + yaml + " --out " + out);

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <sstream>
 
 #include "cspace/list_index.hpp"
 #include "test_support.hpp"
@@ -109,6 +110,11 @@ TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
         // list built for a narrower cone would fail first.
         const double along = r % 3 == 0 ? rng.uniform(1e-6, 0.02) : r % 3 == 1 ? rng.uniform(0.98, 1 - 1e-6) : rng.uniform(1e-6, 1 - 1e-6);
         const long double phi = from + width * along;
+        // The sorted list cut at a reading just beyond the first stop still holds it.
+        auto cut_beyond = [&](const std::vector<std::uint32_t>& first, const std::vector<Edge>& segments) {
+          const long double t = ray_hit(p, phi, segments[first.front()].a, segments[first.front()].b);
+          return lists.cut_at(static_cast<double>(t * t * (1 + 1e-9L)));
+        };
         if (m.outer().locate(p) == Location::Inside) {
           const std::vector<std::uint32_t> first = first_stops(p, phi, stops);
           ASSERT_FALSE(first.empty());
@@ -116,6 +122,9 @@ TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
           ASSERT_TRUE(holds_one_of(lists.outer, lists.n_outer, first))
               << sc.name << ": level " << lists.level << " outer list misses the first stop of the ray from (" << p.x
               << ", " << p.y << ") at " << static_cast<double>(phi);
+          if (m.exact())
+            ASSERT_TRUE(holds_one_of(lists.outer, cut_beyond(first, stops), first))
+                << sc.name << ": the sorted list cut beyond the first stop misses it";
         }
         if (!m.exact() && m.inner().locate(p) == Location::Inside) {
           const std::vector<std::uint32_t> first = first_stops(p, phi, m.inner().edges());
@@ -124,6 +133,8 @@ TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
           ASSERT_TRUE(holds_one_of(lists.inner, lists.n_inner, first))
               << sc.name << ": level " << lists.level << " inner list misses the first exit of the ray from (" << p.x
               << ", " << p.y << ") at " << static_cast<double>(phi);
+          ASSERT_TRUE(holds_one_of(lists.inner, cut_beyond(first, m.inner().edges()), first))
+              << sc.name << ": the sorted W- list cut beyond the first exit misses it";
         }
       }
     }
@@ -237,6 +248,70 @@ TEST(ListIndex, TheSameWhateverTheThreadCount) {
   }
   EXPECT_GT(compared, 300);
   EXPECT_EQ(built[0].entries(), built[2].entries());
+}
+
+// Written and read back, the index is the same; read with another key, cut short, with a byte
+// changed, or for a map with fewer edges than its lists name, it is refused with the reason.
+TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
+  const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
+  RoundingGuard guard;
+  std::vector<EdgeData> outer = detail::make_edge_data(m.outer());
+  detail::append_two_sided(m.walls(), outer);
+  const std::vector<EdgeData> inner = detail::make_edge_data(m.inner()), entry = detail::reversed_edges(inner);
+  const ListIndex built(outer, &inner, &entry, m.outer().bbox(), {});
+  const std::uint64_t key = ListIndex::key_of(outer, &inner, m.outer().bbox(), {});
+  std::ostringstream out;
+  built.write(out, key);
+  const std::string bytes = out.str();
+  std::string why;
+  ListIndex back;
+  {
+    std::istringstream in(bytes);
+    ASSERT_TRUE(ListIndex::read(in, key, outer.size(), inner.size(), back, why)) << why;
+  }
+  EXPECT_EQ(back.entries(), built.entries());
+  EXPECT_EQ(back.bytes(), built.bytes());
+  const BBox2& box = m.outer().bbox();
+  Rng rng(9);
+  int compared = 0;
+  for (int t = 0; t < 400; ++t) {
+    detail::Fan fan;
+    const double x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax), r = box.width() / 40;
+    const double from = rng.uniform(-3.2, 3.2);
+    fan.px = Interval(x - r, x + r);
+    fan.py = Interval(y - r, y + r);
+    fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + 0.1), std::sin(from + 0.1)});
+    ListIndex::Lists a, b;
+    if (!built.find(fan, a)) continue;
+    ASSERT_TRUE(back.find(fan, b));
+    ++compared;
+    ASSERT_EQ(std::vector<std::uint32_t>(a.outer, a.outer + a.n_outer), std::vector<std::uint32_t>(b.outer, b.outer + b.n_outer));
+    ASSERT_EQ(std::vector<std::uint32_t>(a.inner, a.inner + a.n_inner), std::vector<std::uint32_t>(b.inner, b.inner + b.n_inner));
+    ASSERT_EQ(std::vector<float>(a.lo2, a.lo2 + a.n_inner), std::vector<float>(b.lo2, b.lo2 + b.n_inner));
+  }
+  EXPECT_GT(compared, 200);
+  auto refused = [&](const std::string& data, std::uint64_t k, std::size_t n_outer, const std::string& reason) {
+    std::istringstream in(data);
+    ListIndex unchanged;
+    std::string w;
+    const bool ok = ListIndex::read(in, k, n_outer, inner.size(), unchanged, w);
+    EXPECT_FALSE(ok) << reason;
+    EXPECT_NE(w.find(reason), std::string::npos) << "got '" << w << "', expected '" << reason << "'";
+    EXPECT_TRUE(unchanged.empty());
+  };
+  refused(bytes, key ^ 1, outer.size(), "another map");
+  refused(bytes.substr(0, bytes.size() / 2), key, outer.size(), "cut short");
+  refused(bytes.substr(0, 20), key, outer.size(), "cut short");
+  refused("not an index at all", key, outer.size(), "not an fdml map index");
+  for (const std::size_t at : {bytes.size() - 1, bytes.size() / 2, std::size_t{60}}) {
+    std::string flipped = bytes;
+    flipped[at] = static_cast<char>(flipped[at] ^ 0x10);
+    refused(flipped, key, outer.size(), "checksum");
+  }
+  std::string other_format = bytes;
+  other_format[8] = static_cast<char>(other_format[8] + 1);
+  refused(other_format, key, outer.size(), "cache format");
+  refused(bytes, key, outer.size() / 2, "do not fit");
 }
 
 }  // namespace

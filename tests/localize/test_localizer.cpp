@@ -3,8 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <tbb/global_control.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 
 #include "fdml/cspace/grid.hpp"
@@ -427,6 +430,58 @@ TEST(Localizer, SquareRoomIsAmbiguous) {
   EXPECT_EQ(r.status, Status::Ambiguous);
   EXPECT_GE(r.components, 4) << "a square has four symmetric poses";
   EXPECT_TRUE(truth_in(r, w, q));
+}
+
+// The map index's cache file: a Localizer of the same map reads it and answers the same; one of
+// another map, of other map options (walls read as solid add strips), or a damaged file is
+// rebuilt with a note, and the file then holds the new index.
+TEST(Localizer, MapIndexCacheIsReadBackAndRebuiltWhenForeignOrDamaged) {
+  const std::string path = (std::filesystem::temp_directory_path() / ("fdml-index-" + std::to_string(::getpid()))).string();
+  std::filesystem::remove(path);
+  const std::string sandbox = test::map_path("ros/tb3_sandbox.yaml"), depot = test::map_path("ros/depot.yaml");
+  auto query = [](const Localizer& L) {
+    const std::vector<Measurement> rs = readings(RayShooter(L.workspace()), {0.3, -0.6, 0.4}, rotations(6));
+    LocalizeOptions o;
+    o.resolution = 96;
+    o.tolerance = 0.02;
+    return L.localize(rs, o).cloud.keys();
+  };
+  const Localizer first(load_map_interval(sandbox));
+  const MapIndexInfo built = first.map_index(path);
+  EXPECT_FALSE(built.from_cache);
+  EXPECT_NE(built.note.find("no cache yet"), std::string::npos) << built.note;
+  ASSERT_TRUE(std::filesystem::exists(path));
+  const Localizer second(load_map_interval(sandbox));
+  const MapIndexInfo read = second.map_index(path);
+  EXPECT_TRUE(read.from_cache);
+  EXPECT_EQ(read.note, "");
+  EXPECT_EQ(read.bytes, built.bytes);
+  EXPECT_FALSE(query(first).empty());
+  EXPECT_EQ(query(first), query(second));
+  EXPECT_TRUE(second.map_index(path).from_cache);  // asked again: the same index, nothing written
+
+  const Localizer other(load_map_interval(depot));
+  const MapIndexInfo foreign = other.map_index(path);
+  EXPECT_FALSE(foreign.from_cache);
+  EXPECT_NE(foreign.note.find("another map"), std::string::npos) << foreign.note;
+  EXPECT_TRUE(Localizer(load_map_interval(depot)).map_index(path).from_cache);
+  MapOptions solid;
+  solid.thin_walls = ThinWalls::Solid;
+  const MapIndexInfo options = Localizer(load_map_interval(depot, solid)).map_index(path);
+  EXPECT_FALSE(options.from_cache);
+  EXPECT_NE(options.note.find("another map"), std::string::npos) << options.note;
+
+  {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(std::filesystem::file_size(path) / 2));
+    f.put('\x5a');
+  }
+  const Localizer damaged(load_map_interval(depot, solid));
+  const MapIndexInfo rebuilt = damaged.map_index(path);
+  EXPECT_FALSE(rebuilt.from_cache);
+  EXPECT_NE(rebuilt.note.find("damaged"), std::string::npos) << rebuilt.note;
+  EXPECT_TRUE(Localizer(load_map_interval(depot, solid)).map_index(path).from_cache);
+  std::filesystem::remove(path);
 }
 
 }  // namespace

@@ -143,6 +143,23 @@ def test_the_map_index_is_built_once_and_described():
                               resolution=128).cloud, truth)
 
 
+def test_the_map_index_cache_is_read_back_and_a_damaged_one_rebuilt(tmp_path, capfd):
+    grid = os.path.join(DATA, "lab_occupancy.yaml")
+    cache = tmp_path / "lab.index"
+    built = fdml.Localizer(grid).map_index(cache=cache)
+    assert not built["from_cache"] and "no cache yet" in built["note"] and cache.exists()
+    read = fdml.Localizer(grid).map_index(cache=str(cache))
+    assert read["from_cache"] and read["note"] == "" and read["bytes"] == built["bytes"]
+    data = bytearray(cache.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    cache.write_bytes(bytes(data))
+    capfd.readouterr()
+    again = fdml.Localizer(grid).map_index(cache=cache)
+    assert not again["from_cache"] and "damaged" in again["note"]
+    assert "damaged" in capfd.readouterr().err  # the note on stderr too
+    assert fdml.Localizer(grid).map_index(cache=cache)["from_cache"]
+
+
 def test_occupancy_world_puts_the_faces_a_quarter_pixel_in_per_step(tmp_path):
     # A 10 x 10 room of free pixels inside a wall one pixel thick, at 0.1 m a pixel, and a pillar of
     # one pixel (x in [0.3, 0.4], y in [0.8, 0.9]) free on every side. Growth moves the room's faces a

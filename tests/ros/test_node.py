@@ -155,6 +155,23 @@ def test_one_scan_gives_hypotheses_that_hold_the_truth_and_an_initialpose(ros):
         stop(node)
 
 
+def test_the_map_index_cache_is_saved_then_read_on_the_next_start(ros, tmp_path):
+    from std_msgs.msg import String
+    rospy = ros
+    cache = str(tmp_path / "lab.index")
+    said = []
+    for run in range(2):
+        node = start_node("fdml_cache%d" % run, {"resolution": 64, "map_index_cache": cache})
+        try:
+            status, _s = latest(rospy, "/fdml_cache%d/status" % run, String)
+            give_map(rospy, status)
+            said.append(status["m"].data)
+        finally:
+            stop(node)
+    assert "built" in said[0] and "saved it there" in said[0] and os.path.exists(cache), said[0]
+    assert "read from its cache" in said[1], said[1]
+
+
 def test_turning_in_place_collects_one_beam_per_turn_step(ros):
     from geometry_msgs.msg import PoseArray
     from std_msgs.msg import Float64MultiArray, String

@@ -199,9 +199,13 @@ std::array<double, 6> voxel_bounds(const BBox2& box, int n, int i, int j, int k)
 
 /// The map's index of edge lists for coarse fans (LocalizeOptions::map_index), once built.
 struct MapIndexInfo {
-  double build_ms = 0;        ///< wall time of its build
+  double build_ms = 0;        ///< wall time of its build, or of reading it from its cache
   std::size_t bytes = 0;      ///< memory it holds
   int first_level = -1, last_level = -1;  ///< quadtree levels held (2^l cells an axis); -1: none
+  bool from_cache = false;    ///< read from the cache file, not built
+  /// With a cache file: why it was not used ("" when it was, or when there was none), and
+  /// whether writing the rebuilt index there failed.
+  std::string note;
 };
 /// "levels 3-4, 11.7 MiB, built in 400 ms" (or "no levels, ..." when none fitted its bound).
 std::string to_string(const MapIndexInfo& info);
@@ -229,6 +233,12 @@ class Localizer {
   /// encloses the map's edges once per block and sector of its coarsest level (1,024 fans), and
   /// those lists once per block and sector of the next (8,192).
   MapIndexInfo map_index() const;
+  /// As map_index(), with a cache file beside the map (any path): when it holds this map's index
+  /// (the same edges, map options, cache format and fdml version, checked by a key; its size,
+  /// checksum and every list offset checked too), the index is read from it instead of built;
+  /// otherwise the index is built and written there (to a temporary file, then renamed), and
+  /// `note` says why the file was not used. A file that fails a check is never used.
+  MapIndexInfo map_index(const std::string& cache_path) const;
 
   /// Every pose consistent with the readings, as a cloud, components and ranked estimates.
   /// \throws InvalidMeasurement (empty set, NaN motion, distance ≤ 0, bad tolerance, more than
