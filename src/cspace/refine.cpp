@@ -191,18 +191,41 @@ struct Refiner {
   std::atomic<std::uint64_t> voxels{0};
   std::atomic<bool> abort{false};
   // Boxes of more than this many cells an axis (at least 2, so never a leaf) are not classified
-  // (0: every box is); set when the index's finest fans hold every measurement's fan of a box
+  // (0: every box is); set when the index's coarsest fans hold every measurement's fan of a box
   // that size.
   int widest = 0;
   bool too_wide(const Box& b) const {
     return widest > 0 && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
   }
+  // Boxes wider than this (the index's finest cells) whose index lists are long are split
+  // unclassified too: on a large map a box that wide keeps nearly every reading, and bounding
+  // its long lists costs more than its children's look-ups (0: none).
+  int widest_fine = 0;
+  bool costly(const Box& b) const {
+    if (widest_fine == 0 || (b.i1 - b.i0 <= widest_fine && b.j1 - b.j0 <= widest_fine && b.k1 - b.k0 <= widest_fine))
+      return false;
+    const Grid& g = *p.grid;
+    const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
+    std::size_t total = 0;
+    for (const MeasurementSpec& ms : p.measurements) {
+      ListIndex::Lists from;
+      if (!p.list_index->find(make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol), from)) return false;
+      const std::size_t cut = from.cut_at(ms.reading.hi < INFINITY ? (Interval(ms.reading.hi) * ms.reading.hi).sup() : INFINITY);
+      total += p.inner_edges ? from.n_outer + cut : cut;
+    }
+    // Edges a reading, on average, beyond which a box is not worth bounding: the lab scan's boxes
+    // one coarsest cell wide hold about 80, nav2's depot's 260 and warehouse's 400 (warm medians:
+    // lab the same, depot 73 -> 46 ms, warehouse 215 -> 123 ms; always splitting made the lab's
+    // 5.4 ms 20 ms).
+    constexpr std::size_t kCostly = 150;
+    return total > kCostly * p.measurements.size();
+  }
 
   void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
-    if (!has_parent && too_wide(b)) {
-      // Wider than the index's finest fans: split unclassified (keeping a box is always sound),
+    if (!has_parent && (too_wide(b) || costly(b))) {
+      // Wider than the index's fans, or than its finest with long lists: split unclassified (keeping a box is always sound),
       // and let the children start from the index's lists instead of every edge.
       if (mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) descend(b, parent_lists, false, excluded);
       return;
@@ -271,14 +294,13 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
   return false;
 }
 
-// The widest boxes (cells an axis) whose fans the index's finest level holds for every
-// measurement: a cell of that level (n / 2^l cells, rounded down; its headings fit a sector), when
-// the motions' offsets and the position tolerance stay within a fifth of the cell (its block is
-// widened by a quarter). Wider boxes exclude almost nothing, so they are split unclassified.
-// 0: none (classify every box).
-int index_widest(const Problem& p) {
+// The widest boxes (cells an axis) whose fans the index's coarsest level (`fine`: its finest)
+// holds for every measurement: a cell of that level (n / 2^l cells, rounded down; its headings fit
+// a sector), when the motions' offsets and the position tolerance stay within a fifth of the cell
+// (its block is widened by a quarter). 0: none.
+int index_widest(const Problem& p, bool fine) {
   if (!p.prune || !p.list_index || p.list_index->empty()) return 0;
-  const int level = p.list_index->last_level();
+  const int level = fine ? p.list_index->last_level() : p.list_index->first_level();
   const int cells = p.grid->n() >> level;
   if (cells < 2) return 0;
   const BBox2& box = p.grid->box();
@@ -318,7 +340,8 @@ std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, 
   {
     RoundingGuard guard;
     const int n = p.grid->n();
-    r.widest = index_widest(p);
+    r.widest = index_widest(p, false);
+    r.widest_fine = index_widest(p, true);
     r.run(Box{0, n, 0, n, 0, n}, {}, false, 0);
   }
   std::vector<std::uint64_t> keys;
