@@ -47,6 +47,9 @@ bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const I
   return mask_any(p, mask, g.cell_x(x.inf() - sx), g.cell_x(x.sup() + sx), g.cell_y(y.inf() - sy), g.cell_y(y.sup() + sy));
 }
 
+// The reading's far end squared, rounded up (∞ without one).
+double far_end2(const Reading& r) { return r.hi < INFINITY ? (Interval(r.hi) * r.hi).sup() : INFINITY; }
+
 // The reading's annulus — every point p + t·u of the fan with t in the reading — holds no point
 // where a consistent pose's ray could stop: no edge meets it, and one of its points lies in a
 // cell with no part of W⁺ \ W⁻ (so all of it lies inside W⁻, or outside W⁺). Proof:
@@ -116,7 +119,7 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     // Its sorted list (the exact map's, or W⁻'s) loses the edges beyond the reading at once.
     if (ListIndex::Lists from; p.prune && p.list_index && (n_outer > kIndexWorth || n_inner > kIndexWorth) &&
                                p.list_index->find(fan, from)) {
-      const std::size_t cut = from.cut_at(ms.reading.hi < INFINITY ? (Interval(ms.reading.hi) * ms.reading.hi).sup() : INFINITY);
+      const std::size_t cut = from.cut_at(far_end2(ms.reading));
       (p.inner_edges ? from.n_inner : from.n_outer) = cut;
       if (from.n_outer < n_outer) outer_in = from.outer, n_outer = from.n_outer;
       if (p.inner_edges && from.n_inner < n_inner) inner_in = from.inner, n_inner = from.n_inner;
@@ -210,7 +213,7 @@ struct Refiner {
     for (const MeasurementSpec& ms : p.measurements) {
       ListIndex::Lists from;
       if (!p.list_index->find(make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol), from)) return false;
-      const std::size_t cut = from.cut_at(ms.reading.hi < INFINITY ? (Interval(ms.reading.hi) * ms.reading.hi).sup() : INFINITY);
+      const std::size_t cut = from.cut_at(far_end2(ms.reading));
       total += p.inner_edges ? from.n_outer + cut : cut;
     }
     // Edges a reading, on average, beyond which a box is not worth bounding: the lab scan's boxes
@@ -225,8 +228,9 @@ struct Refiner {
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
     if (!has_parent && (too_wide(b) || costly(b))) {
-      // Wider than the index's fans, or than its finest with long lists: split unclassified (keeping a box is always sound),
-      // and let the children start from the index's lists instead of every edge.
+      // Wider than the index's fans, or than its finest with long lists: split unclassified
+      // (keeping a box is always sound), and let the children start from the index's lists
+      // instead of every edge.
       if (mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) descend(b, parent_lists, false, excluded);
       return;
     }
