@@ -56,10 +56,12 @@ double far_end2(const Reading& r) { return r.hi < INFINITY ? (Interval(r.hi) * r
 // proofs/03-enclosure.md (E11), proofs/04-completeness.md (C5 step 4).
 bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, std::uint64_t* edge_tests) {
   if (p.band) {
-    // The point P's centre + r.lo·cw/|cw|, on the cone's first edge.
+    // The point P's centre + t·cw/|cw| for the reading's near end t (0 if it is below 0: a hit
+    // is never behind the sensor), on the cone's first edge.
+    const double t = std::max(0.0, r.lo);
     const Interval norm = CGAL::sqrt(Interval(fan.cw.x) * fan.cw.x + Interval(fan.cw.y) * fan.cw.y);
     const double cx = 0.5 * (fan.px.inf() + fan.px.sup()), cy = 0.5 * (fan.py.inf() + fan.py.sup());
-    const Interval ax = Interval(cx) + Interval(r.lo) * fan.cw.x / norm, ay = Interval(cy) + Interval(r.lo) * fan.cw.y / norm;
+    const Interval ax = Interval(cx) + Interval(t) * fan.cw.x / norm, ay = Interval(cy) + Interval(t) * fan.cw.y / norm;
     if (may_meet(p, *p.band, ax, ay)) return false;
   }
   return p.edge_grid->annulus_clear(fan, r, edge_tests);
