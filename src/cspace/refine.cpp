@@ -77,10 +77,14 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
   const std::size_t m = p.measurements.size();
   out.resize(p.lists());
-  // Most selective first: the shortest inherited list.
+  // Most selective first: the shortest inherited list. An excluded reading's list is stale (a
+  // reused list set's, whatever box had it before), so those go last.
   std::uint32_t order[32];
   for (std::uint32_t i = 0; i < m; ++i) order[i] = i;
-  auto size_of = [&](std::uint32_t i) { return in[i] ? in[i]->size() : p.edges->size(); };
+  auto size_of = [&](std::uint32_t i) {
+    if (excluded & (1u << i)) return SIZE_MAX;
+    return in[i] ? in[i]->size() : p.edges->size();
+  };
   std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
   int n_excluded = std::popcount(excluded);
   // Reading i excludes the box; false when that makes more outliers than allowed.
@@ -93,10 +97,11 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     if (!(excluded & (1u << i))) fans[i] = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
   // The annulus test first: it asks a few edges near the reading's distance, where the edge
   // lists below would bound every edge the box inherited.
-  if (p.prune && p.edge_grid && fans[order[0]].narrow)
+  if (p.prune && p.edge_grid)
     for (std::size_t o = 0; o < m; ++o) {
       const std::uint32_t i = order[o];
-      if (!(excluded & (1u << i)) && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) && !exclude(i))
+      if (!(excluded & (1u << i)) && fans[i].narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) &&
+          !exclude(i))
         return false;
     }
   const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));

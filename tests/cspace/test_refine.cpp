@@ -1,5 +1,6 @@
 // Adaptive refinement against the dense per-voxel classification (DESIGN §3, "Adaptive = dense").
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <numbers>
@@ -342,6 +343,15 @@ TEST(Refine, OutputIsDeterministicAcrossRuns) {
   o.tolerance = 0.05;
   const Result a = L.localize(ms, o);
   for (int r = 0; r < 3; ++r) EXPECT_EQ(L.localize(ms, o).cloud.keys(), a.cloud.keys());
+  // With an outlier allowed, boxes carry excluded readings whose lists are stale (reused list
+  // sets): the answer must not depend on which thread ran which box before, nor on the count.
+  o.max_outliers = 1;
+  const std::vector<std::uint64_t> first = L.localize(ms, o).cloud.keys();
+  EXPECT_FALSE(first.empty());
+  for (const int threads : {1, 2, 4, 2, 4}) {
+    tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+    EXPECT_EQ(L.localize(ms, o).cloud.keys(), first) << threads << " threads";
+  }
 }
 
 }  // namespace
