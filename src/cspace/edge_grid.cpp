@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "common/visit_marks.hpp"
+
 namespace fdml::detail {
 namespace {
 
@@ -88,17 +90,14 @@ bool EdgeGrid::annulus_clear(const Fan& f, const Reading& r, std::uint64_t* edge
   const int i0 = index(xa - x0_, nx_), i1 = index(xb - x0_, nx_);
   const int j0 = index(ya - y0_, ny_), j1 = index(yb - y0_, ny_);
   if (static_cast<long>(i1 - i0 + 1) * (j1 - j0 + 1) > kMaxCells) return false;
-  thread_local std::vector<std::uint32_t> seen;
-  thread_local std::uint32_t epoch = 0;
-  if (seen.size() < edges_.size()) seen.assign(edges_.size(), 0), epoch = 0;
-  if (++epoch == 0) std::fill(seen.begin(), seen.end(), 0), epoch = 1;
+  thread_local VisitMarks seen;
+  seen.begin(edges_.size());
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
       const std::size_t c = static_cast<std::size_t>(j) * nx_ + i;
       for (std::uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
         const std::uint32_t id = ids_[k];
-        if (seen[id] == epoch) continue;
-        seen[id] = epoch;
+        if (!seen.first(id)) continue;
         if (edge_tests) ++*edge_tests;
         if (may_meet_annulus(*edges_[id], f, r_lo2, r_hi2)) return false;
       }

@@ -125,7 +125,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     const Level* parent = levels_.empty() ? nullptr : &levels_.back();
     const int regions = lv.cells * lv.cells;
     std::vector<std::vector<std::uint32_t>> kept(static_cast<std::size_t>(regions) * lv.sectors * kinds);
-    std::vector<std::vector<float>> bounds(kept.size());  // at each slot's first kind: the sorted list's
+    std::vector<std::vector<float>> bounds(kept.size());  // beside each sorted list; empty beside the others
     // A level that would not fit is dropped whole; its tasks stop as soon as their count says so
     // (the count only grows, so whether it overflows does not depend on the threads).
     std::atomic<std::size_t> counted{0};
@@ -165,7 +165,8 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
         // The list a reading prunes, nearest first, with its lower bounds over this fan (plain:
         // E1–E3, which hold for positions on either side; 0 where bound_edge declines).
         {
-          std::vector<std::uint32_t>& cut = kept[slot + (interval_ ? 1 : 0)];
+          const std::size_t sorted = slot + (interval_ ? 1 : 0);
+          std::vector<std::uint32_t>& cut = kept[sorted];
           const std::vector<EdgeData>& edges = interval_ ? *inner : outer;
           std::vector<std::pair<float, std::uint32_t>> by;
           by.reserve(cut.size());
@@ -178,8 +179,8 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
           }
           std::sort(by.begin(), by.end());
           for (std::size_t k = 0; k < by.size(); ++k) cut[k] = by[k].second;
-          bounds[slot] = std::vector<float>(by.size());
-          for (std::size_t k = 0; k < by.size(); ++k) bounds[slot][k] = by[k].first;
+          bounds[sorted].resize(by.size());
+          for (std::size_t k = 0; k < by.size(); ++k) bounds[sorted][k] = by[k].first;
         }
         const std::size_t here = kept[slot].size() + (interval_ ? kept[slot + 1].size() : 0);
         if (entries_.size() + (counted += here) > o.max_entries) over = true;
@@ -190,10 +191,8 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     for (std::size_t slot = 0; slot < kept.size(); ++slot) {
       lv.begin.push_back(entries_.size());
       entries_.insert(entries_.end(), kept[slot].begin(), kept[slot].end());
-      // The slot's sorted list is its second kind for a map interval, its only one otherwise.
-      const bool sorted = interval_ ? slot % 2 == 1 : true;
-      if (sorted) lo2_.insert(lo2_.end(), bounds[interval_ ? slot - 1 : slot].begin(), bounds[interval_ ? slot - 1 : slot].end());
-      else lo2_.resize(entries_.size(), 0.0f);
+      lo2_.insert(lo2_.end(), bounds[slot].begin(), bounds[slot].end());
+      lo2_.resize(entries_.size(), 0.0f);  // zeros beside a list that is not sorted
     }
     lv.begin.push_back(entries_.size());
     levels_.push_back(std::move(lv));

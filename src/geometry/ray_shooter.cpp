@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include "common/visit_marks.hpp"
 #include "fdml/error.hpp"
 #include "fdml/geometry/predicates.hpp"
 
@@ -177,26 +178,16 @@ Location RayShooter::locate(Point2 p) const {
   // x* ≥ p.x: a cell of p's row at or right of p's, where the edge is listed.
   const int g = m.g;
   const int i0 = cell_index((p.x - m.box.xmin) / m.cell_w, g), j = cell_index((p.y - m.box.ymin) / m.cell_h, g);
-  thread_local std::vector<std::uint32_t> seen;
-  thread_local std::uint32_t epoch = 0;
-  if (seen.size() < m.edges.size()) seen.assign(m.edges.size(), 0), epoch = 0;
-  if (++epoch == 0) std::fill(seen.begin(), seen.end(), 0), epoch = 1;
+  thread_local detail::VisitMarks seen;
+  seen.begin(m.edges.size());
   bool inside = false;
   for (int i = i0; i < g; ++i) {
     const std::size_t c = static_cast<std::size_t>(j) * g + i;
     for (std::uint32_t k = m.cell_start[c]; k < m.cell_start[c + 1]; ++k) {
       const std::uint32_t e = m.cell_edges[k];
-      if (seen[e] == epoch) continue;
-      seen[e] = epoch;
-      const Point2 a = m.edges[e].a, b = m.edges[e].b;
-      // Workspace::locate's rule (locate_in_ring), edge by edge: the parity over every ring is
-      // inside the outer ring and in no hole.
-      if ((a.y > p.y && b.y > p.y) || (a.y < p.y && b.y < p.y) || (a.x < p.x && b.x < p.x)) continue;
-      if (on_segment(p, a, b)) return Location::Boundary;
-      if ((a.y > p.y) != (b.y > p.y)) {
-        const int o = orientation(a, b, p);
-        if ((b.y > a.y) ? o > 0 : o < 0) inside = !inside;
-      }
+      if (!seen.first(e)) continue;
+      // Workspace::locate's rule, edge by edge over every ring at once.
+      if (on_edge_or_crossing(p, m.edges[e].a, m.edges[e].b, inside)) return Location::Boundary;
     }
   }
   return inside ? Location::Inside : Location::Outside;

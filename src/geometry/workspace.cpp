@@ -143,15 +143,7 @@ Location locate_in_ring(const Ring& ring, Point2 p, bool& inside) {
   inside = false;
   const std::size_t n = ring.size();
   for (std::size_t i = 0, j = n - 1; i < n; j = i++) {
-    const Point2 a = ring[j], b = ring[i];
-    // Exact comparisons of doubles skip the predicates for edges that are clearly irrelevant.
-    if ((a.y > p.y && b.y > p.y) || (a.y < p.y && b.y < p.y) || (a.x < p.x && b.x < p.x)) continue;
-    if (on_segment(p, a, b)) return Location::Boundary;
-    // Half-open crossing rule on exact comparisons: count edges crossing the ray to +x.
-    if ((a.y > p.y) != (b.y > p.y)) {
-      const int o = orientation(a, b, p);
-      if ((b.y > a.y) ? o > 0 : o < 0) inside = !inside;
-    }
+    if (on_edge_or_crossing(p, ring[j], ring[i], inside)) return Location::Boundary;
   }
   return inside ? Location::Inside : Location::Outside;
 }

@@ -66,20 +66,41 @@ std::vector<Scene> scenes() {
   return s;
 }
 
+// A map's edge data as the localizer builds it: W⁺ with its walls, and W⁻ with its reversal (empty
+// for an exact map). Under a RoundingGuard.
+struct MapEdges {
+  std::vector<EdgeData> outer, inner, entry;
+  explicit MapEdges(const MapInterval& m) : outer(detail::make_edge_data(m.outer())) {
+    detail::append_two_sided(m.walls(), outer);
+    if (!m.exact()) {
+      inner = detail::make_edge_data(m.inner());
+      entry = detail::reversed_edges(inner);
+    }
+  }
+};
+
+// A fan of a box a fortieth of the map wide, anywhere, with a cone of 0.1 rad.
+detail::Fan small_fan(Rng& rng, const BBox2& box) {
+  detail::Fan fan;
+  const double x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax), r = box.width() / 40;
+  const double from = rng.uniform(-3.2, 3.2);
+  fan.px = Interval(x - r, x + r);
+  fan.py = Interval(y - r, y + r);
+  fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + 0.1), std::sin(from + 0.1)});
+  return fan;
+}
+
+std::vector<std::uint32_t> outer_of(const ListIndex::Lists& l) { return {l.outer, l.outer + l.n_outer}; }
+std::vector<std::uint32_t> inner_of(const ListIndex::Lists& l) { return {l.inner, l.inner + l.n_inner}; }
+
 TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
   long found = 0, rays_outer = 0, rays_inner = 0;
   for (const Scene& sc : scenes()) {
     RoundingGuard guard;
     const MapInterval& m = sc.map;
-    std::vector<EdgeData> outer = detail::make_edge_data(m.outer());
-    detail::append_two_sided(m.walls(), outer);
     ASSERT_TRUE(m.strips().empty());
-    std::vector<EdgeData> inner, entry;
-    if (!m.exact()) {
-      inner = detail::make_edge_data(m.inner());
-      entry = detail::reversed_edges(inner);
-    }
-    const ListIndex index(outer, m.exact() ? nullptr : &inner, m.exact() ? nullptr : &entry, m.outer().bbox(), {});
+    const MapEdges e(m);
+    const ListIndex index(e.outer, m.exact() ? nullptr : &e.inner, m.exact() ? nullptr : &e.entry, m.outer().bbox(), {});
     ASSERT_FALSE(index.empty()) << sc.name;
     // The stops of W⁺'s list as segments, by entry: its edges, then each wall twice.
     std::vector<Edge> stops = m.outer().edges();
@@ -218,32 +239,24 @@ TEST(ListIndex, LevelsThatWouldNotFitAreDropped) {
 TEST(ListIndex, TheSameWhateverTheThreadCount) {
   const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
   RoundingGuard guard;
-  std::vector<EdgeData> outer = detail::make_edge_data(m.outer());
-  detail::append_two_sided(m.walls(), outer);
-  const std::vector<EdgeData> inner = detail::make_edge_data(m.inner()), entry = detail::reversed_edges(inner);
+  const MapEdges e(m);
   std::vector<ListIndex> built;
   for (int threads : {1, 2, 8}) {
     tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
-    built.emplace_back(outer, &inner, &entry, m.outer().bbox(), ListIndex::Options{});
+    built.emplace_back(e.outer, &e.inner, &e.entry, m.outer().bbox(), ListIndex::Options{});
   }
-  const BBox2& box = m.outer().bbox();
   Rng rng(5);
   int compared = 0;
   for (int t = 0; t < 500; ++t) {
-    detail::Fan fan;
-    const double x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax), r = box.width() / 40;
-    const double from = rng.uniform(-3.2, 3.2);
-    fan.px = Interval(x - r, x + r);
-    fan.py = Interval(y - r, y + r);
-    fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + 0.1), std::sin(from + 0.1)});
+    const detail::Fan fan = small_fan(rng, m.outer().bbox());
     ListIndex::Lists a;
     if (!built[0].find(fan, a)) continue;
     ++compared;
     for (std::size_t b = 1; b < built.size(); ++b) {
       ListIndex::Lists other;
       ASSERT_TRUE(built[b].find(fan, other));
-      ASSERT_EQ(std::vector<std::uint32_t>(a.outer, a.outer + a.n_outer), std::vector<std::uint32_t>(other.outer, other.outer + other.n_outer));
-      ASSERT_EQ(std::vector<std::uint32_t>(a.inner, a.inner + a.n_inner), std::vector<std::uint32_t>(other.inner, other.inner + other.n_inner));
+      ASSERT_EQ(outer_of(a), outer_of(other));
+      ASSERT_EQ(inner_of(a), inner_of(other));
     }
   }
   EXPECT_GT(compared, 300);
@@ -255,10 +268,9 @@ TEST(ListIndex, TheSameWhateverTheThreadCount) {
 TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
   const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
   RoundingGuard guard;
-  std::vector<EdgeData> outer = detail::make_edge_data(m.outer());
-  detail::append_two_sided(m.walls(), outer);
-  const std::vector<EdgeData> inner = detail::make_edge_data(m.inner()), entry = detail::reversed_edges(inner);
-  const ListIndex built(outer, &inner, &entry, m.outer().bbox(), {});
+  const MapEdges e(m);
+  const std::vector<EdgeData>&outer = e.outer, &inner = e.inner;
+  const ListIndex built(outer, &inner, &e.entry, m.outer().bbox(), {});
   const std::uint64_t key = ListIndex::key_of(outer, &inner, m.outer().bbox(), {});
   std::ostringstream out;
   built.write(out, key);
@@ -271,22 +283,16 @@ TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
   }
   EXPECT_EQ(back.entries(), built.entries());
   EXPECT_EQ(back.bytes(), built.bytes());
-  const BBox2& box = m.outer().bbox();
   Rng rng(9);
   int compared = 0;
   for (int t = 0; t < 400; ++t) {
-    detail::Fan fan;
-    const double x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax), r = box.width() / 40;
-    const double from = rng.uniform(-3.2, 3.2);
-    fan.px = Interval(x - r, x + r);
-    fan.py = Interval(y - r, y + r);
-    fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + 0.1), std::sin(from + 0.1)});
+    const detail::Fan fan = small_fan(rng, m.outer().bbox());
     ListIndex::Lists a, b;
     if (!built.find(fan, a)) continue;
     ASSERT_TRUE(back.find(fan, b));
     ++compared;
-    ASSERT_EQ(std::vector<std::uint32_t>(a.outer, a.outer + a.n_outer), std::vector<std::uint32_t>(b.outer, b.outer + b.n_outer));
-    ASSERT_EQ(std::vector<std::uint32_t>(a.inner, a.inner + a.n_inner), std::vector<std::uint32_t>(b.inner, b.inner + b.n_inner));
+    ASSERT_EQ(outer_of(a), outer_of(b));
+    ASSERT_EQ(inner_of(a), inner_of(b));
     ASSERT_EQ(std::vector<float>(a.lo2, a.lo2 + a.n_inner), std::vector<float>(b.lo2, b.lo2 + b.n_inner));
   }
   EXPECT_GT(compared, 200);

@@ -15,4 +15,19 @@ bool segments_intersect(Point2 a, Point2 b, Point2 c, Point2 d);
 /// Whether p lies on the closed segment [a, b]. Exact.
 bool on_segment(Point2 p, Point2 a, Point2 b);
 
+/// One edge's share of the exact point-in-polygon rule (Workspace::locate): true if p lies on
+/// [a, b]; otherwise flips `inside` when the edge crosses the ray from p toward +x (half-open in
+/// y, so a vertex on the ray counts once). Over every edge of a polygon with holes, `inside` ends
+/// true exactly for points inside the outer ring and in no hole.
+inline bool on_edge_or_crossing(Point2 p, Point2 a, Point2 b, bool& inside) {
+  // Exact comparisons of doubles skip the predicates for edges that are clearly irrelevant.
+  if ((a.y > p.y && b.y > p.y) || (a.y < p.y && b.y < p.y) || (a.x < p.x && b.x < p.x)) return false;
+  if (on_segment(p, a, b)) return true;
+  if ((a.y > p.y) != (b.y > p.y)) {
+    const int o = orientation(a, b, p);
+    if ((b.y > a.y) ? o > 0 : o < 0) inside = !inside;
+  }
+  return false;
+}
+
 }  // namespace fdml
