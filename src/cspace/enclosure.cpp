@@ -199,6 +199,16 @@ namespace {
 struct Piece {
   Interval x0, y0, x1, y1;
 };
+
+// Whether e lies wholly outside one of a narrow fan's two cone half-planes: clip_to_fan's first
+// two clips, in plain doubles. Under upward rounding each sum is no less than its exact value,
+// so the test is no more eager than clip()'s (fa.sup() < 0 iff n·a rounded up < c); it only
+// skips the intervals for the many edges of an inherited list that lie beside the cone.
+[[gnu::always_inline]] inline bool beside_cone(const EdgeData& e, const Fan& f) {
+  return (f.nr.x * e.ax + f.nr.y * e.ay < f.cr && f.nr.x * e.bx + f.nr.y * e.by < f.cr) ||
+         (f.nl.x * e.ax + f.nl.y * e.ay < f.cl && f.nl.x * e.bx + f.nl.y * e.by < f.cl);
+}
+
 [[gnu::always_inline]] inline bool clip_to_fan(const EdgeData& e, const Fan& f, const EdgeData* wall, Piece& out) {
   double s0 = 0, s1 = 1;
   if (f.narrow) {
@@ -226,6 +236,7 @@ struct Piece {
 }  // namespace
 
 bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData* wall) {
+  if (f.narrow && beside_cone(e, f)) return false;
   // Back-face test: a ray from a point of W meets the boundary first on an edge whose closed
   // left side holds the ray's origin (at a vertex, on at least one of its two edges).
   const Interval side = e.nx * f.px + e.ny * f.py - e.c;
@@ -272,6 +283,7 @@ bool bound_edge(const EdgeData& e, const Fan& f, EdgeBound& out, const EdgeData*
 }
 
 bool may_meet_annulus(const EdgeData& e, const Fan& f, double r_lo2, double r_hi2) {
+  if (f.narrow && beside_cone(e, f)) return false;
   Piece piece;
   if (!clip_to_fan(e, f, nullptr, piece)) return false;
   const Interval ex = hull(piece.x0, piece.x1), ey = hull(piece.y0, piece.y1);

@@ -77,15 +77,6 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
   const std::size_t m = p.measurements.size();
   out.resize(p.lists());
-  // Most selective first: the shortest inherited list. An excluded reading's list is stale (a
-  // reused list set's, whatever box had it before), so those go last.
-  std::uint32_t order[32];
-  for (std::uint32_t i = 0; i < m; ++i) order[i] = i;
-  auto size_of = [&](std::uint32_t i) {
-    if (excluded & (1u << i)) return SIZE_MAX;
-    return in[i] ? in[i]->size() : p.edges->size();
-  };
-  std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
   int n_excluded = std::popcount(excluded);
   // Reading i excludes the box; false when that makes more outliers than allowed.
   auto exclude = [&](std::uint32_t i) {
@@ -95,6 +86,36 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
   Fan fans[32];
   for (std::size_t i = 0; i < m; ++i)
     if (!(excluded & (1u << i))) fans[i] = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
+  // Each reading's candidate edges: its inherited lists, or the index's when those are shorter.
+  // The index's lists serve every fan inside theirs, and its sorted list (the exact map's, or
+  // W⁻'s) loses the edges beyond the reading at once. Proof: proofs/04-completeness.md (C9).
+  struct Start {
+    const std::uint32_t* outer;
+    std::size_t n_outer;
+    const std::uint32_t* inner;
+    std::size_t n_inner;
+  } start[32];
+  const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
+  for (std::size_t i = 0; i < m; ++i) {
+    if (excluded & (1u << i)) continue;
+    Start& s = start[i];
+    const std::vector<std::uint32_t>* li = p.inner_edges ? in[m + i] : nullptr;
+    s = {in[i] ? in[i]->data() : all, in[i] ? in[i]->size() : p.edges->size(), li ? li->data() : all,
+         li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0)};
+    if (ListIndex::Lists from; p.prune && p.list_index && (s.n_outer > kIndexWorth || s.n_inner > kIndexWorth) &&
+                               p.list_index->find(fans[i], from)) {
+      const std::size_t cut = from.cut_at(far_end2(p.measurements[i].reading));
+      (p.inner_edges ? from.n_inner : from.n_outer) = cut;
+      if (from.n_outer < s.n_outer) s.outer = from.outer, s.n_outer = from.n_outer;
+      if (p.inner_edges && from.n_inner < s.n_inner) s.inner = from.inner, s.n_inner = from.n_inner;
+    }
+  }
+  // Most selective first: the shortest list. An excluded reading's list is stale (a reused list
+  // set's, whatever box had it before), so those go last.
+  std::uint32_t order[32];
+  for (std::uint32_t i = 0; i < m; ++i) order[i] = i;
+  auto size_of = [&](std::uint32_t i) { return excluded & (1u << i) ? SIZE_MAX : start[i].n_outer + start[i].n_inner; };
+  std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
   // The annulus test first: it asks a few edges near the reading's distance, where the edge
   // lists below would bound every edge the box inherited.
   if (p.prune && p.edge_grid)
@@ -104,7 +125,6 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
           !exclude(i))
         return false;
     }
-  const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
   for (std::size_t o = 0; o < m; ++o) {
     const std::uint32_t i = order[o];
     if (excluded & (1u << i)) continue;
@@ -116,21 +136,7 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       if (!exclude(i)) return false;
       continue;
     }
-    const std::uint32_t* outer_in = in[i] ? in[i]->data() : all;
-    std::size_t n_outer = in[i] ? in[i]->size() : p.edges->size();
-    const std::vector<std::uint32_t>* li = p.inner_edges ? in[m + i] : nullptr;
-    const std::uint32_t* inner_in = li ? li->data() : all;
-    std::size_t n_inner = li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0);
-    // The index's lists serve every fan inside theirs: the shorter list wins.
-    // Proof: proofs/04-completeness.md (C9).
-    // Its sorted list (the exact map's, or W⁻'s) loses the edges beyond the reading at once.
-    if (ListIndex::Lists from; p.prune && p.list_index && (n_outer > kIndexWorth || n_inner > kIndexWorth) &&
-                               p.list_index->find(fan, from)) {
-      const std::size_t cut = from.cut_at(far_end2(ms.reading));
-      (p.inner_edges ? from.n_inner : from.n_outer) = cut;
-      if (from.n_outer < n_outer) outer_in = from.outer, n_outer = from.n_outer;
-      if (p.inner_edges && from.n_inner < n_inner) inner_in = from.inner, n_inner = from.n_inner;
-    }
+    const auto [outer_in, n_outer, inner_in, n_inner] = start[i];
     const EdgeList outer{p.edges, outer_in, n_outer, &out[i]};
     if (edge_tests) *edge_tests += outer.n_in;
     BoxClass cls;
@@ -212,7 +218,7 @@ struct Refiner {
   // its long lists costs more than its children's look-ups (0: none).
   int widest_fine = 0;
   bool costly(const Box& b) const {
-    if (widest_fine == 0 || (b.i1 - b.i0 <= widest_fine && b.j1 - b.j0 <= widest_fine && b.k1 - b.k0 <= widest_fine))
+    if (widest_fine == 0 || (b.i1 - b.i0 < widest_fine && b.j1 - b.j0 < widest_fine && b.k1 - b.k0 < widest_fine))
       return false;
     const Grid& g = *p.grid;
     const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));

@@ -6,9 +6,12 @@ using namespace query;
 // Polish's masks of N cells per axis: the cached ones of the whole grid if there are, else those
 // of the cells that a sensor of a pose in `spans` (index boxes of n voxels per axis) may reach
 // under the readings' motions. A one-shot query with a few small components need not pay for a
-// mask of the whole map; cells outside the window count as marked.
+// mask of the whole map; cells outside the window count as marked. With the map index (a
+// Localizer that serves many queries) the whole map's are built once and kept: a window's cost
+// a building's warm queries 20-40 ms each.
 std::shared_ptr<const GridData> Localizer::Impl::polish_masks(int N, int n, const std::vector<detail::Box>& spans,
                                              const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
+  if (o.map_index && o.prune_edges) return grid_for(N);
   {
     std::lock_guard lock(cache_mutex);
     if (const auto it = grids.find(N); it != grids.end()) return it->second;
