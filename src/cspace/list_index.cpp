@@ -86,6 +86,16 @@ bool in_cone(Point2 u, Point2 w, Point2 d) {
   return (dy * u.x - dx * u.y).inf() >= 0 && (Interval(w.y) * dx - Interval(w.x) * dy).inf() >= 0;
 }
 
+// atan2(y, x) within 0.005 rad, for (x, y) ≠ 0: a guess of a sector, which find() then checks.
+double rough_angle(double x, double y) {
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double t = std::min(ax, ay) / std::max(ax, ay);
+  double a = t * (M_PI / 4 + 0.273 * (1 - t));  // atan(t) for t ∈ [0, 1]
+  if (ay > ax) a = M_PI / 2 - a;
+  if (x < 0) a = M_PI - a;
+  return y < 0 ? -a : a;
+}
+
 }  // namespace
 
 ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner,
@@ -221,7 +231,7 @@ std::size_t ListIndex::Lists::cut_at(double r_hi2) const {
 bool ListIndex::find(const Fan& fan, Lists& out) const {
   if (!fan.narrow || levels_.empty()) return false;
   const double cx = 0.5 * (fan.px.inf() + fan.px.sup()), cy = 0.5 * (fan.py.inf() + fan.py.sup());
-  const double angle = std::atan2(fan.cw.y, fan.cw.x);  // a guess of the sector; checked below
+  const double angle = rough_angle(fan.cw.x, fan.cw.y);  // a guess of the sector; checked below
   for (auto lv = levels_.rbegin(); lv != levels_.rend(); ++lv) {
     const int a = static_cast<int>(std::floor((cx - box_.xmin) / box_.width() * lv->cells));
     const int b = static_cast<int>(std::floor((cy - box_.ymin) / box_.height() * lv->cells));

@@ -83,12 +83,17 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     excluded |= 1u << i;
     return ++n_excluded <= p.max_outliers;
   };
+  // Each reading's fan, made when first asked for: most boxes go at their first annulus test.
   Fan fans[32];
-  for (std::size_t i = 0; i < m; ++i)
-    if (!(excluded & (1u << i))) fans[i] = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
-  // Each reading's candidate edges: its inherited lists, or the index's when those are shorter.
-  // The index's lists serve every fan inside theirs, and its sorted list (the exact map's, or
-  // W⁻'s) loses the edges beyond the reading at once. Proof: proofs/04-completeness.md (C9).
+  std::uint32_t made = 0;
+  auto fan_of = [&](std::uint32_t i) -> const Fan& {
+    if (!(made & (1u << i))) {
+      fans[i] = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
+      made |= 1u << i;
+    }
+    return fans[i];
+  };
+  // Each reading's candidate edges: its inherited lists, then the index's where those are shorter.
   struct Start {
     const std::uint32_t* outer;
     std::size_t n_outer;
@@ -98,38 +103,46 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
   const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
   for (std::size_t i = 0; i < m; ++i) {
     if (excluded & (1u << i)) continue;
-    Start& s = start[i];
     const std::vector<std::uint32_t>* li = p.inner_edges ? in[m + i] : nullptr;
-    s = {in[i] ? in[i]->data() : all, in[i] ? in[i]->size() : p.edges->size(), li ? li->data() : all,
-         li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0)};
-    if (ListIndex::Lists from; p.prune && p.list_index && (s.n_outer > kIndexWorth || s.n_inner > kIndexWorth) &&
-                               p.list_index->find(fans[i], from)) {
-      const std::size_t cut = from.cut_at(far_end2(p.measurements[i].reading));
-      (p.inner_edges ? from.n_inner : from.n_outer) = cut;
-      if (from.n_outer < s.n_outer) s.outer = from.outer, s.n_outer = from.n_outer;
-      if (p.inner_edges && from.n_inner < s.n_inner) s.inner = from.inner, s.n_inner = from.n_inner;
-    }
+    start[i] = {in[i] ? in[i]->data() : all, in[i] ? in[i]->size() : p.edges->size(), li ? li->data() : all,
+                li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0)};
   }
   // Most selective first: the shortest list. An excluded reading's list is stale (a reused list
   // set's, whatever box had it before), so those go last.
   std::uint32_t order[32];
   for (std::uint32_t i = 0; i < m; ++i) order[i] = i;
   auto size_of = [&](std::uint32_t i) { return excluded & (1u << i) ? SIZE_MAX : start[i].n_outer + start[i].n_inner; };
-  std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); });
+  auto sort_readings = [&] { std::sort(order, order + m, [&](std::uint32_t a, std::uint32_t c) { return size_of(a) < size_of(c); }); };
+  sort_readings();
   // The annulus test first: it asks a few edges near the reading's distance, where the edge
   // lists below would bound every edge the box inherited.
   if (p.prune && p.edge_grid)
     for (std::size_t o = 0; o < m; ++o) {
       const std::uint32_t i = order[o];
-      if (!(excluded & (1u << i)) && fans[i].narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) &&
+      if (!(excluded & (1u << i)) && fan_of(i).narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) &&
           !exclude(i))
         return false;
     }
+  // The index's lists serve every fan inside theirs, and its sorted list (the exact map's, or
+  // W⁻'s) loses the edges beyond the reading at once. Proof: proofs/04-completeness.md (C9).
+  if (p.prune && p.list_index) {
+    for (std::size_t i = 0; i < m; ++i) {
+      Start& s = start[i];
+      if (excluded & (1u << i) || (s.n_outer <= kIndexWorth && s.n_inner <= kIndexWorth)) continue;
+      if (ListIndex::Lists from; p.list_index->find(fan_of(i), from)) {
+        const std::size_t cut = from.cut_at(far_end2(p.measurements[i].reading));
+        (p.inner_edges ? from.n_inner : from.n_outer) = cut;
+        if (from.n_outer < s.n_outer) s.outer = from.outer, s.n_outer = from.n_outer;
+        if (p.inner_edges && from.n_inner < s.n_inner) s.inner = from.inner, s.n_inner = from.n_inner;
+      }
+    }
+    sort_readings();
+  }
   for (std::size_t o = 0; o < m; ++o) {
     const std::uint32_t i = order[o];
     if (excluded & (1u << i)) continue;
     const MeasurementSpec& ms = p.measurements[i];
-    const Fan& fan = fans[i];
+    const Fan& fan = fan_of(i);
     if (!may_meet(p, *p.mask, fan.px, fan.py)) {
       // The sensor would be inside a wall: this reading (its distance or its motion) is an
       // outlier of every pose of the box.
