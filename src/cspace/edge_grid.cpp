@@ -8,10 +8,6 @@
 namespace fdml::detail {
 namespace {
 
-// Annuli wider than this many cells are not tested: their edges would be many, and one of them
-// nearly always meets the annulus.
-constexpr long kMaxCells = 64;
-
 // [lo, hi] ⊇ {v.x : v a unit vector between cw and ccw}, for a cone narrower than π/2; `along`
 // picks the component (0: x, 1: y). Generous by 1e-6: only containment matters.
 void cone_range(Point2 cw, Point2 ccw, int along, double& lo, double& hi) {
@@ -67,7 +63,7 @@ EdgeGrid::EdgeGrid(const std::vector<EdgeData>& a, const std::vector<EdgeData>* 
   for (std::uint32_t id = 0; id < edges_.size(); ++id) cells_of(*edges_[id], [&](std::size_t c) { ids_[fill[c]++] = id; });
 }
 
-bool EdgeGrid::annulus_clear(const Fan& f, const Reading& r, std::uint64_t* edge_tests) const {
+bool EdgeGrid::annulus_clear(const Fan& f, const Reading& r, long max_cells, std::uint64_t* edge_tests) const {
   if (!f.narrow || !(r.hi < INFINITY)) return false;
   const double r_lo2 = r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0, r_hi2 = (Interval(r.hi) * r.hi).sup();
   double cx0, cx1, cy0, cy1;
@@ -89,7 +85,7 @@ bool EdgeGrid::annulus_clear(const Fan& f, const Reading& r, std::uint64_t* edge
   auto index = [this](double v, int n) { return static_cast<int>(std::clamp(std::floor(v / cell_), 0.0, n - 1.0)); };
   const int i0 = index(xa - x0_, nx_), i1 = index(xb - x0_, nx_);
   const int j0 = index(ya - y0_, ny_), j1 = index(yb - y0_, ny_);
-  if (static_cast<long>(i1 - i0 + 1) * (j1 - j0 + 1) > kMaxCells) return false;
+  if (static_cast<long>(i1 - i0 + 1) * (j1 - j0 + 1) > max_cells) return false;
   thread_local VisitMarks seen;
   seen.begin(edges_.size());
   for (int j = j0; j <= j1; ++j)

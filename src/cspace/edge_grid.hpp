@@ -14,9 +14,9 @@ class EdgeGrid {
   EdgeGrid(const std::vector<EdgeData>& a, const std::vector<EdgeData>* b);
 
   /// True if no edge may hold a point p + t·u (p ∈ P, u in the fan's narrow cone, t in the
-  /// reading). False when it may, when the fan is wide, or when the annulus spans so many cells
-  /// that testing it would cost more than it may save. Must run under a RoundingGuard.
-  bool annulus_clear(const Fan& fan, const Reading& r, std::uint64_t* edge_tests) const;
+  /// reading). False when it may, when the fan is wide, or when the annulus's box spans more than
+  /// `max_cells` cells (testing it would cost more than it may save). Must run under a RoundingGuard.
+  bool annulus_clear(const Fan& fan, const Reading& r, long max_cells, std::uint64_t* edge_tests) const;
 
   bool empty() const { return edges_.empty(); }
 

@@ -25,6 +25,10 @@ const std::uint32_t* all_edges(std::size_t m) {
   return all.data();
 }
 
+// Annuli whose box spans more of the edge grid's cells than this are not tested: their edges
+// would be many, and one of them nearly always meets the annulus.
+constexpr long kAnnulusCells = 64;
+
 // Inherited lists this short are not worth a look-up in the index.
 constexpr std::size_t kIndexWorth = 48;
 
@@ -54,7 +58,7 @@ double far_end2(const Reading& r) { return r.hi < INFINITY ? (Interval(r.hi) * r
 // where a consistent pose's ray could stop: no edge meets it, and one of its points lies in a
 // cell with no part of W⁺ \ W⁻ (so all of it lies inside W⁻, or outside W⁺). Proof:
 // proofs/03-enclosure.md (E11), proofs/04-completeness.md (C5 step 4).
-bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, std::uint64_t* edge_tests) {
+bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, long max_cells, std::uint64_t* edge_tests) {
   if (p.band) {
     // The point P's centre + t·cw/|cw| for the reading's near end t (0 if it is below 0: a hit
     // is never behind the sensor), on the cone's first edge.
@@ -64,7 +68,24 @@ bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, std::u
     const Interval ax = Interval(cx) + Interval(t) * fan.cw.x / norm, ay = Interval(cy) + Interval(t) * fan.cw.y / norm;
     if (may_meet(p, *p.band, ax, ay)) return false;
   }
-  return p.edge_grid->annulus_clear(fan, r, edge_tests);
+  return p.edge_grid->annulus_clear(fan, r, max_cells, edge_tests);
+}
+
+// The annulus tests alone over box b, which is about to be split unclassified: each reading they
+// clear joins `excluded`. False when that makes more outliers than allowed (b holds no pose).
+bool annulus_split(const Problem& p, const Box& b, std::uint32_t& excluded, std::uint64_t* edge_tests) {
+  if (!p.prune || !p.edge_grid) return true;
+  const Grid& g = *p.grid;
+  const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
+  for (std::size_t i = 0; i < p.measurements.size(); ++i) {
+    if (excluded & (1u << i)) continue;
+    const Fan fan = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
+    if (fan.narrow && annulus_excludes(p, fan, p.measurements[i].reading, kAnnulusCells, edge_tests)) {
+      excluded |= 1u << i;
+      if (std::popcount(excluded) > p.max_outliers) return false;
+    }
+  }
+  return true;
 }
 
 }  // namespace
@@ -119,7 +140,7 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
   if (p.prune && p.edge_grid)
     for (std::size_t o = 0; o < m; ++o) {
       const std::uint32_t i = order[o];
-      if (!(excluded & (1u << i)) && fan_of(i).narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) &&
+      if (!(excluded & (1u << i)) && fan_of(i).narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, kAnnulusCells, edge_tests) &&
           !exclude(i))
         return false;
     }
@@ -256,8 +277,11 @@ struct Refiner {
     if (!has_parent && (too_wide(b) || costly(b))) {
       // Wider than the index's fans, or than its finest with long lists: split unclassified
       // (keeping a box is always sound), and let the children start from the index's lists
-      // instead of every edge.
-      if (mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) descend(b, parent_lists, false, excluded);
+      // instead of every edge. The annulus tests still run: a reading one clears is excluded for
+      // all of the box's children at the cost of one test.
+      if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return;
+      if (!annulus_split(p, b, excluded, &stats.local().edge_tests)) return;
+      descend(b, parent_lists, false, excluded);
       return;
     }
     RefineStats& st = stats.local();

@@ -104,10 +104,11 @@ bool sampled_in_annulus(const Fan& fan, const detail::Reading& r, Point2 x) {
   return false;
 }
 
-// Voxel fans of the test scenes against readings near h at a pose inside them: when the grid
-// calls an annulus clear, no sampled point of any edge lies in it (each edge that may_meet_annulus
-// cannot clear alone is sampled densely: the grid must have left it out for being far). Clear
-// annuli are many: the test has teeth.
+// Fans of boxes of 1, 4 and 16 cells a side (voxels, and the wide boxes that refinement splits
+// unclassified) in the test scenes against readings near h at a pose inside them, with the cell
+// limit refinement uses and a larger one: when the grid calls an annulus clear, no sampled point
+// of any edge lies in it (each edge that may_meet_annulus cannot clear alone is sampled densely:
+// the grid must have left it out for being far). Clear annuli are many: the test has teeth.
 TEST(Annulus, AClearAnnulusOfTheGridMeetsNoEdge) {
   long clear = 0, fans = 0, sampled_edges = 0;
   for (const Workspace& w : test::test_scenes()) {
@@ -124,20 +125,25 @@ TEST(Annulus, AClearAnnulusOfTheGridMeetsNoEdge) {
       const HeadingTable t = make_heading_table(n, 0.1, 0, 0.7, 0.0);
       for (int trial = 0; trial < test::scaled(1500, 100); ++trial) {
         const Point2 q = test::random_point_in(w, rng);
-        const int i = g.cell_x(q.x), j = g.cell_y(q.y), k = static_cast<int>(rng.next() % n);
+        const int side = std::array{1, 4, 16}[trial % 3];
+        const long max_cells = trial % 2 ? 64 : 1024;
+        const int i = std::min(g.cell_x(q.x), n - side), j = std::min(g.cell_y(q.y), n - side);
+        const int k = static_cast<int>(rng.next() % (n - side + 1));
         const Pose<double> sensor = compose(Pose<double>{q.x, q.y, g.theta_at(k + 0.5)}, Motion<double>{0.1, 0, 0.7});
         if (w.locate({sensor.x, sensor.y}) == Location::Outside) continue;
         // Near the reading of a pose of the box, or anywhere up to the map's size.
-        const double d = trial % 3 == 0 ? rng.uniform(0, w.bbox().width())
+        const double d = trial % 5 == 0 ? rng.uniform(0, w.bbox().width())
                                         : shooter.h(sensor.x, sensor.y, sensor.theta) + rng.uniform(-0.05, 0.05);
-        const detail::Reading r{std::max(0.0, d - 0.01), std::max(0.0, d - 0.01) + 0.02};
+        const double d_lo = std::max(0.0, d - 0.01);
+        const detail::Reading r{d_lo, d_lo + 0.02 * side};
         Fan fan;
         bool is_clear = false;
         std::vector<std::size_t> may;
         {
           RoundingGuard guard;
-          fan = detail::make_fan(t, Interval(g.x_lo(i), g.x_hi(i + 1)), Interval(g.y_lo(j), g.y_hi(j + 1)), k, k, 0.0);
-          is_clear = grid.annulus_clear(fan, r, nullptr);
+          fan = detail::make_fan(t, Interval(g.x_lo(i), g.x_hi(i + side)), Interval(g.y_lo(j), g.y_hi(j + side)), k,
+                                 k + side - 1, 0.0);
+          is_clear = grid.annulus_clear(fan, r, max_cells, nullptr);
           const double lo2 = (Interval(r.lo) * r.lo).inf(), hi2 = (Interval(r.hi) * r.hi).sup();
           for (std::size_t e = 0; e < edges.size(); ++e)
             if (detail::may_meet_annulus(edges[e], fan, lo2, hi2)) may.push_back(e);
@@ -157,7 +163,7 @@ TEST(Annulus, AClearAnnulusOfTheGridMeetsNoEdge) {
       }
     }
   }
-  std::printf("%ld of %ld voxel fans' annuli clear; %ld edges near them sampled\n", clear, fans, sampled_edges);
+  std::printf("%ld of %ld fans' annuli clear; %ld edges near them sampled\n", clear, fans, sampled_edges);
   EXPECT_GT(clear, fans / 10);
 }
 
