@@ -247,13 +247,17 @@ struct Refiner {
   bool too_wide(const Box& b) const {
     return widest > 0 && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
   }
-  // Boxes wider than this (the index's finest cells) whose index lists are long are split
-  // unclassified too: on a large map a box that wide keeps nearly every reading, and bounding
-  // its long lists costs more than its children's look-ups (0: none).
+  // Boxes at least half as wide as this (the index's finest cells) whose index lists are long are
+  // split unclassified too, after their annulus tests: on a large map a box that wide keeps
+  // nearly every reading, and bounding its long lists costs more than its children's annulus
+  // tests and look-ups (0: none). Warm warehouse medians: splitting from the finest cells' width
+  // 37.4 ms, from half of it 28.3 ms, from a quarter 29.0 ms; the lab's boxes are never costly.
   int widest_fine = 0;
   bool costly(const Box& b) const {
-    if (widest_fine == 0 || (b.i1 - b.i0 < widest_fine && b.j1 - b.j0 < widest_fine && b.k1 - b.k0 < widest_fine))
-      return false;
+    if (widest_fine == 0) return false;
+    // At least two cells: a leaf is never split.
+    const int narrowest = std::max(2, widest_fine / 2);
+    if (b.i1 - b.i0 < narrowest && b.j1 - b.j0 < narrowest && b.k1 - b.k0 < narrowest) return false;
     const Grid& g = *p.grid;
     const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
     std::size_t total = 0;
@@ -266,7 +270,7 @@ struct Refiner {
     // Edges a reading, on average, beyond which a box is not worth bounding: the lab scan's boxes
     // one coarsest cell wide hold about 80, nav2's depot's 260 and warehouse's 400 (warm medians:
     // lab the same, depot 73 -> 46 ms, warehouse 215 -> 123 ms; always splitting made the lab's
-    // 5.4 ms 20 ms).
+    // 5.4 ms 20 ms). Retuned with the split boxes' annulus tests: 100 and 250 were slower.
     constexpr std::size_t kCostly = 150;
     return total > kCostly * p.measurements.size();
   }
