@@ -38,6 +38,15 @@ int threads_in_use() {
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = std::numbers::pi;
 
+// A CSV field (RFC 4180): quoted, its quotes doubled, when it holds a comma, a quote or a line
+// break, as the real-maps variants' names do ("depot (grid, solid)").
+std::string csv_field(const std::string& v) {
+  if (v.find_first_of(",\"\n\r") == std::string::npos) return v;
+  std::string q = "\"";
+  for (const char c : v) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
 long peak_rss_kib() {
   std::ifstream f("/proc/self/status");
   std::string line;
@@ -299,7 +308,7 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
     std::printf("%6d %10.2f %10.2f %10.2f %10.0f %12.0f %7.1f%% %10.1f\n", n, percentile(t, 0.5), percentile(t, 0.9),
                 percentile(t, 1.0), percentile(boxes, 0.5), percentile(voxels, 0.5), 100.0 * truth_in / sets.size(), rss);
     if (out)
-      out << name << "," << n << "," << percentile(t, 0.5) << "," << percentile(t, 0.9) << "," << percentile(t, 1.0)
+      out << csv_field(name) << "," << n << "," << percentile(t, 0.5) << "," << percentile(t, 0.9) << "," << percentile(t, 1.0)
           << "," << percentile(boxes, 0.5) << "," << percentile(voxels, 0.5) << "," << 1.0 * truth_in / sets.size()
           << "," << rss << "\n" << std::flush;
   }
@@ -385,7 +394,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
                 percentile(st.bounds, 0.5) / 1e6);
     std::fflush(stdout);
     if (out)
-      out << map << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
+      out << csv_field(map) << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
           << "," << percentile(st.ms, 0.95) << "," << percentile(st.voxels, 0.5) << "," << percentile(st.components, 0.5)
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
           << "," << mi.build_ms << "," << mi.bytes / 1048576.0 << "," << percentile(st.bounds, 0.5) << "\n" << std::flush;
@@ -623,7 +632,7 @@ int run_active(const std::string& scenes, const ActiveSetup& setup, int trials, 
         ++hist[std::clamp(done ? run.readings - 2 : 7, 0, 7)];
         ms.insert(ms.end(), run.suggest_ms.begin(), run.suggest_ms.end());
         if (run.fewest_at_third >= 0) fewest.push_back(run.fewest_at_third);
-        if (out) out << scene << "," << to_string(policy) << "," << t << "," << run.readings << "," << run.unique
+        if (out) out << csv_field(scene) << "," << to_string(policy) << "," << t << "," << run.readings << "," << run.unique
                      << "," << run.twins << "," << run.truth_always << "," << mean(run.suggest_ms) << "\n" << std::flush;
       }
       if (!isatty(2)) std::fprintf(stderr, "bench: %s %s: %d trials done\n", scene.c_str(), to_string(policy), trials);
@@ -803,7 +812,7 @@ int run_bench(int, const std::vector<std::string>& args) {
         }
         c.peak_kib = peak_rss_kib();
         if (csv_out)
-          csv_out << c.scene << "," << c.mode << "," << c.n << "," << c.trials << "," << 1.0 * c.w_success / c.trials
+          csv_out << csv_field(c.scene) << "," << c.mode << "," << c.n << "," << c.trials << "," << 1.0 * c.w_success / c.trials
                   << "," << 1.0 * c.l_success / c.trials << "," << mean(c.w_err) << "," << mean(c.estimates) << ","
                   << 1.0 * c.truth_in / c.trials << "," << c.budget << "," << percentile(c.time_ms, 0.5) << ","
                   << percentile(c.time_ms, 0.95) << "," << c.peak_kib / 1024.0 << "," << ub(c.n) << "\n" << std::flush;

@@ -423,6 +423,46 @@ TEST(Cli, BenchTakesItsCountsAndResolutionsAsGiven) {
   expect_one_line_error(run_cli("bench --replot " + csv + " --plots " + csv + ".d"), csv + ":2: expected a number, found 'x'");
 }
 
+// Splits one CSV line (RFC 4180: a quoted field may hold commas and doubled quotes).
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> v(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') v.back() += '"', ++i;
+    else if (c == '"') quoted = !quoted;
+    else if (c == ',' && !quoted) v.emplace_back();
+    else v.back() += c;
+  }
+  return v;
+}
+
+// `fdml bench --real-maps` on a small grid: every row of its CSV has one field per column, the
+// variants whose names hold commas among them, and the truth is in every certified cloud.
+TEST(Cli, BenchRealMapsCsvHasOneFieldPerColumn) {
+  const std::string csv = write_temp("real_maps.csv", "");
+  const CliRun r = run_cli("bench --real-maps --maps " + std::string(FDML_DATA_DIR) +
+                           "/maps/lab_occupancy.yaml --poses 2 --modes certified --resolutions 64 --csv " + csv);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream f(csv);
+  std::string line;
+  std::getline(f, line);
+  const std::vector<std::string> header = csv_fields(line);
+  ASSERT_EQ(header[0], "map");
+  const auto truth = std::find(header.begin(), header.end(), "truth_rate") - header.begin();
+  ASSERT_LT(truth, static_cast<long>(header.size()));
+  int rows = 0, with_comma = 0;
+  while (std::getline(f, line)) {
+    const std::vector<std::string> v = csv_fields(line);
+    ASSERT_EQ(v.size(), header.size()) << line;
+    ++rows;
+    with_comma += v[0].find(',') != std::string::npos;
+    EXPECT_EQ(std::stod(v[static_cast<std::size_t>(truth)]), 1.0) << line;
+  }
+  EXPECT_GE(rows, 6);  // the lab, the grid's four variants and its world
+  EXPECT_GE(with_comma, 3);
+}
+
 // The closed loop of `fdml bench --active`: every policy keeps the truth at every step, and the
 // oracle's bound holds: no policy ends `unique` with 3 readings in more runs than the bound line
 // says some candidate could (all policies share the first two readings).
