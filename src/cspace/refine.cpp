@@ -247,41 +247,24 @@ struct Refiner {
   bool too_wide(const Box& b) const {
     return widest > 0 && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
   }
-  // Boxes at least half as wide as this (the index's finest cells) whose index lists are long are
-  // split unclassified too, after their annulus tests: on a large map a box that wide keeps
-  // nearly every reading, and bounding its long lists costs more than its children's annulus
-  // tests and look-ups (0: none). Warm warehouse medians: splitting from the finest cells' width
-  // 37.4 ms, from half of it 28.3 ms, from a quarter 29.0 ms; the lab's boxes are never costly.
-  int widest_fine = 0;
-  bool costly(const Box& b) const {
-    if (widest_fine == 0) return false;
-    // At least two cells: a leaf is never split.
-    const int narrowest = std::max(2, widest_fine / 2);
-    if (b.i1 - b.i0 < narrowest && b.j1 - b.j0 < narrowest && b.k1 - b.k0 < narrowest) return false;
-    const Grid& g = *p.grid;
-    const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
-    std::size_t total = 0;
-    for (const MeasurementSpec& ms : p.measurements) {
-      ListIndex::Lists from;
-      if (!p.list_index->find(make_fan(ms.table, x, y, b.k0, b.k1 - 1, p.pos_tol), from)) return false;
-      const std::size_t cut = from.cut_at(far_end2(ms.reading));
-      total += p.inner_edges ? from.n_outer + cut : cut;
-    }
-    // Edges a reading, on average, beyond which a box is not worth bounding: the lab scan's boxes
-    // one coarsest cell wide hold about 80, nav2's depot's 260 and warehouse's 400 (warm medians:
-    // lab the same, depot 73 -> 46 ms, warehouse 215 -> 123 ms; always splitting made the lab's
-    // 5.4 ms 20 ms). Retuned with the split boxes' annulus tests: 100 and 250 were slower.
-    constexpr std::size_t kCostly = 150;
-    return total > kCostly * p.measurements.size();
+  // Boxes at least this many cells wide on some axis (half the index's finest cells, and at least
+  // 2: a leaf is never split) are split unclassified too, after their annulus tests (0: none).
+  // Bounding a wide box's lists costs more than its children's annulus tests and look-ups: warm
+  // medians at n = 200-256, lab 3.8 -> 3.0 ms (1,169 -> 180 boxes), tb3_sandbox 14.3 -> 9.1 ms,
+  // AWS 15.5 -> 6.8 ms, warehouse 27.0 -> 23.9 ms, against splitting only the boxes whose index
+  // lists held more than 150 edges a reading; from a quarter of the finest width, no better.
+  int split_from = 0;
+  bool split_first(const Box& b) const {
+    return split_from > 0 && (b.i1 - b.i0 >= split_from || b.j1 - b.j0 >= split_from || b.k1 - b.k0 >= split_from);
   }
 
   void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
-    if (!has_parent && (too_wide(b) || costly(b))) {
-      // Wider than the index's fans, or than its finest with long lists: split unclassified
-      // (keeping a box is always sound), and let the children start from the index's lists
-      // instead of every edge. The annulus tests still run: a reading one clears is excluded for
+    if (!has_parent && (too_wide(b) || split_first(b))) {
+      // Wider than the index's fans, or half as wide as its finest: split unclassified (keeping
+      // a box is always sound), and let the children start from the index's lists instead of
+      // every edge. The annulus tests still run: a reading one clears is excluded for
       // all of the box's children at the cost of one test.
       if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return;
       if (!annulus_split(p, b, excluded, &stats.local().edge_tests)) return;
@@ -399,7 +382,7 @@ std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, 
     RoundingGuard guard;
     const int n = p.grid->n();
     r.widest = index_widest(p, false);
-    r.widest_fine = index_widest(p, true);
+    if (const int fine = index_widest(p, true); fine > 0) r.split_from = std::max(2, fine / 2);
     r.run(Box{0, n, 0, n, 0, n}, {}, false, 0);
   }
   std::vector<std::uint64_t> keys;
