@@ -65,7 +65,7 @@ EdgeGrid::EdgeGrid(const std::vector<EdgeData>& a, const std::vector<EdgeData>* 
 
 bool EdgeGrid::annulus_clear(const Fan& f, const Reading& r, long max_cells, std::uint64_t* edge_tests) const {
   if (!f.narrow || !(r.hi < INFINITY)) return false;
-  const double r_lo2 = r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0, r_hi2 = (Interval(r.hi) * r.hi).sup();
+  const double r_lo2 = squared_lo(r), r_hi2 = squared_hi(r);
   double cx0, cx1, cy0, cy1;
   cone_range(f.cw, f.ccw, 0, cx0, cx1);
   cone_range(f.cw, f.ccw, 1, cy0, cy1);

@@ -499,10 +499,6 @@ double keep_within(std::vector<std::uint32_t>& out, std::vector<EdgeBound>& boun
   return lo2;
 }
 
-// The reading's ends squared, rounded outward (0 without a lower end).
-double squared_lo(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0; }
-double squared_hi(const Reading& r) { return r.hi == kInf ? kInf : (Interval(r.hi) * r.hi).sup(); }
-
 BoxClass decide(double lo2, double hu2, const Reading& r, double r_hi2, double* h_lo, double* h_hi) {
   if (h_lo) *h_lo = CGAL::sqrt(Interval(lo2)).inf();
   if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();

@@ -106,6 +106,13 @@ struct Reading {
   double lo, hi;
 };
 
+/// The reading's ends squared, rounded outward: 0 without a lower end, ∞ without an upper one.
+/// Must run under a RoundingGuard.
+inline double squared_lo(const Reading& r) { return r.lo > 0 ? (Interval(r.lo) * r.lo).inf() : 0.0; }
+inline double squared_hi(const Reading& r) {
+  return r.hi == std::numeric_limits<double>::infinity() ? r.hi : (Interval(r.hi) * r.hi).sup();
+}
+
 enum class BoxClass : std::uint8_t { Excluded, Undecided };
 
 /// Classifies the fan against one reading. `in` is the inherited list of candidate edges; the

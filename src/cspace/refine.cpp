@@ -51,14 +51,11 @@ bool may_meet(const Problem& p, const CellMask& mask, const Interval& x, const I
   return mask_any(p, mask, g.cell_x(x.inf() - sx), g.cell_x(x.sup() + sx), g.cell_y(y.inf() - sy), g.cell_y(y.sup() + sy));
 }
 
-// The reading's far end squared, rounded up (∞ without one).
-double far_end2(const Reading& r) { return r.hi < INFINITY ? (Interval(r.hi) * r.hi).sup() : INFINITY; }
-
 // The reading's annulus — every point p + t·u of the fan with t in the reading — holds no point
 // where a consistent pose's ray could stop: no edge meets it, and one of its points lies in a
 // cell with no part of W⁺ \ W⁻ (so all of it lies inside W⁻, or outside W⁺). Proof:
 // proofs/03-enclosure.md (E11), proofs/04-completeness.md (C5 step 4).
-bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, long max_cells, std::uint64_t* edge_tests) {
+bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, std::uint64_t* edge_tests) {
   if (p.band) {
     // The point P's centre + t·cw/|cw| for the reading's near end t (0 if it is below 0: a hit
     // is never behind the sensor), on the cone's first edge.
@@ -68,7 +65,7 @@ bool annulus_excludes(const Problem& p, const Fan& fan, const Reading& r, long m
     const Interval ax = Interval(cx) + Interval(t) * fan.cw.x / norm, ay = Interval(cy) + Interval(t) * fan.cw.y / norm;
     if (may_meet(p, *p.band, ax, ay)) return false;
   }
-  return p.edge_grid->annulus_clear(fan, r, max_cells, edge_tests);
+  return p.edge_grid->annulus_clear(fan, r, kAnnulusCells, edge_tests);
 }
 
 // The annulus tests alone over box b, which is about to be split unclassified: each reading they
@@ -80,7 +77,7 @@ bool annulus_split(const Problem& p, const Box& b, std::uint32_t& excluded, std:
   for (std::size_t i = 0; i < p.measurements.size(); ++i) {
     if (excluded & (1u << i)) continue;
     const Fan fan = make_fan(p.measurements[i].table, x, y, b.k0, b.k1 - 1, p.pos_tol);
-    if (fan.narrow && annulus_excludes(p, fan, p.measurements[i].reading, kAnnulusCells, edge_tests)) {
+    if (fan.narrow && annulus_excludes(p, fan, p.measurements[i].reading, edge_tests)) {
       excluded |= 1u << i;
       if (std::popcount(excluded) > p.max_outliers) return false;
     }
@@ -140,7 +137,7 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
   if (p.prune && p.edge_grid)
     for (std::size_t o = 0; o < m; ++o) {
       const std::uint32_t i = order[o];
-      if (!(excluded & (1u << i)) && fan_of(i).narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, kAnnulusCells, edge_tests) &&
+      if (!(excluded & (1u << i)) && fan_of(i).narrow && annulus_excludes(p, fans[i], p.measurements[i].reading, edge_tests) &&
           !exclude(i))
         return false;
     }
@@ -151,7 +148,7 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       Start& s = start[i];
       if (excluded & (1u << i) || (s.n_outer <= kIndexWorth && s.n_inner <= kIndexWorth)) continue;
       if (ListIndex::Lists from; p.list_index->find(fan_of(i), from)) {
-        const std::size_t cut = from.cut_at(far_end2(p.measurements[i].reading));
+        const std::size_t cut = from.cut_at(squared_hi(p.measurements[i].reading));
         (p.inner_edges ? from.n_inner : from.n_outer) = cut;
         if (from.n_outer < s.n_outer) s.outer = from.outer, s.n_outer = from.n_outer;
         if (p.inner_edges && from.n_inner < s.n_inner) s.inner = from.inner, s.n_inner = from.n_inner;

@@ -7,8 +7,8 @@ using namespace query;
 // of the cells that a sensor of a pose in `spans` (index boxes of n voxels per axis) may reach
 // under the readings' motions. A one-shot query with a few small components need not pay for a
 // mask of the whole map; cells outside the window count as marked. With the map index (a
-// Localizer that serves many queries) the whole map's are built once and kept: a window's cost
-// a building's warm queries 20-40 ms each.
+// Localizer that serves many queries) the whole map's are built once and kept: building each
+// query's window cost nav2's warehouse 22-109 ms a warm query.
 std::shared_ptr<const GridData> Localizer::Impl::polish_masks(int N, int n, const std::vector<detail::Box>& spans,
                                              const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
   if (o.map_index && o.prune_edges) return grid_for(N);
