@@ -500,7 +500,11 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   std::vector<WallStrip> strips;
   if (o.thin_walls == ThinWalls::Solid) strips = wall_strips(occupied, image_open, to_world, g.resolution);
 
-  Workspace wi = trace(free, Bias::Shrink, o.simplify_pixels, to_world, g.name + " (certainly free pixels)");
+  // W⁻ keeps its pixel edges: cutting the corners of its staircases lowers every lower bound of h
+  // near a wall that is not axis-aligned by up to a pixel, which cost more than its fewer edges
+  // saved (bench --real-maps, 20 poses: tb3_sandbox 486 -> 206 median voxels, the warehouse
+  // 41 -> 13, the depot 18 -> 14, at about the same time over the lab's).
+  Workspace wi = trace(free, Bias::Shrink, 0, to_world, g.name + " (certainly free pixels)");
   Workspace wo = trace(open, Bias::Grow, o.simplify_pixels, to_world, g.name + " (possibly free space)");
   Workspace wn = trace(half, Bias::Shrink, o.simplify_pixels, grid_lattice(g, 2, F), g.name + " (nominal walls)");
   wi.set_name(g.name);

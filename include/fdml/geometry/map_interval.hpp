@@ -136,7 +136,8 @@ struct OccupancyOptions {
   /// pixel are dropped, and so are those the robot cannot reach at that clearance from the largest
   /// region of the rest (or the seed's). 0: no such bound (proofs/04 C8).
   double clearance = 0;
-  /// Largest distance, in pixels, by which simplification may move W⁻ inward and W⁺ outward.
+  /// Largest distance, in pixels, by which simplification may move W⁺ outward (and the nominal
+  /// walls); W⁻ keeps the free pixels' edges.
   int simplify_pixels = 1;
 };
 
