@@ -56,26 +56,70 @@ struct Writer {
     buf.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
 };
+// Fnv over bytes that arrive in pieces: the same sum as one call over all of them.
+struct FnvStream {
+  Fnv f;
+  unsigned char pending[8];
+  std::size_t n_pending = 0;
+  void bytes(const void* p, std::size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    if (n_pending > 0) {  // complete the word begun by the last piece
+      const std::size_t k = std::min(n, sizeof pending - n_pending);
+      std::memcpy(pending + n_pending, c, k);
+      n_pending += k, c += k, n -= k;
+      if (n_pending < sizeof pending) return;
+      f.bytes(pending, sizeof pending);
+      n_pending = 0;
+    }
+    const std::size_t words = n & ~std::size_t{7};
+    f.bytes(c, words);
+    std::memcpy(pending, c + words, n - words);  // fewer than 8, and n_pending is 0 here
+    n_pending = n - words;
+  }
+  std::uint64_t sum() {
+    f.bytes(pending, n_pending);
+    n_pending = 0;
+    return f.h;
+  }
+};
+
+// Reads a payload of `left` bytes from the stream straight into the values and arrays it holds
+// (no copy of the whole), summing them as it goes.
 struct Reader {
-  const std::string& buf;
-  std::size_t at = 0;
+  std::istream& in;
+  std::uint64_t left;
+  FnvStream sum;
   bool ok = true;
+  bool take(void* p, std::size_t n) {
+    if (!ok || n > left || !in.read(static_cast<char*>(p), static_cast<std::streamsize>(n))) return ok = false;
+    left -= n;
+    sum.bytes(p, n);
+    return true;
+  }
   template <class T>
   T value() {
     T v{};
-    if (buf.size() - at < sizeof v) return ok = false, v;
-    std::memcpy(&v, buf.data() + at, sizeof v);
-    at += sizeof v;
+    take(&v, sizeof v);
     return v;
   }
   template <class T>
   std::vector<T> array(std::uint64_t at_most) {
     const auto n = value<std::uint64_t>();
-    if (!ok || n > at_most || (buf.size() - at) / sizeof(T) < n) return ok = false, std::vector<T>{};
+    if (!ok || n > at_most || left / sizeof(T) < n) return ok = false, std::vector<T>{};
     std::vector<T> v(n);
-    std::memcpy(v.data(), buf.data() + at, n * sizeof(T));
-    at += n * sizeof(T);
+    take(v.data(), n * sizeof(T));
     return v;
+  }
+  // The bytes not read yet, summed; false when the stream ends first.
+  bool drain() {
+    char chunk[1 << 16];
+    while (left > 0) {
+      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(left, sizeof chunk));
+      if (!in.read(chunk, static_cast<std::streamsize>(n))) return false;
+      sum.bytes(chunk, n);
+      left -= n;
+    }
+    return true;
   }
 };
 
@@ -306,14 +350,9 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
   if (!get(file_key) || !get(size) || !get(checksum)) return why = "damaged: its header is cut short", false;
   if (file_key != key) return why = "the index of another map, map options or fdml version", false;
   if (size > (std::uint64_t{1} << 36)) return why = "damaged: a payload of " + std::to_string(size) + " bytes", false;
-  std::string buf(size, '\0');
-  if (!in.read(buf.data(), static_cast<std::streamsize>(size))) return why = "damaged: cut short", false;
-  Fnv sum;
-  sum.bytes(buf.data(), buf.size());
-  if (sum.h != checksum) return why = "damaged: its checksum does not match", false;
-  // The checksum catches damage; these checks keep even a file that passes it from indexing
-  // out of range.
-  Reader r{buf};
+  // The payload is read into the index's arrays as it is summed. Damage anywhere is reported as
+  // the checksum's, even where it also breaks the layout: the rest is summed before saying so.
+  Reader r{in, size, {}};
   ListIndex idx;
   idx.box_ = {r.value<double>(), r.value<double>(), r.value<double>(), r.value<double>()};
   idx.interval_ = r.value<std::uint8_t>() != 0;
@@ -339,8 +378,12 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
   if (ok) {
     idx.entries_ = r.array<std::uint32_t>(end);
     idx.lo2_ = r.array<float>(end);
-    ok = r.ok && r.at == buf.size() && idx.entries_.size() == end && idx.lo2_.size() == end;
+    ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == end;
   }
+  if (!r.drain()) return why = "damaged: cut short", false;
+  if (r.sum.sum() != checksum) return why = "damaged: its checksum does not match", false;
+  // The checksum catches damage; these checks keep even a file that passes it from indexing
+  // out of range.
   for (const Level& lv : idx.levels_)
     for (std::size_t slot = 0; ok && slot + 1 < lv.begin.size(); ++slot) {
       const std::size_t edges = kinds == 2 && slot % 2 == 1 ? n_inner : n_outer;
