@@ -19,7 +19,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Bump when the lists an index holds change for the same edges (the build, the sort, the layout).
-constexpr std::uint32_t kFormat = 1;
+constexpr std::uint32_t kFormat = 2;
 constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'};
 
 // FNV-1a, 64 bits, over raw bytes taken eight at a time.
@@ -242,13 +242,17 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     });
     if (over) break;
     lv.begin.reserve(kept.size() + 1);
+    lv.sorted.reserve(kept.size() / kinds + 1);
     for (std::size_t slot = 0; slot < kept.size(); ++slot) {
       lv.begin.push_back(entries_.size());
       entries_.insert(entries_.end(), kept[slot].begin(), kept[slot].end());
-      lo2_.insert(lo2_.end(), bounds[slot].begin(), bounds[slot].end());
-      lo2_.resize(entries_.size(), 0.0f);  // zeros beside a list that is not sorted
+      if (slot % kinds == kinds - 1) {  // the sorted list (W⁻'s, or the exact map's)
+        lv.sorted.push_back(lo2_.size());
+        lo2_.insert(lo2_.end(), bounds[slot].begin(), bounds[slot].end());
+      }
     }
     lv.begin.push_back(entries_.size());
+    lv.sorted.push_back(lo2_.size());
     levels_.push_back(std::move(lv));
   }
 }
@@ -258,11 +262,10 @@ void ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const
   const std::size_t slot = ((static_cast<std::size_t>(b) * lv.cells + a) * lv.sectors + s) * kinds;
   out.outer = entries_.data() + lv.begin[slot];
   out.n_outer = lv.begin[slot + 1] - lv.begin[slot];
-  out.lo2 = lo2_.data() + lv.begin[slot];
+  out.lo2 = lo2_.data() + lv.sorted[slot / kinds];
   if (interval_) {
     out.inner = entries_.data() + lv.begin[slot + 1];
     out.n_inner = lv.begin[slot + 2] - lv.begin[slot + 1];
-    out.lo2 = lo2_.data() + lv.begin[slot + 1];
   }
   out.level = lv.level;
 }
@@ -323,6 +326,7 @@ void ListIndex::write(std::ostream& out, std::uint64_t key) const {
   for (const Level& lv : levels_) {
     w.value(lv.level), w.value(lv.cells), w.value(lv.sectors);
     w.array(lv.x0), w.array(lv.x1), w.array(lv.y0), w.array(lv.y1), w.array(lv.cw), w.array(lv.ccw), w.array(lv.begin);
+    w.array(lv.sorted);
   }
   w.array(entries_);
   w.array(lo2_);
@@ -359,7 +363,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
   const auto levels = r.value<std::uint32_t>();
   const std::size_t kinds = idx.interval_ ? 2 : 1;
   bool ok = r.ok && levels <= 16 && idx.interval_ == (n_inner > 0);
-  std::uint64_t end = 0;
+  std::uint64_t end = 0, sorted_end = 0;
   for (std::uint32_t l = 0; ok && l < levels; ++l) {
     Level lv;
     lv.level = r.value<int>(), lv.cells = r.value<int>(), lv.sectors = r.value<int>();
@@ -372,13 +376,19 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
     ok = r.ok && lv.x0.size() == cells && lv.x1.size() == cells && lv.y0.size() == cells && lv.y1.size() == cells &&
          lv.cw.size() == static_cast<std::size_t>(lv.sectors) && lv.ccw.size() == lv.cw.size() && lv.begin.size() == slots + 1 &&
          lv.begin.front() == end && std::is_sorted(lv.begin.begin(), lv.begin.end());
-    if (ok) end = lv.begin.back();
+    if (ok) lv.sorted = r.array<std::uint64_t>(slots / kinds + 1);
+    // Each sorted list has a bound beside each of its edges.
+    ok = ok && r.ok && lv.sorted.size() == slots / kinds + 1 && lv.sorted.front() == sorted_end;
+    for (std::size_t q = 0; ok && q + 1 < lv.sorted.size(); ++q)
+      ok = lv.sorted[q + 1] >= lv.sorted[q] &&
+           lv.sorted[q + 1] - lv.sorted[q] == lv.begin[(q + 1) * kinds] - lv.begin[(q + 1) * kinds - 1];
+    if (ok) end = lv.begin.back(), sorted_end = lv.sorted.back();
     idx.levels_.push_back(std::move(lv));
   }
   if (ok) {
     idx.entries_ = r.array<std::uint32_t>(end);
-    idx.lo2_ = r.array<float>(end);
-    ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == end;
+    idx.lo2_ = r.array<float>(sorted_end);
+    ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == sorted_end;
   }
   if (!r.drain()) return why = "damaged: cut short", false;
   if (r.sum.sum() != checksum) return why = "damaged: its checksum does not match", false;
@@ -395,9 +405,10 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
 }
 
 std::size_t ListIndex::bytes() const {
-  std::size_t n = entries_.size() * (sizeof(std::uint32_t) + sizeof(float));
+  std::size_t n = entries_.size() * sizeof(std::uint32_t) + lo2_.size() * sizeof(float);
   for (const Level& lv : levels_)
-    n += lv.begin.size() * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) + lv.cw.size() * 2 * sizeof(Point2);
+    n += (lv.begin.size() + lv.sorted.size()) * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) +
+         lv.cw.size() * 2 * sizeof(Point2);
   return n;
 }
 

@@ -77,13 +77,14 @@ class ListIndex {
     std::vector<double> x0, x1, y0, y1;   // each cell's region (widened)
     std::vector<Point2> cw, ccw;          // each sector's cone
     std::vector<std::uint64_t> begin;     // (cell, sector) → entries_ offsets, kinds interleaved
+    std::vector<std::uint64_t> sorted;    // (cell, sector) → lo2_ offsets of its sorted list
   };
   const Level* level_for(int l) const;
   void lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
 
   std::vector<Level> levels_;
   std::vector<std::uint32_t> entries_;
-  std::vector<float> lo2_;  // beside entries_: the sorted lists' lower bounds (0 in the others)
+  std::vector<float> lo2_;  // the sorted lists' lower bounds, list after list (Level::sorted)
   bool interval_ = false;
   BBox2 box_{};
 };
