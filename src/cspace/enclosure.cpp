@@ -563,15 +563,14 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     // A position may lie outside W⁻, next to a wall face: h ∈ [0, T] ∪ [far, h_U], where T bounds
     // where every ray certainly enters W⁻ (a certain hit of a reversed W⁻ edge) and far the exit
     // from W⁻ after it (plain bounds: E8 assumes positions in W⁻). C5 step 2b.
-    double entry2 = kInf;
-    for (std::size_t k = 0; k < inner.n_in; ++k) {
-      EdgeBound b;
-      if (bound_edge((*entry)[inner.in[k]], fan, b) && b.certain_hit) entry2 = std::min(entry2, b.hi2);
-    }
+    if (h_lo) *h_lo = 0;
+    if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
+    const double r_lo2 = squared_lo(r);
     scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, false, {.limit2 = 0});
     // One W⁻ edge e cuts P, and every ray from its outer side crosses e's interior into W⁻: then
     // T is the farthest point of e in the fan, and no ray leaves W⁻ through e (it crosses e's
     // line at most once, inward), so e is no exit. C5 step 2c.
+    double entry2 = kInf;
     std::int64_t cut = -1;
     for (std::size_t k = 0; k < bi.size(); ++k)
       if (bi[k].may_meet_positions) cut = cut == -1 ? static_cast<std::int64_t>(k) : -2;
@@ -580,7 +579,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
       const EdgeData& e = (*entry)[(*inner.out)[static_cast<std::size_t>(cut)]];
       EdgeBound b;
       if (straddled_wall(e, fan, true) == Straddle::Hit && bound_edge(e, fan, b)) {
-        entry2 = std::min(entry2, b.hi2);
+        entry2 = b.hi2;
         not_exit = (*inner.out)[static_cast<std::size_t>(cut)];
       }
     }
@@ -589,11 +588,14 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     double far2 = kInf;
     for (std::size_t k = 0; k < bi.size(); ++k)
       if ((*inner.out)[k] != not_exit) far2 = std::min(far2, bi[k].lo2);
-    if (h_lo) *h_lo = 0;
-    if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
-    const double r_lo2 = squared_lo(r);
-    if (hu2 < r_lo2 || (entry2 < r_lo2 && far2 > r_hi2)) return BoxClass::Excluded;
-    return BoxClass::Undecided;
+    if (hu2 < r_lo2) return BoxClass::Excluded;
+    if (far2 <= r_hi2) return BoxClass::Undecided;  // T cannot matter: the reading may be beyond it
+    // Only now the certain entries: the first within the reading's near end decides.
+    for (std::size_t k = 0; k < inner.n_in && !(entry2 < r_lo2); ++k) {
+      EdgeBound b;
+      if (bound_edge((*entry)[inner.in[k]], fan, b) && b.certain_hit) entry2 = std::min(entry2, b.hi2);
+    }
+    return entry2 < r_lo2 ? BoxClass::Excluded : BoxClass::Undecided;
   }
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
