@@ -143,6 +143,43 @@ TEST(MapInterval, OccupancyPolygonMatchesPixelEdgesExactly) {
   EXPECT_LT(m.nominal().area(), m.outer().area());
 }
 
+// Walls that are not axis-aligned (a round pillar, a diagonal wall): W⁻ is still the free pixels
+// exactly, staircases and all. Cutting their corners, as W⁺'s simplification fills its own, would
+// lower every lower bound of h near such walls by up to a pixel.
+TEST(MapInterval, CertainlyFreeSpaceKeepsEveryFreePixelOfCurvedAndDiagonalWalls) {
+  OccupancyGrid g;
+  g.width = 48;
+  g.height = 36;
+  g.resolution = 0.05;
+  g.origin_x = 101.3;
+  g.origin_y = -7.9;
+  g.cells.assign(static_cast<std::size_t>(g.width) * g.height, Occupancy::Free);
+  std::size_t free = 0;
+  for (int r = 0; r < g.height; ++r)
+    for (int c = 0; c < g.width; ++c) {
+      const bool frame = r == 0 || c == 0 || r == g.height - 1 || c == g.width - 1;
+      const bool pillar = std::hypot(c + 0.5 - 15, r + 0.5 - 18) < 6.3;
+      const bool diagonal = c > 26 && std::abs((c - 26) - (r - 4)) <= 1 && r < 26;
+      const bool occupied = frame || pillar || diagonal;
+      g.cells[static_cast<std::size_t>(r) * g.width + c] = occupied ? Occupancy::Occupied : Occupancy::Free;
+      free += !occupied;
+    }
+  const MapInterval m = occupancy_to_map(g);
+  EXPECT_NEAR(m.inner().area(), static_cast<double>(free) * g.resolution * g.resolution, 1e-9);
+  int inside = 0;
+  for (int r = 0; r < g.height; ++r)
+    for (int c = 0; c < g.width; ++c)
+      if (g.at(c, r) == Occupancy::Free) {
+        const Point2 centre{g.origin_x + (c + 0.5) * g.resolution, g.origin_y + (g.height - r - 0.5) * g.resolution};
+        inside += m.inner().locate(centre) == Location::Inside;
+      }
+  EXPECT_EQ(static_cast<std::size_t>(inside), free);
+  // The rings have every staircase step: far more vertices than a simplified outline would.
+  std::size_t vertices = 0;
+  for (const Ring& ring : m.inner().rings()) vertices += ring.size();
+  EXPECT_GT(vertices, m.outer().edges().size() + 20);
+}
+
 TEST(MapInterval, UnknownPixelsLieBetweenInnerAndOuter) {
   const OccupancyGrid g = pillar_room(true);
   const MapInterval m = occupancy_to_map(g);
