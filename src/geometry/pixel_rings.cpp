@@ -81,34 +81,57 @@ void make_well_composed(PixelMask& m, Bias bias) {
 }
 
 std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes, Neighbours neighbours) {
-  static constexpr int kDi[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, kDj[8] = {0, 0, -1, 1, -1, -1, 1, 1};
-  const int count = neighbours == Neighbours::Four ? 4 : 8;
+  // Two passes over the rows with a union-find of provisional labels: a flood fill pushed every
+  // pixel on a stack and took half of a large grid's load. Each pixel joins the labels of its
+  // neighbours already passed (left, and the row below); the final labels are numbered in the
+  // order of each component's first pixel, row by row, as a fill from there would number them.
+  const int w = m.width, h = m.height;
   std::vector<int> label(m.on.size(), -1);
-  sizes.clear();
-  std::vector<std::pair<int, int>> stack;  // pixel coordinates: no division per pixel
-  for (int sj = 0; sj < m.height; ++sj)
-    for (int si = 0; si < m.width; ++si) {
-      const std::size_t s = static_cast<std::size_t>(sj) * m.width + si;
-      if (!m.on[s] || label[s] >= 0) continue;
-      const int id = static_cast<int>(sizes.size());
-      sizes.push_back(0);
-      label[s] = id;
-      stack.emplace_back(si, sj);
-      while (!stack.empty()) {
-        const auto [i, j] = stack.back();
-        stack.pop_back();
-        ++sizes[id];
-        for (int k = 0; k < count; ++k) {
-          const int ni = i + kDi[k], nj = j + kDj[k];
-          if (!m.at(ni, nj)) continue;
-          const std::size_t q = static_cast<std::size_t>(nj) * m.width + ni;
-          if (label[q] < 0) {
-            label[q] = id;
-            stack.emplace_back(ni, nj);
-          }
-        }
+  std::vector<int> parent;
+  auto find = [&](int a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  auto join = [&](int a, int b) {
+    a = find(a), b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  };
+  const bool eight = neighbours == Neighbours::Eight;
+  for (int j = 0; j < h; ++j) {
+    const std::size_t row = static_cast<std::size_t>(j) * w, below = row - w;
+    for (int i = 0; i < w; ++i) {
+      if (!m.on[row + i]) continue;
+      int mine = -1;
+      auto meet = [&](std::size_t q) {
+        if (label[q] < 0) return;
+        if (mine < 0) mine = label[q];
+        else join(mine, label[q]);
+      };
+      if (i > 0) meet(row + i - 1);
+      if (j > 0) {
+        meet(below + i);
+        if (eight && i > 0) meet(below + i - 1);
+        if (eight && i + 1 < w) meet(below + i + 1);
       }
+      if (mine < 0) {
+        mine = static_cast<int>(parent.size());
+        parent.push_back(mine);
+      }
+      label[row + i] = mine;
     }
+  }
+  std::vector<int> final_id(parent.size(), -1);
+  sizes.clear();
+  for (int& l : label) {
+    if (l < 0) continue;
+    int& id = final_id[static_cast<std::size_t>(find(l))];
+    if (id < 0) {
+      id = static_cast<int>(sizes.size());
+      sizes.push_back(0);
+    }
+    l = id;
+    ++sizes[static_cast<std::size_t>(id)];
+  }
   return label;
 }
 

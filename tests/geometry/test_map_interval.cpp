@@ -236,6 +236,50 @@ TEST(MapInterval, OccupancySeedAndErrors) {
   }
 }
 
+// Components against a plain flood fill, on random masks from sparse specks to mazes and on
+// masks one pixel wide or high: the same pixels together, the same sizes, numbered in the order of
+// each component's first pixel row by row (what the maps' "largest" and "holding the seed" use).
+TEST(PixelRings, ComponentsMatchAFloodFill) {
+  Rng rng(21);
+  int trials = 0;
+  for (const auto neighbours : {detail::Neighbours::Four, detail::Neighbours::Eight})
+    for (int trial = 0; trial < 150; ++trial, ++trials) {
+      const int w = trial % 10 == 0 ? 1 : 1 + static_cast<int>(rng.next() % 60);
+      const int h = trial % 10 == 5 ? 1 : 1 + static_cast<int>(rng.next() % 60);
+      const double density = rng.uniform(0.05, 0.95);
+      detail::PixelMask m(w, h);
+      for (int j = 0; j < h; ++j)
+        for (int i = 0; i < w; ++i) m.set(i, j, rng.uniform(0, 1) < density);
+      std::vector<std::size_t> sizes;
+      const std::vector<int> label = detail::label_components(m, sizes, neighbours);
+      const int reach = neighbours == detail::Neighbours::Four ? 4 : 8;
+      const int di[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dj[8] = {0, 0, -1, 1, -1, -1, 1, 1};
+      std::vector<int> want(m.on.size(), -1);
+      std::vector<std::size_t> want_sizes;
+      for (int sj = 0; sj < h; ++sj)
+        for (int si = 0; si < w; ++si) {
+          if (!m.at(si, sj) || want[static_cast<std::size_t>(sj) * w + si] >= 0) continue;
+          const int id = static_cast<int>(want_sizes.size());
+          want_sizes.push_back(0);
+          std::vector<std::pair<int, int>> todo{{si, sj}};
+          want[static_cast<std::size_t>(sj) * w + si] = id;
+          while (!todo.empty()) {
+            const auto [i, j] = todo.back();
+            todo.pop_back();
+            ++want_sizes.back();
+            for (int k = 0; k < reach; ++k)
+              if (m.at(i + di[k], j + dj[k]) && want[static_cast<std::size_t>(j + dj[k]) * w + i + di[k]] < 0) {
+                want[static_cast<std::size_t>(j + dj[k]) * w + i + di[k]] = id;
+                todo.push_back({i + di[k], j + dj[k]});
+              }
+          }
+        }
+      ASSERT_EQ(label, want) << "trial " << trial << ", " << w << " x " << h;
+      ASSERT_EQ(sizes, want_sizes) << "trial " << trial;
+    }
+  EXPECT_EQ(trials, 300);
+}
+
 TEST(PixelRings, SimplificationIsOneSidedAndBounded) {
   // Random blobs: the simplified Shrink polygon lies inside the pixel set, the Grow one contains
   // it, and both stay within one pixel of the pixel boundary.
