@@ -69,8 +69,15 @@ void make_well_composed(PixelMask& m, Bias bias) {
     for (int dj = -1; dj <= 0; ++dj)
       for (int di = -1; di <= 0; ++di) work.emplace_back(pi + di, pj + dj);
   };
+  const std::size_t w = static_cast<std::size_t>(m.width);
   for (int j = m.height - 1; j >= -1; --j)
     for (int i = m.width - 1; i >= -1; --i) {
+      // Inside the image, most blocks hold no diagonal pair: read them without bounds checks.
+      if (i >= 0 && j >= 0 && i + 1 < m.width && j + 1 < m.height) {
+        const std::uint8_t* p = m.on.data() + static_cast<std::size_t>(j) * w + static_cast<std::size_t>(i);
+        const bool a = p[0] != 0, b = p[1] != 0, c = p[w] != 0, d = p[w + 1] != 0;
+        if (!(a == d && b == c && a != b)) continue;  // fix() would leave it as it is
+      }
       fix(i, j);
       while (!work.empty()) {
         const auto [wi, wj] = work.back();
