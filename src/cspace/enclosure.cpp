@@ -516,6 +516,26 @@ ChainUse chain_use(const Reading& r, double r_hi2) {
   return {chain_limit2(r), squared_lo(r), r_hi2};
 }
 
+// Whether some edge of W⁻ other than the one the band branch may set aside as no exit (it may
+// meet P: one of at most one such) has a lower bound within `limit2`: then that branch's far
+// exit is within it too. Stops at the first such edge.
+bool near_exit_within(const EdgeList& inner, const Fan& fan, double limit2) {
+  int cuts = 0;
+  bool near_cut = false;
+  for (std::size_t k = 0; k < inner.n_in; ++k) {
+    EdgeBound b;
+    if (!bound_edge((*inner.edges)[inner.in[k]], fan, b)) continue;
+    const bool near = b.lo2 <= limit2;
+    if (!b.may_meet_positions) {
+      if (near) return true;
+      continue;
+    }
+    near_cut = near_cut || near;
+    if (++cuts >= 2 && near_cut) return true;  // two edges meet P: none is set aside
+  }
+  return false;
+}
+
 }  // namespace
 
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
@@ -544,7 +564,8 @@ std::vector<EdgeData> reversed_edges(const std::vector<EdgeData>& edges) {
 }
 
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
-                           const Reading& r, bool prune, double* h_lo, double* h_hi, const std::vector<EdgeData>* entry) {
+                           const Reading& r, bool prune, double* h_lo, double* h_hi, const std::vector<EdgeData>* entry,
+                           bool lists) {
   thread_local std::vector<EdgeBound> bo, bi;
   const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, {.limit2 = chain_limit2(r)});
   const double r_hi2 = squared_hi(r);
@@ -566,6 +587,8 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     if (h_lo) *h_lo = 0;
     if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
     const double r_lo2 = squared_lo(r);
+    if (hu2 < r_lo2) return BoxClass::Excluded;
+    if (!lists && !h_lo && !h_hi && near_exit_within(inner, fan, std::min(hu2, r_hi2))) return BoxClass::Undecided;
     scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, false, {.limit2 = 0});
     // One W⁻ edge e cuts P, and every ray from its outer side crosses e's interior into W⁻: then
     // T is the farthest point of e in the fan, and no ray leaves W⁻ through e (it crosses e's
@@ -588,7 +611,6 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     double far2 = kInf;
     for (std::size_t k = 0; k < bi.size(); ++k)
       if ((*inner.out)[k] != not_exit) far2 = std::min(far2, bi[k].lo2);
-    if (hu2 < r_lo2) return BoxClass::Excluded;
     if (far2 <= r_hi2) return BoxClass::Undecided;  // T cannot matter: the reading may be beyond it
     // Only now the certain entries: the first within the reading's near end decides.
     for (std::size_t k = 0; k < inner.n_in && !(entry2 < r_lo2); ++k) {

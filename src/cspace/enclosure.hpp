@@ -138,10 +138,11 @@ struct EdgeList {
 /// bounds from W⁻'s. When the fan's positions may meet W⁺ \ W⁻ (`may_meet_band`) the lower bound
 /// is 0, unless (with prune and `entry`, W⁻'s edges reversed, indexed as inner's) every ray
 /// certainly enters W⁻ within T: then h ∈ [0, T] ∪ [exit from W⁻, h_U] (C5 step 2b).
-/// `h_lo` is 0 in that case. Proof: proofs/04-completeness.md (C5).
+/// `h_lo` is 0 in that case. Without `lists` (a leaf: no child reads them) the lists written are
+/// incomplete, and a scan stops once the class is known. Proof: proofs/04-completeness.md (C5).
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr,
-                           const std::vector<EdgeData>* entry = nullptr);
+                           const std::vector<EdgeData>* entry = nullptr, bool lists = true);
 
 /// The edges reversed: free side on the right of the originals (W⁻'s edges as seen from outside
 /// W⁻). Exact: the normal and offset intervals are negated. Proof: proofs/04-completeness.md (C5).

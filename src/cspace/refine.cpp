@@ -88,8 +88,8 @@ bool annulus_split(const Problem& p, const Box& b, std::uint32_t& excluded, std:
 }  // namespace
 
 bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
-                  std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded,
-                  std::uint64_t* edge_tests) {
+                  std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests,
+                  bool lists) {
   const Grid& g = *p.grid;
   if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
@@ -175,7 +175,7 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       const EdgeList inner{p.inner_edges, inner_in, n_inner, &out[m + i]};
       if (edge_tests) *edge_tests += inner.n_in;
       cls = classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, ms.reading, p.prune, nullptr,
-                              nullptr, p.entry_edges);
+                              nullptr, p.entry_edges, lists);
     } else {
       cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
     }
@@ -290,7 +290,7 @@ struct Refiner {
       std::vector<std::vector<std::uint32_t>>& lists;
       ~GiveBack() { to.push_back(std::move(lists)); }
     } give_back{spares, lists};
-    if (!classify_box(p, b, in, lists, excluded, &st.edge_tests)) return;
+    if (!classify_box(p, b, in, lists, excluded, &st.edge_tests, !b.leaf())) return;
     if (b.leaf()) {
       found.local().push_back(voxel_key(b.i0, b.j0, b.k0));
       if (voxels.fetch_add(1, std::memory_order_relaxed) + 1 > limits.max_voxels) abort = true;
@@ -321,7 +321,7 @@ bool survives(const Problem& p, const Box& b, const std::vector<const std::vecto
               std::uint32_t excluded, long& boxes) {
   if (--boxes < 0) return true;
   std::vector<std::vector<std::uint32_t>> lists;
-  if (!classify_box(p, b, in, lists, excluded, nullptr)) return false;
+  if (!classify_box(p, b, in, lists, excluded, nullptr, !b.leaf())) return false;
   if (b.leaf()) return true;
   std::vector<const std::vector<std::uint32_t>*> mine(lists.size());
   for (std::size_t i = 0; i < lists.size(); ++i) mine[i] = &lists[i];

@@ -105,8 +105,10 @@ void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<do
                       const EdgeOrder* by_distance = nullptr);
 
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
-/// writes the children's lists. Exposed for tests. Proof: proofs/04-completeness.md (C, C2).
+/// writes the children's lists, unless `lists` is false (a leaf: they may then be incomplete).
+/// Exposed for tests. Proof: proofs/04-completeness.md (C, C2).
 bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
-                  std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests);
+                  std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests,
+                  bool lists = true);
 
 }  // namespace fdml::detail

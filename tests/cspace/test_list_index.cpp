@@ -5,8 +5,10 @@
 
 #include <cmath>
 #include <numbers>
+#include <numeric>
 #include <sstream>
 
+#include "cspace/enclosure.hpp"
 #include "cspace/list_index.hpp"
 #include "test_support.hpp"
 
@@ -233,6 +235,43 @@ TEST(ListIndex, LevelsThatWouldNotFitAreDropped) {
   fan.set_cone({1, 0}, {0.99, 0.01});
   ListIndex::Lists lists;
   EXPECT_FALSE(none.find(fan, lists));
+}
+
+// A leaf's children read no lists, so its scans may stop once the class is known: near the walls
+// of a grid (boxes about a voxel wide at n = 256, cones of 2π/256, short and long readings), the
+// class is the same as with the lists written in full.
+TEST(ListIndex, ALeafIsClassifiedAsWithItsListsWritten) {
+  const MapInterval m = load_map_interval(test::map_path("ros/depot.yaml"));
+  RoundingGuard guard;
+  const MapEdges e(m);
+  const BBox2& box = m.outer().bbox();
+  std::vector<std::uint32_t> all_outer(e.outer.size()), all_inner(e.inner.size()), out_outer, out_inner;
+  std::iota(all_outer.begin(), all_outer.end(), 0u);
+  std::iota(all_inner.begin(), all_inner.end(), 0u);
+  Rng rng(12);
+  long excluded = 0, undecided = 0;
+  for (int t = 0; t < test::scaled(20000, 3000); ++t) {
+    // A box beside a W⁻ edge, where positions may lie in the band.
+    const EdgeData& near = e.inner[rng.next() % e.inner.size()];
+    const double f = rng.uniform(), w = rng.uniform(0.2, 1) * box.width() / 256, h = rng.uniform(0.2, 1) * box.height() / 256;
+    const double x = near.ax + f * (near.bx - near.ax) + rng.uniform(-w, w), y = near.ay + f * (near.by - near.ay) + rng.uniform(-h, h);
+    const double from = rng.uniform(-std::numbers::pi, std::numbers::pi), width = 2 * std::numbers::pi / 256;
+    detail::Fan fan;
+    fan.px = Interval(x - w / 2, x + w / 2);
+    fan.py = Interval(y - h / 2, y + h / 2);
+    fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + width), std::sin(from + width)});
+    const double d = t % 2 ? rng.uniform(0, 0.4) : rng.uniform(0, 10);
+    const detail::Reading r{std::max(0.0, d - 0.01), d + 0.01};
+    const detail::EdgeList outer{&e.outer, all_outer.data(), all_outer.size(), &out_outer};
+    const detail::EdgeList inner{&e.inner, all_inner.data(), all_inner.size(), &out_inner};
+    const auto with_lists = detail::classify_interval(outer, inner, true, fan, r, true, nullptr, nullptr, &e.entry, true);
+    const auto leaf = detail::classify_interval(outer, inner, true, fan, r, true, nullptr, nullptr, &e.entry, false);
+    ASSERT_EQ(with_lists, leaf) << "box [" << fan.px.inf() << ", " << fan.px.sup() << "] x [" << fan.py.inf() << ", "
+                                << fan.py.sup() << "], heading " << from << ", reading " << d;
+    ++(with_lists == detail::BoxClass::Excluded ? excluded : undecided);
+  }
+  EXPECT_GT(excluded, test::scaled(2000, 300));
+  EXPECT_GT(undecided, test::scaled(2000, 300));
 }
 
 // Built under 1, 2 or 8 threads, the index is the same: every fan gets the same lists.
