@@ -73,7 +73,9 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   const std::size_t per_component =
       std::max<std::size_t>(8, 20000 / std::max<std::size_t>(1, static_cast<std::size_t>(res.components)));
   // Compass search inside a component's box: each axis a step either way, steps halved when no
-  // move is `better`, until `done`.
+  // move is `better`, until `done`, or until the steps are a thousandth of the first (finer moves
+  // are Levenberg–Marquardt's).
+  constexpr int kHalvings = 10;
   auto in_box = [](Pose<double>& t, const std::array<double, 6>& box) {
     if (t.x < box[0] || t.x > box[1] || t.y < box[2] || t.y > box[3]) return false;
     const double dth = angle_difference(t.theta, box[4]);
@@ -83,7 +85,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   };
   auto compass_search = [&](Pose<double> q, const std::array<double, 6>& box, std::array<double, 3> step,
                             int iterations, auto&& better, auto&& done) {
-    for (int it = 0; it < iterations && !done(); ++it) {
+    for (int it = 0, halved = 0; it < iterations && halved < kHalvings && !done(); ++it) {
       bool improved = false;
       for (int axis = 0; axis < 3; ++axis)
         for (int sgn = -1; sgn <= 1; sgn += 2) {
@@ -96,8 +98,10 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
             improved = true;
           }
         }
-      if (!improved)
+      if (!improved) {
         for (double& s : step) s *= 0.5;
+        ++halved;
+      }
     }
     return q;
   };
