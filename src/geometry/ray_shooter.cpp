@@ -193,6 +193,40 @@ Location RayShooter::locate(Point2 p) const {
   return inside ? Location::Inside : Location::Outside;
 }
 
+double RayShooter::distance_to_boundary(Point2 p) const {
+  const Impl& m = *impl_;
+  const int g = m.g;
+  const int ci = cell_index((p.x - m.box.xmin) / m.cell_w, g), cj = cell_index((p.y - m.box.ymin) / m.cell_h, g);
+  double best = std::numeric_limits<double>::infinity();
+  auto visit = [&](int i, int j) {
+    const std::size_t c = static_cast<std::size_t>(j) * g + i;
+    for (std::uint32_t k = m.cell_start[c]; k < m.cell_start[c + 1]; ++k) {
+      const Edge& e = m.edges[m.cell_edges[k]];
+      best = std::min(best, distance_to_segment(p, e.a, e.b));
+    }
+  };
+  // Every point of an edge lies in a cell that lists it, so an edge not met yet lies wholly
+  // outside the square of cells visited, at least `reach` from p.
+  for (int r = 0;; ++r) {
+    const int i0 = ci - r, i1 = ci + r, j0 = cj - r, j1 = cj + r;
+    for (int j = std::max(j0, 0); j <= std::min(j1, g - 1); ++j) {
+      if (j == j0 || j == j1) {
+        for (int i = std::max(i0, 0); i <= std::min(i1, g - 1); ++i) visit(i, j);
+      } else {
+        if (i0 >= 0) visit(i0, j);
+        if (i1 < g && i1 != i0) visit(i1, j);
+      }
+    }
+    if (i0 <= 0 && j0 <= 0 && i1 >= g - 1 && j1 >= g - 1) return best;
+    double reach = std::numeric_limits<double>::infinity();
+    if (i0 > 0) reach = std::min(reach, p.x - (m.box.xmin + i0 * m.cell_w));
+    if (i1 < g - 1) reach = std::min(reach, m.box.xmin + (i1 + 1) * m.cell_w - p.x);
+    if (j0 > 0) reach = std::min(reach, p.y - (m.box.ymin + j0 * m.cell_h));
+    if (j1 < g - 1) reach = std::min(reach, m.box.ymin + (j1 + 1) * m.cell_h - p.y);
+    if (best < reach * (1 - 1e-9)) return best;  // the margin covers the rounding of `reach`
+  }
+}
+
 long RayShooter::exact_fallbacks() const { return impl_->fallbacks.load(std::memory_order_relaxed); }
 
 RayHit RayShooter::shoot(Point2 origin, double theta) const {

@@ -222,14 +222,7 @@ struct Localizer::Impl {
   double outside_by(const Pose<double>& q, const std::vector<Measurement>& rs) const {
     auto gap = [&](Point2 p) {
       if (shooter.locate(p) != Location::Outside) return 0.0;
-      double d2 = INFINITY;
-      for (const Edge& e : w.edges()) {
-        const double ex = e.b.x - e.a.x, ey = e.b.y - e.a.y, len2 = ex * ex + ey * ey;
-        const double t = len2 > 0 ? std::clamp(((p.x - e.a.x) * ex + (p.y - e.a.y) * ey) / len2, 0.0, 1.0) : 0.0;
-        const double dx = e.a.x + t * ex - p.x, dy = e.a.y + t * ey - p.y;
-        d2 = std::min(d2, dx * dx + dy * dy);
-      }
-      return std::sqrt(d2) + 1e-300;  // never 0 for a point outside
+      return shooter.distance_to_boundary(p) + 1e-300;  // never 0 for a point outside
     };
     double out = gap({q.x, q.y});
     for (const Measurement& m : rs) {

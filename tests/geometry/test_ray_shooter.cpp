@@ -188,5 +188,40 @@ TEST(RayShooter, LocatesPointsAsTheWorkspaceDoes) {
   EXPECT_GT(inside, total / 5);
 }
 
+// distance_to_boundary against the least distance_to_segment over every edge: on random points
+// inside and around the test scenes and a grid's nominal map, far outside them, and a hair from
+// their vertices and edges.
+TEST(RayShooter, DistanceToTheBoundaryIsTheNearestEdgesOverEveryEdge) {
+  std::vector<Workspace> maps = test::test_scenes();
+  maps.push_back(load_map_interval(test::map_path("ros/tb3_sandbox.yaml")).nominal());
+  long far_rings = 0, total = 0;
+  for (const Workspace& w : maps) {
+    const RayShooter s(w);
+    Rng rng(61);
+    const BBox2 b = w.bbox();
+    const auto& edges = w.edges();
+    for (int trial = 0; trial < test::scaled(4000, 400); ++trial) {
+      const Edge& e = edges[rng.next() % edges.size()];
+      const double span = std::max(b.width(), b.height());
+      Point2 p;
+      switch (trial % 4) {
+        case 0: p = {rng.uniform(b.xmin, b.xmax), rng.uniform(b.ymin, b.ymax)}; break;
+        case 1: p = {rng.uniform(b.xmin - 3 * span, b.xmax + 3 * span), rng.uniform(b.ymin - 3 * span, b.ymax + 3 * span)}; break;
+        case 2: p = {e.a.x + rng.uniform(-1e-9, 1e-9) * span, e.a.y + rng.uniform(-1e-9, 1e-9) * span}; break;
+        default: {
+          const double t = rng.uniform();
+          p = {e.a.x + t * (e.b.x - e.a.x) + rng.uniform(-0.01, 0.01) * span, e.a.y + t * (e.b.y - e.a.y)};
+        }
+      }
+      double want = std::numeric_limits<double>::infinity();
+      for (const Edge& f : edges) want = std::min(want, distance_to_segment(p, f.a, f.b));
+      ASSERT_EQ(s.distance_to_boundary(p), want) << w.name() << " at (" << p.x << ", " << p.y << ")";
+      far_rings += want > span / 4;
+      ++total;
+    }
+  }
+  EXPECT_GT(far_rings, total / 10);  // points whose nearest edge is many cells away
+}
+
 }  // namespace
 }  // namespace fdml

@@ -41,6 +41,9 @@ class RayShooter {
   /// Where p lies, as Workspace::locate (the same exact predicates and crossing rule), from the
   /// edges in the cells of p's row to its right: O(√E) where locate is O(E).
   Location locate(Point2 p) const;
+  /// The distance from p to the nearest point of ∂W (as distance_to_segment, the least over the
+  /// edges), from the cells in rings around p's until no farther edge can be nearer.
+  double distance_to_boundary(Point2 p) const;
   /// Reference: exact rational test against every edge, no index. O(E) rationals per ray.
   RayHit shoot_exact_brute_force(Point2 origin, Point2 dir) const;
 
