@@ -191,7 +191,7 @@ TEST(RayShooter, LocatesPointsAsTheWorkspaceDoes) {
 // distance_to_boundary against the least distance_to_segment over every edge: on random points
 // inside and around the test scenes and a grid's nominal map, far outside them, and a hair from
 // their vertices and edges.
-TEST(RayShooter, DistanceToTheBoundaryIsTheNearestEdgesOverEveryEdge) {
+TEST(RayShooter, DistanceToTheBoundaryIsTheLeastOverEveryEdge) {
   std::vector<Workspace> maps = test::test_scenes();
   maps.push_back(load_map_interval(test::map_path("ros/tb3_sandbox.yaml")).nominal());
   long far_rings = 0, total = 0;
