@@ -588,7 +588,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
     const double r_lo2 = squared_lo(r);
     if (hu2 < r_lo2) return BoxClass::Excluded;
-    if (!lists && !h_lo && !h_hi && near_exit_within(inner, fan, std::min(hu2, r_hi2))) return BoxClass::Undecided;
+    if (!lists && near_exit_within(inner, fan, std::min(hu2, r_hi2))) return BoxClass::Undecided;
     scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, false, {.limit2 = 0});
     // One W⁻ edge e cuts P, and every ray from its outer side crosses e's interior into W⁻: then
     // T is the farthest point of e in the fan, and no ray leaves W⁻ through e (it crosses e's
