@@ -152,12 +152,18 @@ TEST(RayShooter, RefusesRaysThatAreNotFinite) {
   EXPECT_THROW(s.shoot_exact_brute_force({0.5, 1}, Point2{nan, 0}), InternalError);
 }
 
+// The test scenes, and a grid's nominal map: many short edges.
+std::vector<Workspace> scenes_and_a_grid() {
+  std::vector<Workspace> maps = test::test_scenes();
+  maps.push_back(load_map_interval(test::map_path("ros/tb3_sandbox.yaml")).nominal());
+  return maps;
+}
+
 // RayShooter::locate against Workspace::locate on random points and on the adversarial ones of
 // the crossing rule: vertices, points on edges, points level with a vertex, points just beside
 // them and outside the map, on the test scenes and on a map of many short edges.
 TEST(RayShooter, LocatesPointsAsTheWorkspaceDoes) {
-  std::vector<Workspace> maps = test::test_scenes();
-  maps.push_back(load_map_interval(test::map_path("ros/tb3_sandbox.yaml")).nominal());
+  const std::vector<Workspace> maps = scenes_and_a_grid();
   long boundary = 0, inside = 0, total = 0;
   for (const Workspace& w : maps) {
     const RayShooter s(w);
@@ -192,8 +198,7 @@ TEST(RayShooter, LocatesPointsAsTheWorkspaceDoes) {
 // inside and around the test scenes and a grid's nominal map, far outside them, and a hair from
 // their vertices and edges.
 TEST(RayShooter, DistanceToTheBoundaryIsTheLeastOverEveryEdge) {
-  std::vector<Workspace> maps = test::test_scenes();
-  maps.push_back(load_map_interval(test::map_path("ros/tb3_sandbox.yaml")).nominal());
+  const std::vector<Workspace> maps = scenes_and_a_grid();
   long far_rings = 0, total = 0;
   for (const Workspace& w : maps) {
     const RayShooter s(w);
