@@ -370,7 +370,7 @@ double distance_to_walls(const Workspace& w, Point2 p) {
 // (certified and heuristic) and on that world as an exact polygon (certified), beside the lab
 // scan's exact polygon at n = 200 in the same run.
 int run_real_maps(const std::string& maps, int n, int poses, int k, double turn, const LocalizeOptions& base,
-                  bool heuristic, double clearance, const std::string& csv) {
+                  bool heuristic, double clearance, const std::string& csv, const std::string& queries_dir) {
   const double noise = 0.01;
   const bool map_index = base.map_index;
   LocalizeOptions o = base;
@@ -472,6 +472,12 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
       for (std::uint64_t a = 1; clearance > 0 && distance_to_walls(world.workspace(), {truth.x, truth.y}) < clearance; ++a)
         truth = random_pose(world.workspace(), 2000 + s + 1000003 * a, &interval);
       const MeasurementSet set = simulate_readings(world.workspace(), truth, k, turn, noise, noise, s);
+      if (!queries_dir.empty()) {
+        const std::filesystem::path file = std::filesystem::path(queries_dir) / (stem + "_" + std::to_string(s) + ".json");
+        std::ofstream q(file);
+        q << to_json(set);
+        if (!q) throw IoError(file.string() + ": cannot write the pose's readings");
+      }
       timed_query(L, set, o, cert);
       for (Variant& v : variants) timed_query(*v.localizer, set, o, v.stats);
       if (heuristic) {
@@ -684,6 +690,9 @@ int run_bench(int, const std::vector<std::string>& args) {
   double clearance = 0;
   app.add_option("--clearance", clearance, "--real-maps: the grids read with this clearance (m), truths keep it")
       ->check(CLI::Range(0.0, 100.0));
+  std::string queries_dir;
+  app.add_option("--save-queries", queries_dir,
+                 "--real-maps: write each pose's readings and truth to this folder as MAP_POSE.json (for fdml localize)");
   app.add_option("--map", map, "--speed: the scene");
   const CLI::Option* poses_given =
       app.add_option("--poses", trials, "--speed: number of poses (alias of --trials)")->check(CLI::Range(1, 1000000));
@@ -746,7 +755,7 @@ int run_bench(int, const std::vector<std::string>& args) {
     if (ns.size() != 1) throw InvalidMeasurement("bench --real-maps --resolutions: one n, found '" + resolutions + "'");
     bool heuristic = false;
     for (const std::string& m : split(modes)) heuristic = heuristic || parse_mode(m) == Mode::Heuristic;
-    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, classifier, heuristic, clearance, csv);
+    return run_real_maps(maps, ns.front(), default_trials ? 20 : trials, k, turn, classifier, heuristic, clearance, csv, queries_dir);
   }
   if (speed)
     return run_speed(map, default_res ? "200,256,512,1024" : resolutions, default_trials ? 20 : trials, k, dense_n,
