@@ -389,12 +389,25 @@ Straddle straddled_wall(const EdgeData& e, const Fan& f, bool strict) {
 
 namespace {
 
+// Whether E8's clip to wall's closed free side leaves e as it is: a strip (its bound holds
+// whatever the wall: no part of the boundary to clip), or an edge wholly on that side.
+bool unclipped(const EdgeData& e, const EdgeData& wall) {
+  return e.gate > 0 || (left_of(wall, e.ax, e.ay).inf() >= 0 && left_of(wall, e.bx, e.by).inf() >= 0);
+}
+
+// E8's bound of e clipped to the closed free side of `wall`; false when no piece of e is left.
+bool bound_beyond_wall(const EdgeData& e, const EdgeData& wall, const Fan& fan, EdgeBound& b) {
+  if (unclipped(e, wall)) return bound_edge(e, fan, b);
+  return !(left_of(wall, e.ax, e.ay).sup() < 0 && left_of(wall, e.bx, e.by).sup() < 0) && bound_edge(e, fan, b, &wall);
+}
+
 // E8: when exactly one edge may meet P and it decides the rays from P ∩ W, tightens the bounds:
-// a certain hit on it, or every other edge clipped to its free side. An edge left without a piece
-// keeps its place in the list with empty bounds, so that only pruning drops edges (Theorem A).
-// `index` holds the edge numbers of `bounds`. Returns whether it changed them.
+// a certain hit on it, or every other edge clipped to its free side (then `*away` is that wall).
+// An edge left without a piece keeps its place in the list with empty bounds, so that only
+// pruning drops edges (Theorem A). `index` holds the edge numbers of `bounds`. Returns whether it
+// changed them.
 bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_t* index, std::vector<EdgeBound>& bounds,
-                          const Fan& fan) {
+                          const Fan& fan, const EdgeData** away = nullptr) {
   int only = -1;
   for (std::size_t k = 0; k < bounds.size(); ++k) {
     if (!bounds[k].may_meet_positions) continue;
@@ -416,11 +429,9 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
   for (std::size_t k = 0; k < bounds.size(); ++k) {
     if (static_cast<int>(k) == only) continue;
     const EdgeData& e = edges[index[k]];
-    if (e.gate > 0) continue;  // a strip's bound holds whatever the wall: no part of the boundary to clip
-    const Interval la = left_of(wall, e.ax, e.ay), lb = left_of(wall, e.bx, e.by);
-    if (la.inf() >= 0 && lb.inf() >= 0) continue;  // wholly on the free side: the clip changes nothing
-    if ((la.sup() < 0 && lb.sup() < 0) || !bound_edge(e, fan, bounds[k], &wall)) bounds[k] = EdgeBound{kInf, 0, false, false};
+    if (!unclipped(e, wall) && !bound_beyond_wall(e, wall, fan, bounds[k])) bounds[k] = EdgeBound{kInf, 0, false, false};
   }
+  if (away) *away = &wall;
   return true;
 }
 
@@ -428,12 +439,14 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
 // nearest certain hit.
 struct Scan {
   double max_hi2 = 0, cert_hi2 = kInf;
+  const EdgeData* away = nullptr;  // E8's wall, when every other edge was clipped to its free side
 };
 // What the caller of scan() does with E9's chains: it needs only those below `limit2`, and none
 // when the box is excluded without them (every upper bound below `excluded_below2`, or every
 // lower bound above `excluded_above2`).
 struct ChainUse {
   double limit2 = kInf, excluded_below2 = 0, excluded_above2 = kInf;
+  bool all_edges = true;  // false: edges outside the list may be in reach, so its largest upper bound bounds nothing
 };
 // With `tighten`, E8 and E9 too (off, the enclosure is the plain monotone one of Theorem A).
 Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in, std::vector<std::uint32_t>& out,
@@ -451,12 +464,13 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
     min_lo2 = std::min(min_lo2, b.lo2);
     if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
   }
-  if (tighten && fan.narrow && sc.max_hi2 >= use.excluded_below2 && min_lo2 <= use.excluded_above2) {
+  const double max_hi2 = use.all_edges ? sc.max_hi2 : kInf;
+  if (tighten && fan.narrow && max_hi2 >= use.excluded_below2 && min_lo2 <= use.excluded_above2) {
     thread_local ChainMemo memo;
     memo.begin(edges.size(), fan);
     // A chain no lower than every edge's upper bound tightens nothing. The nearest edge's chain
     // first: it usually bounds the others' chains away.
-    auto below = [&] { return std::min({sc.cert_hi2, chain2, use.limit2, sc.max_hi2}); };
+    auto below = [&] { return std::min({sc.cert_hi2, chain2, use.limit2, max_hi2}); };
     auto worth = [&](std::size_t k) { return !bounds[k].certain_hit && edges[out[k]].gate == 0 && bounds[k].lo2 < below(); };
     std::size_t nearest = bounds.size();
     for (std::size_t k = 0; k < bounds.size(); ++k)
@@ -465,8 +479,9 @@ Scan scan(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size
     for (std::size_t k = 0; k < bounds.size(); ++k)
       if (k != nearest && worth(k)) chain2 = std::min(chain2, chain_hit2(edges, out[k], fan, memo, below()));
   }
-  if (tighten && apply_straddled_wall(edges, out.data(), bounds, fan)) {
+  if (const EdgeData* away = nullptr; tighten && apply_straddled_wall(edges, out.data(), bounds, fan, &away)) {
     sc = Scan{};
+    sc.away = away;
     for (const EdgeBound& b : bounds) {
       sc.max_hi2 = std::max(sc.max_hi2, b.hi2);
       if (b.certain_hit) sc.cert_hi2 = std::min(sc.cert_hi2, b.hi2);
@@ -567,19 +582,49 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
                            const Reading& r, bool prune, double* h_lo, double* h_hi, const std::vector<EdgeData>* entry,
                            bool lists) {
   thread_local std::vector<EdgeBound> bo, bi;
-  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune, {.limit2 = chain_limit2(r)});
+  // W⁺'s far edges lie beyond the reading's far end, so their bounds change no class (C5 step
+  // 1b): the scan asks them only whether one may be hit, and then the largest upper bound is
+  // unknown.
+  const Scan so = scan(*outer.edges, outer.in, outer.n_in, *outer.out, bo, fan, prune,
+                       {.limit2 = chain_limit2(r), .all_edges = outer.n_far == 0});
+  std::size_t far_from = outer.n_far;  // the first far edge in reach and not beyond a certain hit
+  for (std::size_t k = 0; k < outer.n_far; ++k) {
+    const EdgeData& e = (*outer.edges)[outer.far[k]];
+    if (EdgeBound b; (so.away ? bound_beyond_wall(e, *so.away, fan, b) : bound_edge(e, fan, b)) && b.lo2 <= so.cert_hi2) {
+      far_from = k;
+      break;
+    }
+  }
+  const bool far_in_reach = far_from < outer.n_far;
   const double r_hi2 = squared_hi(r);
   // Upper bounds come from W⁺ (the true hit is no farther than the exit from W⁺); a reading bound
   // may not prune them, since a consistent pose can see beyond the reading on W⁺.
-  double max_hi2 = so.max_hi2;
-  keep_within(*outer.out, bo, std::min(so.max_hi2, so.cert_hi2), prune, max_hi2);
-  if (outer.out->empty()) {
+  double max_hi2 = far_in_reach ? kInf : so.max_hi2;
+  keep_within(*outer.out, bo, std::min(max_hi2, so.cert_hi2), prune, max_hi2);
+  if (far_in_reach) max_hi2 = kInf;
+  if (outer.out->empty() && !far_in_reach) {
     inner.out->clear();
     if (h_lo) *h_lo = kInf;
     if (h_hi) *h_hi = -kInf;
     return BoxClass::Excluded;  // no sensor position of the fan lies in W⁺
   }
   const double hu2 = std::min(max_hi2, so.cert_hi2);
+  if (lists && prune) {
+    // The children's list: the edges within the reading's far end, then the mark and the rest.
+    thread_local std::vector<std::uint32_t> far;
+    far.clear();
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k < bo.size(); ++k) {
+      if (bo[k].lo2 <= r_hi2) (*outer.out)[kept++] = (*outer.out)[k];
+      else far.push_back((*outer.out)[k]);
+    }
+    outer.out->resize(kept);
+    if (!far.empty() || far_in_reach) {
+      outer.out->push_back(kFarEdges);
+      outer.out->insert(outer.out->end(), far.begin(), far.end());
+      outer.out->insert(outer.out->end(), outer.far + far_from, outer.far + outer.n_far);
+    }
+  }
   if (may_meet_band && prune && entry) {
     // A position may lie outside W⁻, next to a wall face: h ∈ [0, T] ∪ [far, h_U], where T bounds
     // where every ray certainly enters W⁻ (a certain hit of a reversed W⁻ edge) and far the exit

@@ -126,12 +126,20 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
                   double* h_lo = nullptr, double* h_hi = nullptr);
 
+/// In a W⁺ list that classify_interval() wrote, the edges after this mark lay beyond the
+/// reading's far end over the fan it was written for (C5 step 1b).
+inline constexpr std::uint32_t kFarEdges = UINT32_MAX;
+
 /// An edge set with its inherited candidate list `in` and the list written for the children.
+/// For W⁺ in classify_interval(), `far` may hold more candidates known to lie beyond the reading's
+/// far end over this fan (those after kFarEdges in a list it wrote).
 struct EdgeList {
   const std::vector<EdgeData>* edges;
   const std::uint32_t* in;
   std::size_t n_in;
   std::vector<std::uint32_t>* out;
+  const std::uint32_t* far = nullptr;
+  std::size_t n_far = 0;
 };
 
 /// classify() for a map interval W⁻ ⊆ W ⊆ W⁺ (DESIGN §6): upper bounds from W⁺'s edges, lower
@@ -139,7 +147,9 @@ struct EdgeList {
 /// is 0, unless (with prune and `entry`, W⁻'s edges reversed, indexed as inner's) every ray
 /// certainly enters W⁻ within T: then h ∈ [0, T] ∪ [exit from W⁻, h_U] (C5 step 2b).
 /// `h_lo` is 0 in that case. Without `lists` (a leaf: no child reads them) the lists written are
-/// incomplete, and a scan stops once the class is known. Proof: proofs/04-completeness.md (C5).
+/// incomplete, and a scan stops once the class is known. With `lists` and `prune`, W⁺'s list
+/// written puts the edges beyond the reading's far end after kFarEdges; of those (`outer.far`),
+/// a scan asks only whether one may be hit. Proof: proofs/04-completeness.md (C5).
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr,
                            const std::vector<EdgeData>* entry = nullptr, bool lists = true);

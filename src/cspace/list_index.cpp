@@ -19,7 +19,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Bump when the lists an index holds change for the same edges (the build, the sort, the layout).
-constexpr std::uint32_t kFormat = 2;
+constexpr std::uint32_t kFormat = 3;
 constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'};
 
 // FNV-1a, 64 bits, over raw bytes taken eight at a time.
@@ -179,7 +179,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     const Level* parent = levels_.empty() ? nullptr : &levels_.back();
     const int regions = lv.cells * lv.cells;
     std::vector<std::vector<std::uint32_t>> kept(static_cast<std::size_t>(regions) * lv.sectors * kinds);
-    std::vector<std::vector<float>> bounds(kept.size());  // beside each sorted list; empty beside the others
+    std::vector<std::vector<float>> bounds(kept.size());  // beside each list
     // A level that would not fit is dropped whole; its tasks stop as soon as their count says so
     // (the count only grows, so whether it overflows does not depend on the threads).
     std::atomic<std::size_t> counted{0};
@@ -216,12 +216,11 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
           // As if the fan met the band W⁺ \ W⁻: the lists then hold for positions on either side.
           classify_interval(eo, ei, true, fan, Reading{0, kInf}, true, nullptr, nullptr, entry);
         }
-        // The list a reading prunes, nearest first, with its lower bounds over this fan (plain:
-        // E1–E3, which hold for positions on either side; 0 where bound_edge declines).
-        {
-          const std::size_t sorted = slot + (interval_ ? 1 : 0);
+        // Each list nearest first, with its lower bounds over this fan (plain: E1–E3, which hold
+        // for positions on either side; 0 where bound_edge declines).
+        for (std::size_t sorted = slot; sorted < slot + kinds; ++sorted) {
           std::vector<std::uint32_t>& cut = kept[sorted];
-          const std::vector<EdgeData>& edges = interval_ ? *inner : outer;
+          const std::vector<EdgeData>& edges = sorted > slot ? *inner : outer;
           std::vector<std::pair<float, std::uint32_t>> by;
           by.reserve(cut.size());
           for (const std::uint32_t e : cut) {
@@ -242,17 +241,12 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     });
     if (over) break;
     lv.begin.reserve(kept.size() + 1);
-    lv.sorted.reserve(kept.size() / kinds + 1);
     for (std::size_t slot = 0; slot < kept.size(); ++slot) {
       lv.begin.push_back(entries_.size());
       entries_.insert(entries_.end(), kept[slot].begin(), kept[slot].end());
-      if (slot % kinds == kinds - 1) {  // the sorted list (W⁻'s, or the exact map's)
-        lv.sorted.push_back(lo2_.size());
-        lo2_.insert(lo2_.end(), bounds[slot].begin(), bounds[slot].end());
-      }
+      lo2_.insert(lo2_.end(), bounds[slot].begin(), bounds[slot].end());
     }
     lv.begin.push_back(entries_.size());
-    lv.sorted.push_back(lo2_.size());
     levels_.push_back(std::move(lv));
   }
 }
@@ -262,18 +256,26 @@ void ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const
   const std::size_t slot = ((static_cast<std::size_t>(b) * lv.cells + a) * lv.sectors + s) * kinds;
   out.outer = entries_.data() + lv.begin[slot];
   out.n_outer = lv.begin[slot + 1] - lv.begin[slot];
-  out.lo2 = lo2_.data() + lv.sorted[slot / kinds];
+  out.outer_lo2 = lo2_.data() + lv.begin[slot];
   if (interval_) {
     out.inner = entries_.data() + lv.begin[slot + 1];
     out.n_inner = lv.begin[slot + 2] - lv.begin[slot + 1];
+    out.inner_lo2 = lo2_.data() + lv.begin[slot + 1];
   }
   out.level = lv.level;
 }
 
-std::size_t ListIndex::Lists::cut_at(double r_hi2) const {
-  const std::size_t n = inner ? n_inner : n_outer;
+namespace {
+std::size_t within(const float* lo2, std::size_t n, double r_hi2) {
   return static_cast<std::size_t>(std::upper_bound(lo2, lo2 + n, r_hi2, [](double v, float b) { return v < b; }) - lo2);
 }
+}  // namespace
+
+std::size_t ListIndex::Lists::cut_at(double r_hi2) const {
+  return inner ? within(inner_lo2, n_inner, r_hi2) : within(outer_lo2, n_outer, r_hi2);
+}
+
+std::size_t ListIndex::Lists::outer_within(double r_hi2) const { return within(outer_lo2, n_outer, r_hi2); }
 
 bool ListIndex::find(const Fan& fan, Lists& out) const {
   if (!fan.narrow || levels_.empty()) return false;
@@ -326,7 +328,6 @@ void ListIndex::write(std::ostream& out, std::uint64_t key) const {
   for (const Level& lv : levels_) {
     w.value(lv.level), w.value(lv.cells), w.value(lv.sectors);
     w.array(lv.x0), w.array(lv.x1), w.array(lv.y0), w.array(lv.y1), w.array(lv.cw), w.array(lv.ccw), w.array(lv.begin);
-    w.array(lv.sorted);
   }
   w.array(entries_);
   w.array(lo2_);
@@ -363,7 +364,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
   const auto levels = r.value<std::uint32_t>();
   const std::size_t kinds = idx.interval_ ? 2 : 1;
   bool ok = r.ok && levels <= 16 && idx.interval_ == (n_inner > 0);
-  std::uint64_t end = 0, sorted_end = 0;
+  std::uint64_t end = 0;
   for (std::uint32_t l = 0; ok && l < levels; ++l) {
     Level lv;
     lv.level = r.value<int>(), lv.cells = r.value<int>(), lv.sectors = r.value<int>();
@@ -376,19 +377,13 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
     ok = r.ok && lv.x0.size() == cells && lv.x1.size() == cells && lv.y0.size() == cells && lv.y1.size() == cells &&
          lv.cw.size() == static_cast<std::size_t>(lv.sectors) && lv.ccw.size() == lv.cw.size() && lv.begin.size() == slots + 1 &&
          lv.begin.front() == end && std::is_sorted(lv.begin.begin(), lv.begin.end());
-    if (ok) lv.sorted = r.array<std::uint64_t>(slots / kinds + 1);
-    // Each sorted list has a bound beside each of its edges.
-    ok = ok && r.ok && lv.sorted.size() == slots / kinds + 1 && lv.sorted.front() == sorted_end;
-    for (std::size_t q = 0; ok && q + 1 < lv.sorted.size(); ++q)
-      ok = lv.sorted[q + 1] >= lv.sorted[q] &&
-           lv.sorted[q + 1] - lv.sorted[q] == lv.begin[(q + 1) * kinds] - lv.begin[(q + 1) * kinds - 1];
-    if (ok) end = lv.begin.back(), sorted_end = lv.sorted.back();
+    if (ok) end = lv.begin.back();
     idx.levels_.push_back(std::move(lv));
   }
   if (ok) {
     idx.entries_ = r.array<std::uint32_t>(end);
-    idx.lo2_ = r.array<float>(sorted_end);
-    ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == sorted_end;
+    idx.lo2_ = r.array<float>(end);  // a bound beside each edge of each list
+    ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == end;
   }
   if (!r.drain()) return why = "damaged: cut short", false;
   if (r.sum.sum() != checksum) return why = "damaged: its checksum does not match", false;
@@ -407,7 +402,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
 std::size_t ListIndex::bytes() const {
   std::size_t n = entries_.size() * sizeof(std::uint32_t) + lo2_.size() * sizeof(float);
   for (const Level& lv : levels_)
-    n += (lv.begin.size() + lv.sorted.size()) * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) +
+    n += lv.begin.size() * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) +
          lv.cw.size() * 2 * sizeof(Point2);
   return n;
 }

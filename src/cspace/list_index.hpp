@@ -26,19 +26,23 @@ class ListIndex {
     std::size_t max_entries = std::size_t{24} << 20;  ///< all lists together; finer levels are dropped first
   };
   /// A fan's lists: into W⁺'s edges (with walls and strips) and, for a map interval, W⁻'s.
-  /// The list that a reading prunes (the exact map's, or W⁻'s) is sorted by its edges' lower
-  /// bounds over the index's fan, rounded down to floats in `lo2`: the edges beyond a reading's
-  /// far end are a suffix (cut_at).
+  /// Each is sorted by its edges' lower bounds over the index's fan, rounded down to floats
+  /// beside it: the edges beyond a reading's far end are a suffix (cut_at, outer_within).
   struct Lists {
     const std::uint32_t* outer = nullptr;
     std::size_t n_outer = 0;
     const std::uint32_t* inner = nullptr;
     std::size_t n_inner = 0;
-    const float* lo2 = nullptr;  ///< beside `inner` for a map interval, else beside `outer`
+    const float* outer_lo2 = nullptr;
+    const float* inner_lo2 = nullptr;
     int level = -1;
-    /// How many of the sorted list's edges have a lower bound of at most r_hi2: the others are
-    /// beyond the reading for every fan inside the index's (proofs/04 C9).
+    /// How many of the list that a reading prunes (the exact map's, or W⁻'s) have a lower bound of
+    /// at most r_hi2: the others are beyond the reading for every fan inside the index's
+    /// (proofs/04 C9).
     std::size_t cut_at(double r_hi2) const;
+    /// The same count over W⁺'s list (of a map interval): the rest are classify_interval()'s far
+    /// edges (proofs/04 C5 step 1b).
+    std::size_t outer_within(double r_hi2) const;
   };
 
   ListIndex() = default;
@@ -77,14 +81,13 @@ class ListIndex {
     std::vector<double> x0, x1, y0, y1;   // each cell's region (widened)
     std::vector<Point2> cw, ccw;          // each sector's cone
     std::vector<std::uint64_t> begin;     // (cell, sector) → entries_ offsets, kinds interleaved
-    std::vector<std::uint64_t> sorted;    // (cell, sector) → lo2_ offsets of its sorted list
   };
   const Level* level_for(int l) const;
   void lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
 
   std::vector<Level> levels_;
   std::vector<std::uint32_t> entries_;
-  std::vector<float> lo2_;  // the sorted lists' lower bounds, list after list (Level::sorted)
+  std::vector<float> lo2_;  // beside entries_: each edge's lower bound over its list's fan
   bool interval_ = false;
   BBox2 box_{};
 };

@@ -117,13 +117,20 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     std::size_t n_outer;
     const std::uint32_t* inner;
     std::size_t n_inner;
+    const std::uint32_t* far;  // W⁺'s edges beyond the reading (classify_interval's `far`)
+    std::size_t n_far;
   } start[32];
   const std::uint32_t* all = all_edges(std::max(p.edges->size(), p.inner_edges ? p.inner_edges->size() : 0));
   for (std::size_t i = 0; i < m; ++i) {
     if (excluded & (1u << i)) continue;
     const std::vector<std::uint32_t>* li = p.inner_edges ? in[m + i] : nullptr;
     start[i] = {in[i] ? in[i]->data() : all, in[i] ? in[i]->size() : p.edges->size(), li ? li->data() : all,
-                li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0)};
+                li ? li->size() : (p.inner_edges ? p.inner_edges->size() : 0), nullptr, 0};
+    if (in[i] && p.inner_edges) {
+      Start& s = start[i];
+      const std::size_t near = static_cast<std::size_t>(std::find(s.outer, s.outer + s.n_outer, kFarEdges) - s.outer);
+      if (near < s.n_outer) s.far = s.outer + near + 1, s.n_far = s.n_outer - near - 1, s.n_outer = near;
+    }
   }
   // Most selective first: the shortest list. An excluded reading's list is stale (a reused list
   // set's, whatever box had it before), so those go last.
@@ -148,9 +155,12 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       Start& s = start[i];
       if (excluded & (1u << i) || (s.n_outer <= kIndexWorth && s.n_inner <= kIndexWorth)) continue;
       if (ListIndex::Lists from; p.list_index->find(fan_of(i), from)) {
-        const std::size_t cut = from.cut_at(squared_hi(p.measurements[i].reading));
-        (p.inner_edges ? from.n_inner : from.n_outer) = cut;
-        if (from.n_outer < s.n_outer) s.outer = from.outer, s.n_outer = from.n_outer;
+        const double r_hi2 = squared_hi(p.measurements[i].reading);
+        const std::size_t within = from.cut_at(r_hi2);
+        (p.inner_edges ? from.n_inner : from.n_outer) = within;
+        // W⁺'s edges beyond the reading are far edges (C5 step 1b).
+        const std::size_t near = p.inner_edges ? from.outer_within(r_hi2) : from.n_outer;
+        if (near < s.n_outer) s.outer = from.outer, s.n_outer = near, s.far = from.outer + near, s.n_far = from.n_outer - near;
         if (p.inner_edges && from.n_inner < s.n_inner) s.inner = from.inner, s.n_inner = from.n_inner;
       }
     }
@@ -167,8 +177,8 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       if (!exclude(i)) return false;
       continue;
     }
-    const auto [outer_in, n_outer, inner_in, n_inner] = start[i];
-    const EdgeList outer{p.edges, outer_in, n_outer, &out[i]};
+    const auto [outer_in, n_outer, inner_in, n_inner, far, n_far] = start[i];
+    const EdgeList outer{p.edges, outer_in, n_outer, &out[i], far, n_far};
     if (edge_tests) *edge_tests += outer.n_in;
     BoxClass cls;
     if (p.inner_edges) {

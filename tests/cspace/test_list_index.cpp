@@ -133,10 +133,13 @@ TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
         // list built for a narrower cone would fail first.
         const double along = r % 3 == 0 ? rng.uniform(1e-6, 0.02) : r % 3 == 1 ? rng.uniform(0.98, 1 - 1e-6) : rng.uniform(1e-6, 1 - 1e-6);
         const long double phi = from + width * along;
-        // The sorted list cut at a reading just beyond the first stop still holds it.
-        auto cut_beyond = [&](const std::vector<std::uint32_t>& first, const std::vector<Edge>& segments) {
+        // A sorted list cut at a reading just beyond the first stop still holds it.
+        auto beyond = [&](const std::vector<std::uint32_t>& first, const std::vector<Edge>& segments) {
           const long double t = ray_hit(p, phi, segments[first.front()].a, segments[first.front()].b);
-          return lists.cut_at(static_cast<double>(t * t * (1 + 1e-9L)));
+          return static_cast<double>(t * t * (1 + 1e-9L));
+        };
+        auto cut_beyond = [&](const std::vector<std::uint32_t>& first, const std::vector<Edge>& segments) {
+          return lists.cut_at(beyond(first, segments));
         };
         if (m.outer().locate(p) == Location::Inside) {
           const std::vector<std::uint32_t> first = first_stops(p, phi, stops);
@@ -148,6 +151,9 @@ TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
           if (m.exact())
             ASSERT_TRUE(holds_one_of(lists.outer, cut_beyond(first, stops), first))
                 << sc.name << ": the sorted list cut beyond the first stop misses it";
+          else
+            ASSERT_TRUE(holds_one_of(lists.outer, lists.outer_within(beyond(first, stops)), first))
+                << sc.name << ": the sorted W+ list cut beyond the first stop misses it";
         }
         if (!m.exact() && m.inner().locate(p) == Location::Inside) {
           const std::vector<std::uint32_t> first = first_stops(p, phi, m.inner().edges());
@@ -274,6 +280,73 @@ TEST(ListIndex, ALeafIsClassifiedAsWithItsListsWritten) {
   EXPECT_GT(undecided, test::scaled(2000, 300));
 }
 
+// W⁺'s far edges (those beyond the reading over a fan holding the box's, after kFarEdges in the
+// list its parent wrote) change no class: beside the depot grid's walls and in its open space,
+// a box classified from its parent's lists gets the same class whether their far edges are
+// scanned as far edges or in full.
+TEST(ListIndex, FarEdgesOfWPlusChangeNoClass) {
+  const MapInterval m = load_map_interval(test::map_path("ros/depot.yaml"));
+  RoundingGuard guard;
+  const MapEdges e(m);
+  const BBox2& box = m.outer().bbox();
+  std::vector<std::uint32_t> all_outer(e.outer.size()), all_inner(e.inner.size()), o1, i1, o2, i2;
+  std::iota(all_outer.begin(), all_outer.end(), 0u);
+  std::iota(all_inner.begin(), all_inner.end(), 0u);
+  Rng rng(13);
+  long excluded = 0, undecided = 0, with_far = 0;
+  for (int t = 0; t < test::scaled(20000, 3000); ++t) {
+    // A parent box two voxels wide at n = 256, beside a W⁻ edge or anywhere, and a child inside it.
+    const bool beside = t % 2 == 0;
+    const double w = 2 * box.width() / 256, h = 2 * box.height() / 256, width = 4 * std::numbers::pi / 256;
+    double x, y;
+    if (beside) {
+      const EdgeData& near = e.inner[rng.next() % e.inner.size()];
+      const double f = rng.uniform();
+      x = near.ax + f * (near.bx - near.ax) + rng.uniform(-w, w), y = near.ay + f * (near.by - near.ay) + rng.uniform(-h, h);
+    } else {
+      x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax);
+    }
+    const double from = rng.uniform(-std::numbers::pi, std::numbers::pi);
+    detail::Fan parent;
+    parent.px = Interval(x - w / 2, x + w / 2);
+    parent.py = Interval(y - h / 2, y + h / 2);
+    parent.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + width), std::sin(from + width)});
+    const int cx = static_cast<int>(rng.next() % 2), cy = static_cast<int>(rng.next() % 2), ck = static_cast<int>(rng.next() % 2);
+    detail::Fan child;
+    child.px = Interval(x - w / 2 + cx * w / 2, x + cx * w / 2);
+    child.py = Interval(y - h / 2 + cy * h / 2, y + cy * h / 2);
+    const double cf = from + ck * width / 2;
+    child.set_cone({std::cos(cf), std::sin(cf)}, {std::cos(cf + width / 2), std::sin(cf + width / 2)});
+    const double d = t % 3 == 0 ? rng.uniform(0, 0.4) : rng.uniform(0, 12);
+    const detail::Reading r{std::max(0.0, d - 0.01), d + 0.01};
+    // The band flag as refine() would pass it for a box beside a wall; in open space both ways.
+    const bool band = beside || t % 4 == 1;
+    const detail::EdgeList po{&e.outer, all_outer.data(), all_outer.size(), &o1};
+    const detail::EdgeList pi{&e.inner, all_inner.data(), all_inner.size(), &i1};
+    if (detail::classify_interval(po, pi, band, parent, r, true, nullptr, nullptr, &e.entry, true) ==
+        detail::BoxClass::Excluded)
+      continue;
+    const auto mark = std::find(o1.begin(), o1.end(), detail::kFarEdges);
+    const std::size_t n_near = static_cast<std::size_t>(mark - o1.begin());
+    with_far += mark != o1.end();
+    const detail::EdgeList so{&e.outer, o1.data(), n_near, &o2, mark == o1.end() ? nullptr : o1.data() + n_near + 1,
+                              mark == o1.end() ? 0 : o1.size() - n_near - 1};
+    const detail::EdgeList si{&e.inner, i1.data(), i1.size(), &i2};
+    const auto split = detail::classify_interval(so, si, band, child, r, true, nullptr, nullptr, &e.entry, true);
+    std::vector<std::uint32_t> joined(o1.begin(), o1.end());
+    joined.erase(std::remove(joined.begin(), joined.end(), detail::kFarEdges), joined.end());
+    const detail::EdgeList jo{&e.outer, joined.data(), joined.size(), &o2};
+    const auto full = detail::classify_interval(jo, si, band, child, r, true, nullptr, nullptr, &e.entry, true);
+    ASSERT_EQ(split, full) << "box [" << child.px.inf() << ", " << child.px.sup() << "] x [" << child.py.inf() << ", "
+                           << child.py.sup() << "], heading " << cf << ", reading " << d << ", band " << band;
+    ++(full == detail::BoxClass::Excluded ? excluded : undecided);
+  }
+  EXPECT_GT(excluded, test::scaled(500, 60));
+  EXPECT_GT(undecided, test::scaled(2000, 300));
+  EXPECT_GT(with_far, test::scaled(2000, 300));
+  std::printf("%ld excluded, %ld kept, %ld parents with far edges\n", excluded, undecided, with_far);
+}
+
 // Built under 1, 2 or 8 threads, the index is the same: every fan gets the same lists.
 TEST(ListIndex, TheSameWhateverTheThreadCount) {
   const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
@@ -332,7 +405,8 @@ TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
     ++compared;
     ASSERT_EQ(outer_of(a), outer_of(b));
     ASSERT_EQ(inner_of(a), inner_of(b));
-    ASSERT_EQ(std::vector<float>(a.lo2, a.lo2 + a.n_inner), std::vector<float>(b.lo2, b.lo2 + b.n_inner));
+    ASSERT_EQ(std::vector<float>(a.outer_lo2, a.outer_lo2 + a.n_outer), std::vector<float>(b.outer_lo2, b.outer_lo2 + b.n_outer));
+    ASSERT_EQ(std::vector<float>(a.inner_lo2, a.inner_lo2 + a.n_inner), std::vector<float>(b.inner_lo2, b.inner_lo2 + b.n_inner));
   }
   EXPECT_GT(compared, 200);
   auto refused = [&](const std::string& data, std::uint64_t k, std::size_t n_outer, const std::string& reason) {
