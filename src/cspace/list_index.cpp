@@ -130,6 +130,23 @@ bool in_cone(Point2 u, Point2 w, Point2 d) {
   return (dy * u.x - dx * u.y).inf() >= 0 && (Interval(w.y) * dx - Interval(w.x) * dy).inf() >= 0;
 }
 
+// A bound b ≥ 0 as a stored lower bound: the top half of a float no larger than b (a bfloat16,
+// truncated; the bits of non-negative floats are in the order of their values). Within 0.8 %.
+std::uint16_t bound_below(double b) {
+  float f = static_cast<float>(std::max(b, 0.0));
+  if (static_cast<double>(f) > b) f = std::nextafter(f, 0.0f);
+  std::uint32_t bits;
+  std::memcpy(&bits, &f, sizeof bits);
+  return static_cast<std::uint16_t>(bits >> 16);
+}
+
+double stored_bound(std::uint16_t code) {
+  const std::uint32_t bits = std::uint32_t{code} << 16;
+  float f;
+  std::memcpy(&f, &bits, sizeof f);
+  return f;
+}
+
 // atan2(y, x) within 0.005 rad, for (x, y) ≠ 0: a guess of a sector, which find() then checks.
 double rough_angle(double x, double y) {
   const double ax = std::abs(x), ay = std::abs(y);
@@ -179,7 +196,7 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
     const Level* parent = levels_.empty() ? nullptr : &levels_.back();
     const int regions = lv.cells * lv.cells;
     std::vector<std::vector<std::uint32_t>> kept(static_cast<std::size_t>(regions) * lv.sectors * kinds);
-    std::vector<std::vector<float>> bounds(kept.size());  // beside each list
+    std::vector<std::vector<std::uint16_t>> bounds(kept.size());  // beside each list
     // A level that would not fit is dropped whole; its tasks stop as soon as their count says so
     // (the count only grows, so whether it overflows does not depend on the threads).
     std::atomic<std::size_t> counted{0};
@@ -221,14 +238,11 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
         for (std::size_t sorted = slot; sorted < slot + kinds; ++sorted) {
           std::vector<std::uint32_t>& cut = kept[sorted];
           const std::vector<EdgeData>& edges = sorted > slot ? *inner : outer;
-          std::vector<std::pair<float, std::uint32_t>> by;
+          std::vector<std::pair<std::uint16_t, std::uint32_t>> by;
           by.reserve(cut.size());
           for (const std::uint32_t e : cut) {
             EdgeBound eb{};
-            const double lo2 = bound_edge(edges[e], fan, eb) ? eb.lo2 : 0.0;
-            float f = static_cast<float>(lo2);
-            if (static_cast<double>(f) > lo2) f = std::nextafter(f, -std::numeric_limits<float>::infinity());
-            by.push_back({f, e});
+            by.push_back({bound_below(bound_edge(edges[e], fan, eb) ? eb.lo2 : 0.0), e});
           }
           std::sort(by.begin(), by.end());
           for (std::size_t k = 0; k < by.size(); ++k) cut[k] = by[k].second;
@@ -266,8 +280,9 @@ void ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const
 }
 
 namespace {
-std::size_t within(const float* lo2, std::size_t n, double r_hi2) {
-  return static_cast<std::size_t>(std::upper_bound(lo2, lo2 + n, r_hi2, [](double v, float b) { return v < b; }) - lo2);
+std::size_t within(const std::uint16_t* lo2, std::size_t n, double r_hi2) {
+  auto below = [](double v, std::uint16_t b) { return v < stored_bound(b); };
+  return static_cast<std::size_t>(std::upper_bound(lo2, lo2 + n, r_hi2, below) - lo2);
 }
 }  // namespace
 
@@ -382,7 +397,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
   }
   if (ok) {
     idx.entries_ = r.array<std::uint32_t>(end);
-    idx.lo2_ = r.array<float>(end);  // a bound beside each edge of each list
+    idx.lo2_ = r.array<std::uint16_t>(end);  // a bound beside each edge of each list
     ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == end;
   }
   if (!r.drain()) return why = "damaged: cut short", false;
@@ -400,7 +415,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
 }
 
 std::size_t ListIndex::bytes() const {
-  std::size_t n = entries_.size() * sizeof(std::uint32_t) + lo2_.size() * sizeof(float);
+  std::size_t n = entries_.size() * sizeof(std::uint32_t) + lo2_.size() * sizeof(std::uint16_t);
   for (const Level& lv : levels_)
     n += lv.begin.size() * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) +
          lv.cw.size() * 2 * sizeof(Point2);

@@ -26,15 +26,16 @@ class ListIndex {
     std::size_t max_entries = std::size_t{24} << 20;  ///< all lists together; finer levels are dropped first
   };
   /// A fan's lists: into W⁺'s edges (with walls and strips) and, for a map interval, W⁻'s.
-  /// Each is sorted by its edges' lower bounds over the index's fan, rounded down to floats
-  /// beside it: the edges beyond a reading's far end are a suffix (cut_at, outer_within).
+  /// Each is sorted by its edges' lower bounds over the index's fan, rounded down to 16 bits
+  /// beside it (the top half of a float): the edges beyond a reading's far end are a suffix
+  /// (cut_at, outer_within).
   struct Lists {
     const std::uint32_t* outer = nullptr;
     std::size_t n_outer = 0;
     const std::uint32_t* inner = nullptr;
     std::size_t n_inner = 0;
-    const float* outer_lo2 = nullptr;
-    const float* inner_lo2 = nullptr;
+    const std::uint16_t* outer_lo2 = nullptr;
+    const std::uint16_t* inner_lo2 = nullptr;
     int level = -1;
     /// How many of the list that a reading prunes (the exact map's, or W⁻'s) have a lower bound of
     /// at most r_hi2: the others are beyond the reading for every fan inside the index's
@@ -87,7 +88,7 @@ class ListIndex {
 
   std::vector<Level> levels_;
   std::vector<std::uint32_t> entries_;
-  std::vector<float> lo2_;  // beside entries_: each edge's lower bound over its list's fan
+  std::vector<std::uint16_t> lo2_;  // beside entries_: each edge's lower bound over its list's fan
   bool interval_ = false;
   BBox2 box_{};
 };

@@ -405,8 +405,8 @@ TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
     ++compared;
     ASSERT_EQ(outer_of(a), outer_of(b));
     ASSERT_EQ(inner_of(a), inner_of(b));
-    ASSERT_EQ(std::vector<float>(a.outer_lo2, a.outer_lo2 + a.n_outer), std::vector<float>(b.outer_lo2, b.outer_lo2 + b.n_outer));
-    ASSERT_EQ(std::vector<float>(a.inner_lo2, a.inner_lo2 + a.n_inner), std::vector<float>(b.inner_lo2, b.inner_lo2 + b.n_inner));
+    ASSERT_EQ(std::vector<std::uint16_t>(a.outer_lo2, a.outer_lo2 + a.n_outer), std::vector<std::uint16_t>(b.outer_lo2, b.outer_lo2 + b.n_outer));
+    ASSERT_EQ(std::vector<std::uint16_t>(a.inner_lo2, a.inner_lo2 + a.n_inner), std::vector<std::uint16_t>(b.inner_lo2, b.inner_lo2 + b.n_inner));
   }
   EXPECT_GT(compared, 200);
   auto refused = [&](const std::string& data, std::uint64_t k, std::size_t n_outer, const std::string& reason) {
