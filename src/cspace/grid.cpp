@@ -120,21 +120,49 @@ std::vector<std::uint8_t> CellMask::states(const Workspace& w, const Grid& grid,
     }
   }
   // 2. Untouched cells lie wholly inside or wholly outside: decide by the parity of boundary
-  //    crossings left of the cell centre on its row.
+  //    crossings left of the cell centre on its row. Each row asks only the edges whose rows
+  //    (widened by one) hold it: a sweep over the edges by their first row.
+  struct Rows {
+    int j0, j1;
+    const Edge* e;
+  };
+  std::vector<Rows> by_row;
+  auto row_of = [&](double y) { return std::clamp((y - b.ymin) / ch - 0.5, win.j0 - 2.0, win.j1 + 1.0); };
+  for (const Edge& e : w.edges()) {
+    const double lo = std::min(e.a.y, e.b.y), hi = std::max(e.a.y, e.b.y);
+    const int j0 = std::max(static_cast<int>(std::floor(row_of(lo))) - 1, win.j0);
+    const int j1 = std::min(static_cast<int>(std::ceil(row_of(hi))) + 1, win.j1 - 1);
+    if (lo < hi && j0 <= j1) by_row.push_back({j0, j1, &e});
+  }
+  std::sort(by_row.begin(), by_row.end(), [](const Rows& u, const Rows& v) { return u.j0 < v.j0; });
+  std::vector<const Rows*> active;
+  std::size_t next = 0;
   std::vector<double> xs;
   for (int j = win.j0; j < win.j1; ++j) {
     const double yc = b.ymin + (j + 0.5) * ch;
+    std::erase_if(active, [j](const Rows* r) { return r->j1 < j; });
+    for (; next < by_row.size() && by_row[next].j0 <= j; ++next) active.push_back(&by_row[next]);
     xs.clear();
-    for (const Edge& e : w.edges())
+    for (const Rows* r : active) {
+      const Edge& e = *r->e;
       if ((e.a.y > yc) != (e.b.y > yc))
         xs.push_back(e.a.x + (yc - e.a.y) * (e.b.x - e.a.x) / (e.b.y - e.a.y));
+    }
     std::sort(xs.begin(), xs.end());
-    std::size_t p = 0;
-    for (int i = win.i0; i < win.i1; ++i) {
-      const double xc = b.xmin + (i + 0.5) * cw;
-      while (p < xs.size() && xs[p] < xc) ++p;
-      auto& cell = at(i, j);
-      if (cell == 0 && (p % 2 == 1)) cell = 1;
+    // A centre xc is inside when an odd number of crossings lie left of it: xs[2k] < xc ≤ xs[2k+1].
+    auto centre = [&](int i) { return b.xmin + (i + 0.5) * cw; };
+    auto first_right_of = [&](double x) {  // the first column whose centre is right of x
+      int i = static_cast<int>(std::clamp(std::floor((x - b.xmin) / cw - 0.5) + 1, double(win.i0), double(win.i1)));
+      while (i > win.i0 && centre(i - 1) > x) --i;
+      while (i < win.i1 && centre(i) <= x) ++i;
+      return i;
+    };
+    for (std::size_t k = 0; k < xs.size(); k += 2) {
+      const int from = first_right_of(xs[k]), to = k + 1 < xs.size() ? first_right_of(xs[k + 1]) : win.i1;
+      for (int i = from; i < to; ++i) {
+        auto& cell = at(i, j);
+        cell |= cell == 0;
+      }
     }
   }
   return m;
@@ -153,6 +181,43 @@ CellMask::CellMask(const PixelRaster& r, const Grid& grid, CellWindow window) {
   const double ex0 = std::min({0.0, c, -s, c - s}) * r.resolution, ex1 = std::max({0.0, c, -s, c - s}) * r.resolution;
   const double ey0 = std::min({0.0, s, c, s + c}) * r.resolution, ey1 = std::max({0.0, s, c, s + c}) * r.resolution;
   const double slack = 1e-12 * r.resolution;  // the rounding of c and s times a pixel
+  auto mark = [&](int i0, int i1, int j0, int j1) {
+    for (int jj = j0; jj <= j1; ++jj)
+      std::fill(m.begin() + static_cast<std::ptrdiff_t>(jj - window.j0) * wx + (i0 - window.i0),
+                m.begin() + static_cast<std::ptrdiff_t>(jj - window.j0) * wx + (i1 - window.i0) + 1, std::uint8_t{1});
+  };
+  if (r.yaw == 0) {
+    // Unrotated pixels: a column's cells and a row's are each computed once, with the slack of
+    // the farthest pixel (no smaller than each pixel's below).
+    const double sx = mx + slack * (1.0 + r.width + r.height), sy = my + slack * (1.0 + r.width + r.height);
+    std::vector<int> ci0(static_cast<std::size_t>(r.width), 1), ci1(static_cast<std::size_t>(r.width), 0);
+    for (int i = 0; i < r.width; ++i) {
+      const double x = r.origin_x + i * r.resolution;
+      if (x + r.resolution + sx < b.xmin || x - sx > b.xmax) continue;
+      ci0[static_cast<std::size_t>(i)] = std::max(grid.cell_x(x - sx), window.i0);
+      ci1[static_cast<std::size_t>(i)] = std::min(grid.cell_x(x + r.resolution + sx), window.i1 - 1);
+    }
+    for (int j = 0; j < r.height; ++j) {
+      const double y = r.origin_y + j * r.resolution;
+      if (y + r.resolution + sy < b.ymin || y - sy > b.ymax) continue;
+      const int j0 = std::max(grid.cell_y(y - sy), window.j0), j1 = std::min(grid.cell_y(y + r.resolution + sy), window.j1 - 1);
+      if (j0 > j1) continue;
+      // A run of pixels covers the cells from its first pixel's to its last's.
+      const std::uint8_t* row = r.on.data() + static_cast<std::size_t>(j) * r.width;
+      for (int i = 0; i < r.width;) {
+        if (!row[i] || ci0[static_cast<std::size_t>(i)] > ci1[static_cast<std::size_t>(i)]) {
+          ++i;
+          continue;
+        }
+        const int first = i;
+        while (i + 1 < r.width && row[i + 1] && ci0[static_cast<std::size_t>(i + 1)] <= ci1[static_cast<std::size_t>(i + 1)]) ++i;
+        mark(ci0[static_cast<std::size_t>(first)], ci1[static_cast<std::size_t>(i)], j0, j1);
+        ++i;
+      }
+    }
+    *this = CellMask(n, window, m);
+    return;
+  }
   for (int j = 0; j < r.height; ++j)
     for (int i = 0; i < r.width; ++i) {
       if (!r.on[static_cast<std::size_t>(j) * r.width + i]) continue;
@@ -162,8 +227,7 @@ CellMask::CellMask(const PixelRaster& r, const Grid& grid, CellWindow window) {
       const int i0 = std::max(grid.cell_x(x + ex0 - sx), window.i0), i1 = std::min(grid.cell_x(x + ex1 + sx), window.i1 - 1);
       const int j0 = std::max(grid.cell_y(y + ey0 - sy), window.j0), j1 = std::min(grid.cell_y(y + ey1 + sy), window.j1 - 1);
       if (x + ex1 + sx < b.xmin || x + ex0 - sx > b.xmax || y + ey1 + sy < b.ymin || y + ey0 - sy > b.ymax) continue;
-      for (int jj = j0; jj <= j1; ++jj)
-        for (int ii = i0; ii <= i1; ++ii) m[static_cast<std::size_t>(jj - window.j0) * wx + (ii - window.i0)] = 1;
+      if (i0 <= i1) mark(i0, i1, j0, j1);
     }
   *this = CellMask(n, window, m);
 }
@@ -186,10 +250,16 @@ CellMask::CellMask(int n, CellWindow window, const std::vector<std::uint8_t>& m)
   const int wx = window.i1 - window.i0, wy = window.j1 - window.j0;
   const std::size_t s = wx + 1;
   sum_.assign(s * (wy + 1), 0);
-  for (int j = 0; j < wy; ++j)
-    for (int i = 0; i < wx; ++i)
-      sum_[(j + 1) * s + i + 1] = (m[static_cast<std::size_t>(j) * wx + i] != 0) + sum_[j * s + i + 1] +
-                                  sum_[(j + 1) * s + i] - sum_[j * s + i];
+  for (int j = 0; j < wy; ++j) {
+    const std::uint8_t* row = m.data() + static_cast<std::size_t>(j) * wx;
+    const std::uint32_t* above = sum_.data() + j * s;
+    std::uint32_t* here = sum_.data() + (j + 1) * s;
+    std::uint32_t run = 0;  // this row's marked cells so far
+    for (int i = 0; i < wx; ++i) {
+      run += row[i] != 0;
+      here[i + 1] = above[i + 1] + run;
+    }
+  }
 }
 
 bool CellMask::any(int i0, int i1, int j0, int j1) const {

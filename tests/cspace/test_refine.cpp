@@ -6,6 +6,8 @@
 #include <numbers>
 
 #include "fdml/cspace/grid.hpp"
+#include "fdml/geometry/map_interval.hpp"
+#include "fdml/io/map.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/localize/localizer.hpp"
 #include "test_support.hpp"
@@ -275,6 +277,63 @@ TEST(CellMask, MarksEveryCellOfWAndAWindowAnswersAsTheWholeMask) {
   }
   EXPECT_GT(inside, 1000u);
   EXPECT_GT(outside, 1000u);
+}
+
+// A mask marks a cell whose centre lies inside W and leaves one whose centre lies outside, farther
+// from ∂W than the cell's diagonal; a raster's mask marks exactly the cells that meet an on
+// pixel, up to its margin. Over scenes with holes, a grid's map and cells of several sizes.
+TEST(CellMask, AgreesWithTheGeometryAwayFromTheBoundary) {
+  std::vector<Workspace> scenes = test::test_scenes();
+  const MapInterval grid = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
+  scenes.push_back(grid.inner());
+  Rng rng(32);
+  long marked = 0, left = 0;
+  for (const Workspace& w : scenes)
+    for (const int n : {37, 64, 300}) {
+      const Grid g(w.bbox(), n);
+      const CellMask mask(w, g);
+      const double diagonal = std::hypot(w.bbox().width() / n, w.bbox().height() / n);
+      for (int t = 0; t < 2000; ++t) {
+        const int i = static_cast<int>(rng.next() % n), j = static_cast<int>(rng.next() % n);
+        const Point2 c{0.5 * (g.x_lo(i) + g.x_hi(i + 1)), 0.5 * (g.y_lo(j) + g.y_hi(j + 1))};
+        double d = std::numeric_limits<double>::infinity();
+        for (const Edge& e : w.edges()) d = std::min(d, distance_to_segment(c, e.a, e.b));
+        if (d <= 1.01 * diagonal) continue;
+        const bool in = w.locate(c) == Location::Inside;
+        ASSERT_EQ(mask.cell(i, j), in) << w.name() << " n=" << n << " cell " << i << ", " << j;
+        ++(in ? marked : left);
+      }
+    }
+  EXPECT_GT(marked, 10000);
+  EXPECT_GT(left, 3000);
+  const PixelRaster& r = *grid.positions();
+  for (const int n : {50, 128, 333}) {
+    const Grid g(grid.outer().bbox(), n);
+    const CellMask mask(r, g, CellMask::all(g));
+    const double margin = 0.01 * std::min(g.box().width(), g.box().height()) / n;
+    for (int t = 0; t < 3000; ++t) {
+      const int i = static_cast<int>(rng.next() % n), j = static_cast<int>(rng.next() % n);
+      // The on pixels meeting the cell grown by the margin, and those meeting it shrunk by it.
+      bool meets_grown = false, meets_shrunk = false;
+      const int p0 = static_cast<int>(std::floor((g.x_lo(i) - r.origin_x) / r.resolution)) - 1;
+      const int p1 = static_cast<int>(std::floor((g.x_hi(i + 1) - r.origin_x) / r.resolution)) + 1;
+      const int q0 = static_cast<int>(std::floor((g.y_lo(j) - r.origin_y) / r.resolution)) - 1;
+      const int q1 = static_cast<int>(std::floor((g.y_hi(j + 1) - r.origin_y) / r.resolution)) + 1;
+      for (int q = q0; q <= q1; ++q)
+        for (int p = p0; p <= p1; ++p) {
+          if (!r.at(p, q)) continue;
+          const double x0 = r.origin_x + p * r.resolution, y0 = r.origin_y + q * r.resolution;
+          auto overlaps = [&](double grow) {
+            return x0 <= g.x_hi(i + 1) + grow && x0 + r.resolution >= g.x_lo(i) - grow &&
+                   y0 <= g.y_hi(j + 1) + grow && y0 + r.resolution >= g.y_lo(j) - grow;
+          };
+          meets_grown = meets_grown || overlaps(margin);
+          meets_shrunk = meets_shrunk || overlaps(-margin);
+        }
+      if (meets_shrunk) ASSERT_TRUE(mask.cell(i, j)) << "n=" << n << " cell " << i << ", " << j;
+      if (!meets_grown) ASSERT_FALSE(mask.cell(i, j)) << "n=" << n << " cell " << i << ", " << j;
+    }
+  }
 }
 
 // A one-shot query polishes with masks over the cells its small components' sensors may reach; a
