@@ -459,11 +459,10 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
     }();
     std::vector<std::unique_ptr<Localizer>> worlds;
     for (int q = 0; q < 4; ++q) worlds.push_back(std::make_unique<Localizer>(occupancy_world(grid, q, seed)));
-    // Each map's index is built before its first timed query, as a robot builds it at start-up.
-    if (map_index) {
-      for (const Variant& v : variants) v.localizer->map_index();
-      for (const auto& w : worlds) w->map_index();
-    }
+    // Each map's index and masks are built before its first timed query, as a robot builds them at
+    // start-up (Localizer::prepare).
+    for (const Variant& v : variants) v.localizer->prepare(o);
+    for (const auto& w : worlds) w->prepare(o);
     QueryStats cert, heur, exact;
     for (int s = 0; s < poses; ++s) {
       const Localizer& world = *worlds[s % 4];

@@ -51,9 +51,7 @@ bool opencl_available() {
 
 namespace {
 
-void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
-  if (rs.empty()) throw InvalidMeasurement("measurements: the set is empty (at least one reading is needed)");
-  if (rs.size() > 32) throw InvalidMeasurement("measurements: at most 32 readings are supported");
+void validate_options(const LocalizeOptions& o) {
   check_resolution(o.resolution);
   auto bad = [](double v) { return !std::isfinite(v); };
   if (bad(o.tolerance) || o.tolerance < 0) throw InvalidMeasurement("tolerance: must be finite and ≥ 0");
@@ -66,6 +64,34 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
   // Infinity is allowed: no limit.
   if (!(o.time_budget_ms > 0)) throw InvalidMeasurement("time budget: must be > 0 ms");
   if (!(o.memory_budget_mib > 0)) throw InvalidMeasurement("memory budget: must be > 0 MiB");
+  if (o.subdivision < 1 || o.subdivision > 8)
+    throw InvalidMeasurement("subdivision: " + std::to_string(o.subdivision) + " is out of range [1, 8]");
+  if (static_cast<long>(o.resolution) * o.subdivision > (1 << 21))
+    throw InvalidMeasurement("subdivision: resolution × subdivision exceeds 2097152");
+  if (o.polish < 1 || o.polish > 64) throw InvalidMeasurement("polish: " + std::to_string(o.polish) + " is out of range [1, 64]");
+  if (o.polish_max_boxes < 0)
+    throw InvalidMeasurement("polish_max_boxes: " + std::to_string(o.polish_max_boxes) + " is negative");
+  if (o.mode == Mode::Heuristic && o.subdivision > 1)
+    throw InvalidMeasurement("mode: 'heuristic' samples corners of the voxels themselves (subdivision is certified only)");
+  if (o.device == Device::OpenCl && o.mode != Mode::Heuristic)
+    throw InvalidMeasurement("device: OpenCL runs the heuristic mode's corner sampling only (use --mode heuristic)");
+  if (o.mode == Mode::Heuristic && (o.max_outliers > 0 || o.motion_tolerance_xy > 0 || o.motion_tolerance_theta > 0))
+    throw InvalidMeasurement("mode: 'heuristic' supports neither max_outliers nor motion tolerances (use certified)");
+}
+
+void check_memory(double fixed, const LocalizeOptions& o) {
+  if (fixed <= o.memory_budget_mib * 1024 * 1024) return;
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "resolution %d needs %ld MiB for its tables, over the memory budget of %ld MiB",
+                o.resolution, static_cast<long>(fixed / 1048576), static_cast<long>(o.memory_budget_mib));
+  throw ResourceLimit(buf);
+}
+
+void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
+  if (rs.empty()) throw InvalidMeasurement("measurements: the set is empty (at least one reading is needed)");
+  if (rs.size() > 32) throw InvalidMeasurement("measurements: at most 32 readings are supported");
+  validate_options(o);
+  auto bad = [](double v) { return !std::isfinite(v); };
   for (std::size_t i = 0; i < rs.size(); ++i) {
     const Measurement& m = rs[i];
     const std::string where = "measurements[" + std::to_string(i) + "]";
@@ -84,19 +110,6 @@ void validate(const std::vector<Measurement>& rs, const LocalizeOptions& o) {
       if (m.distance < 0) throw InvalidMeasurement(where + ".distance: must be ≥ 0");
     }
   }
-  if (o.subdivision < 1 || o.subdivision > 8)
-    throw InvalidMeasurement("subdivision: " + std::to_string(o.subdivision) + " is out of range [1, 8]");
-  if (static_cast<long>(o.resolution) * o.subdivision > (1 << 21))
-    throw InvalidMeasurement("subdivision: resolution × subdivision exceeds 2097152");
-  if (o.polish < 1 || o.polish > 64) throw InvalidMeasurement("polish: " + std::to_string(o.polish) + " is out of range [1, 64]");
-  if (o.polish_max_boxes < 0)
-    throw InvalidMeasurement("polish_max_boxes: " + std::to_string(o.polish_max_boxes) + " is negative");
-  if (o.mode == Mode::Heuristic && o.subdivision > 1)
-    throw InvalidMeasurement("mode: 'heuristic' samples corners of the voxels themselves (subdivision is certified only)");
-  if (o.device == Device::OpenCl && o.mode != Mode::Heuristic)
-    throw InvalidMeasurement("device: OpenCL runs the heuristic mode's corner sampling only (use --mode heuristic)");
-  if (o.mode == Mode::Heuristic && (o.max_outliers > 0 || o.motion_tolerance_xy > 0 || o.motion_tolerance_theta > 0))
-    throw InvalidMeasurement("mode: 'heuristic' supports neither max_outliers nor motion tolerances (use certified)");
 }
 
 }  // namespace
@@ -191,6 +204,14 @@ double Localizer::predicted_reading(const Pose<double>& q, const Motion<double>&
 
 double Localizer::loss(const Pose<double>& q, const std::vector<Measurement>& rs) const { return impl_->loss(q, rs); }
 
+void Localizer::prepare(const LocalizeOptions& o) const {
+  validate_options(o);
+  impl_->check_cells(o.resolution * o.subdivision);
+  check_memory(impl_->fixed_bytes({}, o), o);
+  if (o.mode == Mode::Certified && o.prune_edges && o.map_index) impl_->list_index();
+  impl_->prepare(o);
+}
+
 VoxelCloud Localizer::classify_dense(const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
   validate(rs, o);
   const auto gd = impl_->grid_for(o.resolution);
@@ -200,7 +221,7 @@ VoxelCloud Localizer::classify_dense(const std::vector<Measurement>& rs, const L
 
 double Localizer::Impl::fixed_bytes(const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
   const int n = o.resolution, cells = n * o.subdivision;
-  const int masks = map.exact() ? 1 : map.positions() ? 3 : 2;
+  const int masks = mask_count();
   const int P = o.polish > 1 ? polish_factor(cells, o.polish, max_cells) : 1, Q = polish_mask_factor(cells, P, o, masks);
   return o.mode == Mode::Heuristic ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
                                    : masks * (CellMask::bytes_needed(cells) + (Q > 1 ? CellMask::bytes_needed(cells * Q) : 0)) +
@@ -275,10 +296,7 @@ Result Localizer::localize(const std::vector<Measurement>& rs, const LocalizeOpt
   const int n = o.resolution;
   impl_->check_cells(n * o.subdivision);
   const double fixed = impl_->fixed_bytes(rs, o);
-  if (fixed > o.memory_budget_mib * 1024 * 1024)
-    throw ResourceLimit("resolution " + std::to_string(n) + " needs " + std::to_string(static_cast<long>(fixed / 1048576)) +
-                        " MiB for its tables, over the memory budget of " +
-                        std::to_string(static_cast<long>(o.memory_budget_mib)) + " MiB");
+  check_memory(fixed, o);
   Result res;
   res.mode = o.mode;
   res.resolution = n;

@@ -278,6 +278,11 @@ struct Localizer::Impl {
     });
     return p;
   }
+  // The cell masks a query builds: W⁺'s; the band's for a map interval; the positions' when the
+  // map bounds them.
+  int mask_count() const { return map.exact() ? 1 : map.positions() ? 3 : 2; }
+  // Builds and keeps what a query with these options builds on its first call (polish.cpp).
+  void prepare(const LocalizeOptions& o) const;
   // Polish's masks of N cells per axis (polish.cpp).
   std::shared_ptr<const GridData> polish_masks(int N, int n, const std::vector<detail::Box>& spans,
                                                const std::vector<Measurement>& rs, const LocalizeOptions& o) const;

@@ -36,6 +36,20 @@ std::shared_ptr<const GridData> Localizer::Impl::polish_masks(int N, int n, cons
   return masks_over(*polish_grid_for(N), win);
 }
 
+// The grids that localize() and polish() take from the caches at these options: the whole map's
+// polish masks only with the map index (a query without it builds a window of its own).
+void Localizer::Impl::prepare(const LocalizeOptions& o) const {
+  const int n = o.resolution, cells = n * o.subdivision;
+  grid_for(n);
+  if (o.mode != Mode::Certified) return;
+  const auto gd = grid_for(cells);
+  const int P = o.polish > 1 ? polish_factor(cells, o.polish, max_cells) : 1;
+  if (P <= 1) return;
+  const int Q = polish_mask_factor(cells, P, o, mask_count());
+  if (Q > 1 && o.map_index && o.prune_edges) grid_for(cells * Q);
+  if (Q != P) polish_grid_for(cells * P);
+}
+
 // LocalizeOptions::polish on the cloud of `res` (classified on gd's grid, s = gd.n / n cells
 // per voxel and axis): the voxels of small components need one sub-voxel of s·P per axis that
 // fits every reading; the labels are those of res.cloud and are updated. Proof: proofs/05 Theorem P.
@@ -63,7 +77,7 @@ void Localizer::Impl::polish(Result& res, const std::vector<Measurement>& rs, co
   finer.resolution = gd.grid.n() * P;
   // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
   // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
-  const int Q = polish_mask_factor(gd.grid.n(), P, o, map.exact() ? 1 : map.positions() ? 3 : 2);
+  const int Q = polish_mask_factor(gd.grid.n(), P, o, mask_count());
   const auto masks = Q > 1 ? polish_masks(gd.grid.n() * Q, n, span, rs, o) : nullptr;
   const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
   const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());

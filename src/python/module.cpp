@@ -310,6 +310,21 @@ PYBIND11_MODULE(fdml, m) {
       "{'build_ms', 'bytes', 'levels', 'from_cache', 'note'}. cache: a file (str or path) to read the index "
       "from, or to save it to when the file does not hold this map's (another map, map options or fdml "
       "version, or damaged); the note, also printed on stderr, says why it was rebuilt")
+      .def("prepare",
+           [](const fdml::Localizer& L, int resolution, const std::string& mode, int subdivision, int polish) {
+             fdml::LocalizeOptions o;
+             o.resolution = resolution;
+             o.mode = fdml::parse_mode(mode);
+             o.subdivision = subdivision;
+             o.polish = polish;
+             py::gil_scoped_release release;
+             L.prepare(o);
+           },
+           py::arg("resolution") = 200, py::arg("mode") = "certified", py::arg("subdivision") = 1,
+           py::arg("polish") = fdml::LocalizeOptions{}.polish,
+           "builds now what the first localize() with these options would build and keep (the map index, the "
+           "cell masks at this resolution, polish's masks of the whole map), so that the first answer costs "
+           "what later ones do")
       .def_property_readonly("workspace", [](const fdml::Localizer& L) { return L.workspace(); },
                              "the nominal map (the map itself when it is exact)")
       .def_property_readonly("bbox", [](const fdml::Localizer& L) {

@@ -18,6 +18,14 @@ struct Localization::Impl {
   Settings settings;
   std::unique_ptr<Localizer> localizer;
   std::unique_ptr<Session> session;
+  LocalizeOptions options() const {
+    LocalizeOptions o;
+    o.resolution = settings.resolution;
+    o.tolerance = settings.tolerance;
+    o.max_outliers = settings.max_outliers;
+    o.time_budget_ms = settings.time_budget_ms;
+    return o;
+  }
 };
 
 OccupancyGrid to_occupancy_grid(const GridMessage& m) {
@@ -113,16 +121,16 @@ std::string Localization::positions() const { return impl_->localizer->map().pos
 
 std::string Localization::prepare(const std::string& cache) const {
   const MapIndexInfo mi = impl_->localizer->map_index(cache);
+  translated([&] {
+    impl_->localizer->prepare(impl_->options());
+    return 0;
+  });
   return "map index: " + to_string(mi) + (mi.note.empty() ? "" : " (" + mi.note + ")");
 }
 
 Answer Localization::localize() const {
   return translated([&] {
-    LocalizeOptions o;
-    o.resolution = impl_->settings.resolution;
-    o.tolerance = impl_->settings.tolerance;
-    o.max_outliers = impl_->settings.max_outliers;
-    o.time_budget_ms = impl_->settings.time_budget_ms;
+    const LocalizeOptions o = impl_->options();
     const auto t0 = std::chrono::steady_clock::now();
     const SessionAnswer s = impl_->session->localize(o);
     Answer a;

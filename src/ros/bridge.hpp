@@ -80,8 +80,9 @@ class Localization {
   Answer localize() const;
   /// Where the answers assume the robot stands, in words.
   std::string positions() const;
-  /// Builds what the first answer would otherwise wait for (the map's index of edge lists), or
-  /// reads it from `cache` (a file; "" for none; Localizer::map_index), and says what it cost.
+  /// Builds what the first answer would otherwise wait for (the map's index of edge lists, or
+  /// reads it from `cache`: a file, "" for none, Localizer::map_index; and the cell masks at the
+  /// node's resolution, Localizer::prepare), and says what the index cost.
   std::string prepare(const std::string& cache = "") const;
 
  private:

@@ -435,6 +435,43 @@ TEST(Localizer, SquareRoomIsAmbiguous) {
 // The map index's cache file: a Localizer of the same map reads it and answers the same; one of
 // another map, of other map options (walls read as solid add strips), or a damaged file is
 // rebuilt with a note, and the file then holds the new index.
+// prepare() builds what a first query would, at its options: answers after it are those of a
+// Localizer that never prepared (several resolutions and polish factors, so that its masks and a
+// query's differ in size), and it refuses what localize() refuses.
+TEST(Localizer, PrepareChangesNoAnswerAndRefusesBadOptions) {
+  const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
+  const Localizer prepared(m);
+  const RayShooter nominal(prepared.workspace());
+  Rng rng(23);
+  int answers = 0;
+  for (const auto& [n, polish] : {std::pair{64, 8}, std::pair{96, 4}, std::pair{128, 8}}) {
+    LocalizeOptions o;
+    o.resolution = n;
+    o.polish = polish;
+    o.tolerance = 0.02;
+    prepared.prepare(o);
+    for (int t = 0; t < 3; ++t) {
+      const Point2 p = test::random_point_in(m.inner(), rng);
+      const std::vector<Measurement> rs =
+          readings(nominal, {p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)}, rotations(6));
+      const Result a = prepared.localize(rs, o), b = Localizer(m).localize(rs, o);
+      ASSERT_EQ(a.cloud.keys(), b.cloud.keys()) << "n = " << n << ", polish " << polish;
+      ASSERT_EQ(a.estimates.size(), b.estimates.size());
+      answers += !a.cloud.empty();
+    }
+  }
+  EXPECT_GT(answers, 6);
+  LocalizeOptions bad;
+  bad.resolution = 2;
+  EXPECT_THROW(prepared.prepare(bad), InvalidMeasurement);
+  bad.resolution = 64;
+  bad.polish = 0;
+  EXPECT_THROW(prepared.prepare(bad), InvalidMeasurement);
+  bad.polish = 8;
+  bad.memory_budget_mib = 0.01;
+  EXPECT_THROW(prepared.prepare(bad), ResourceLimit);
+}
+
 TEST(Localizer, MapIndexCacheIsReadBackAndRebuiltWhenForeignOrDamaged) {
   const std::string path = (std::filesystem::temp_directory_path() / ("fdml-index-" + std::to_string(::getpid()))).string();
   std::filesystem::remove(path);

@@ -143,6 +143,20 @@ def test_the_map_index_is_built_once_and_described():
                               resolution=128).cloud, truth)
 
 
+def test_prepare_builds_the_index_and_changes_no_answer():
+    grid = os.path.join(DATA, "lab_occupancy.yaml")
+    loc = fdml.Localizer(grid)
+    loc.prepare(resolution=128)
+    info = loc.map_index()  # already built by prepare: described, not built again
+    assert info == loc.map_index() and info["bytes"] > 0
+    truth = (0.8825, 0.3716, -1.5744)
+    rs = readings(fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly")), truth)
+    a, b = loc.localize(rs, resolution=128), fdml.Localizer(grid).localize(rs, resolution=128)
+    assert holds(a.cloud, truth) and np.array_equal(a.cloud, b.cloud)
+    with pytest.raises(fdml.InvalidMeasurement, match="polish"):
+        loc.prepare(resolution=128, polish=0)
+
+
 def test_the_map_index_cache_is_read_back_and_a_damaged_one_rebuilt(tmp_path, capfd):
     grid = os.path.join(DATA, "lab_occupancy.yaml")
     cache = tmp_path / "lab.index"

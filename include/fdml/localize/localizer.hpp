@@ -240,6 +240,13 @@ class Localizer {
   /// `note` says why the file was not used. A file that fails a check is never used.
   MapIndexInfo map_index(const std::string& cache_path) const;
 
+  /// Builds now what localize() builds on its first call with these options and keeps for later
+  /// ones: the map index (when the options use it), the grid's cell masks at their resolution
+  /// and, with the index, polish's masks of the whole map. A robot may call it at start-up, so
+  /// that its first answer costs what later ones do. Thread-safe; the results do not change.
+  /// \throws InvalidMeasurement (resolution, subdivision or polish out of range).
+  void prepare(const LocalizeOptions& options) const;
+
   /// Every pose consistent with the readings, as a cloud, components and ranked estimates.
   /// \throws InvalidMeasurement (empty set, NaN motion, distance ≤ 0, bad tolerance, more than
   ///   32 readings, resolution < 4 or > 2^21), ResourceLimit (memory budget too small for n).
