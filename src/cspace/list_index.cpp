@@ -130,10 +130,11 @@ bool in_cone(Point2 u, Point2 w, Point2 d) {
   return (dy * u.x - dx * u.y).inf() >= 0 && (Interval(w.y) * dx - Interval(w.x) * dy).inf() >= 0;
 }
 
-// A bound b ≥ 0 as a stored lower bound: the top half of a float no larger than b (a bfloat16,
-// truncated; the bits of non-negative floats are in the order of their values). Within 0.8 %.
+// A lower bound b as stored: the top half of a float no larger than b (a bfloat16, truncated; the
+// bits of non-negative floats are in the order of their values), within 0.8 %; 0 unless b > 0.
 std::uint16_t bound_below(double b) {
-  float f = static_cast<float>(std::max(b, 0.0));
+  if (!(b > 0)) return 0;
+  float f = static_cast<float>(b);
   if (static_cast<double>(f) > b) f = std::nextafter(f, 0.0f);
   std::uint32_t bits;
   std::memcpy(&bits, &f, sizeof bits);
