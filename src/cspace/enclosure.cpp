@@ -389,16 +389,27 @@ Straddle straddled_wall(const EdgeData& e, const Fan& f, bool strict) {
 
 namespace {
 
-// Whether E8's clip to wall's closed free side leaves e as it is: a strip (its bound holds
-// whatever the wall: no part of the boundary to clip), or an edge wholly on that side.
-bool unclipped(const EdgeData& e, const EdgeData& wall) {
-  return e.gate > 0 || (left_of(wall, e.ax, e.ay).inf() >= 0 && left_of(wall, e.bx, e.by).inf() >= 0);
+// What E8's clip to wall's closed free side does to e: nothing (a strip, whose bound holds whatever
+// the wall, or an edge wholly on that side), removes it (wholly on the other), or cuts it.
+enum class Clip { None, All, Part };
+Clip clip_of(const EdgeData& e, const EdgeData& wall) {
+  if (e.gate > 0) return Clip::None;
+  const Interval la = left_of(wall, e.ax, e.ay), lb = left_of(wall, e.bx, e.by);
+  if (la.inf() >= 0 && lb.inf() >= 0) return Clip::None;
+  return la.sup() < 0 && lb.sup() < 0 ? Clip::All : Clip::Part;
 }
 
 // E8's bound of e clipped to the closed free side of `wall`; false when no piece of e is left.
 bool bound_beyond_wall(const EdgeData& e, const EdgeData& wall, const Fan& fan, EdgeBound& b) {
-  if (unclipped(e, wall)) return bound_edge(e, fan, b);
-  return !(left_of(wall, e.ax, e.ay).sup() < 0 && left_of(wall, e.bx, e.by).sup() < 0) && bound_edge(e, fan, b, &wall);
+  switch (clip_of(e, wall)) {
+    case Clip::None:
+      return bound_edge(e, fan, b);
+    case Clip::All:
+      return false;
+    case Clip::Part:
+      break;
+  }
+  return bound_edge(e, fan, b, &wall);
 }
 
 // E8: when exactly one edge may meet P and it decides the rays from P ∩ W, tightens the bounds:
@@ -429,7 +440,7 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
   for (std::size_t k = 0; k < bounds.size(); ++k) {
     if (static_cast<int>(k) == only) continue;
     const EdgeData& e = edges[index[k]];
-    if (!unclipped(e, wall) && !bound_beyond_wall(e, wall, fan, bounds[k])) bounds[k] = EdgeBound{kInf, 0, false, false};
+    if (clip_of(e, wall) != Clip::None && !bound_beyond_wall(e, wall, fan, bounds[k])) bounds[k] = EdgeBound{kInf, 0, false, false};
   }
   if (away) *away = &wall;
   return true;

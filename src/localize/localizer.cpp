@@ -222,7 +222,7 @@ VoxelCloud Localizer::classify_dense(const std::vector<Measurement>& rs, const L
 double Localizer::Impl::fixed_bytes(const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
   const int n = o.resolution, cells = n * o.subdivision;
   const int masks = mask_count();
-  const int P = o.polish > 1 ? polish_factor(cells, o.polish, max_cells) : 1, Q = polish_mask_factor(cells, P, o, masks);
+  const auto [P, Q] = polish_factors(cells, o);
   return o.mode == Mode::Heuristic ? 6.0 * (n + 1.0) * (n + 1.0) * (n + 1.0)  // flag bytes per voxel and corner
                                    : masks * (CellMask::bytes_needed(cells) + (Q > 1 ? CellMask::bytes_needed(cells * Q) : 0)) +
                                          64.0 * cells * rs.size() * (std::log2(cells) + 4);

@@ -281,6 +281,11 @@ struct Localizer::Impl {
   // The cell masks a query builds: W⁺'s; the band's for a map interval; the positions' when the
   // map bounds them.
   int mask_count() const { return map.exact() ? 1 : map.positions() ? 3 : 2; }
+  // Polish's sub-voxels P and its masks' factor Q on a grid of `cells` (P = 1: no polish).
+  std::pair<int, int> polish_factors(int cells, const LocalizeOptions& o) const {
+    const int P = o.polish > 1 ? query::polish_factor(cells, o.polish, max_cells) : 1;
+    return {P, query::polish_mask_factor(cells, P, o, mask_count())};
+  }
   // Builds and keeps what a query with these options builds on its first call (polish.cpp).
   void prepare(const LocalizeOptions& o) const;
   // Polish's masks of N cells per axis (polish.cpp).

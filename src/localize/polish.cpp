@@ -42,10 +42,9 @@ void Localizer::Impl::prepare(const LocalizeOptions& o) const {
   const int n = o.resolution, cells = n * o.subdivision;
   grid_for(n);
   if (o.mode != Mode::Certified) return;
-  const auto gd = grid_for(cells);
-  const int P = o.polish > 1 ? polish_factor(cells, o.polish, max_cells) : 1;
+  grid_for(cells);
+  const auto [P, Q] = polish_factors(cells, o);
   if (P <= 1) return;
-  const int Q = polish_mask_factor(cells, P, o, mask_count());
   if (Q > 1 && o.map_index && o.prune_edges) grid_for(cells * Q);
   if (Q != P) polish_grid_for(cells * P);
 }
@@ -56,7 +55,7 @@ void Localizer::Impl::prepare(const LocalizeOptions& o) const {
 void Localizer::Impl::polish(Result& res, const std::vector<Measurement>& rs, const LocalizeOptions& o, const GridData& gd,
             std::chrono::steady_clock::time_point deadline) const {
   const int n = res.resolution, s = gd.grid.n() / n;
-  const int P = polish_factor(gd.grid.n(), o.polish, max_cells);
+  const auto [P, Q] = polish_factors(gd.grid.n(), o);
   if (P <= 1 || res.cloud.empty()) return;
   std::vector<std::size_t> size(res.components, 0);
   for (const int l : res.labels) ++size[l];
@@ -77,7 +76,6 @@ void Localizer::Impl::polish(Result& res, const std::vector<Measurement>& rs, co
   finer.resolution = gd.grid.n() * P;
   // Masks as fine as memory allows (cells of gd.n·Q, Q | P): a sub-voxel whose sensor cell meets
   // W only where no pose of the sub-voxel puts it goes at this scale, not at the voxel's.
-  const int Q = polish_mask_factor(gd.grid.n(), P, o, mask_count());
   const auto masks = Q > 1 ? polish_masks(gd.grid.n() * Q, n, span, rs, o) : nullptr;
   const auto grid = Q == P ? nullptr : polish_grid_for(finer.resolution);
   const detail::Problem p = problem(rs, finer, masks ? *masks : gd, grid.get());
