@@ -4,10 +4,17 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <istream>
+#include <iterator>
 #include <limits>
 #include <ostream>
 #include <type_traits>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "fdml/version.hpp"
 
@@ -19,8 +26,10 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Bump when the lists an index holds change for the same edges (the build, the sort, the layout).
-constexpr std::uint32_t kFormat = 3;
+constexpr std::uint32_t kFormat = 4;
 constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'};
+// Magic, format, 4 bytes of padding, key, payload size, checksum: the payload starts at a multiple of 8.
+constexpr std::size_t kHeader = 40;
 
 // FNV-1a, 64 bits, over raw bytes taken eight at a time.
 struct Fnv {
@@ -43,7 +52,8 @@ struct Fnv {
   }
 };
 
-// Appends and reads plain values and arrays (this machine's byte order; the key holds it).
+// Appends plain values and arrays (this machine's byte order; the key holds it). Each array (its
+// length, then its elements) starts at a multiple of 8 bytes of the file.
 struct Writer {
   std::string buf;
   template <class T>
@@ -51,75 +61,49 @@ struct Writer {
     buf.append(reinterpret_cast<const char*>(&v), sizeof v);
   }
   template <class T>
+  void array(const T* v, std::size_t n) {
+    buf.append((8 - buf.size() % 8) % 8, '\0');
+    value(static_cast<std::uint64_t>(n));
+    buf.append(reinterpret_cast<const char*>(v), n * sizeof(T));
+  }
+  template <class T>
   void array(const std::vector<T>& v) {
-    value(static_cast<std::uint64_t>(v.size()));
-    buf.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
-  }
-};
-// Fnv over bytes that arrive in pieces: the same sum as one call over all of them.
-struct FnvStream {
-  Fnv f;
-  unsigned char pending[8];
-  std::size_t n_pending = 0;
-  void bytes(const void* p, std::size_t n) {
-    const auto* c = static_cast<const unsigned char*>(p);
-    if (n_pending > 0) {  // complete the word begun by the last piece
-      const std::size_t k = std::min(n, sizeof pending - n_pending);
-      std::memcpy(pending + n_pending, c, k);
-      n_pending += k, c += k, n -= k;
-      if (n_pending < sizeof pending) return;
-      f.bytes(pending, sizeof pending);
-      n_pending = 0;
-    }
-    const std::size_t words = n & ~std::size_t{7};
-    f.bytes(c, words);
-    std::memcpy(pending, c + words, n - words);  // fewer than 8, and n_pending is 0 here
-    n_pending = n - words;
-  }
-  std::uint64_t sum() {
-    f.bytes(pending, n_pending);
-    n_pending = 0;
-    return f.h;
+    array(v.data(), v.size());
   }
 };
 
-// Reads a payload of `left` bytes from the stream straight into the values and arrays it holds
-// (no copy of the whole), summing them as it goes.
-struct Reader {
-  std::istream& in;
+// Reads the values and arrays that Writer wrote from bytes in memory; `at` is the offset in the
+// file, for the arrays' alignment. The bytes have passed the checksum; the layout is checked here.
+struct Cursor {
+  const unsigned char* p;
   std::uint64_t left;
-  FnvStream sum;
+  std::uint64_t at;
   bool ok = true;
-  bool take(void* p, std::size_t n) {
-    if (!ok || n > left || !in.read(static_cast<char*>(p), static_cast<std::streamsize>(n))) return ok = false;
-    left -= n;
-    sum.bytes(p, n);
-    return true;
+  const unsigned char* take(std::uint64_t n) {
+    if (!ok || n > left) return ok = false, nullptr;
+    const unsigned char* q = p;
+    p += n, left -= n, at += n;
+    return q;
   }
   template <class T>
   T value() {
     T v{};
-    take(&v, sizeof v);
+    if (const unsigned char* q = take(sizeof v)) std::memcpy(&v, q, sizeof v);
     return v;
+  }
+  // An array of at most `at_most` elements, where it lies (aligned for T).
+  template <class T>
+  std::pair<const T*, std::uint64_t> array_in_place(std::uint64_t at_most) {
+    static_assert(alignof(T) <= 8);
+    take((8 - at % 8) % 8);
+    const auto n = value<std::uint64_t>();
+    if (!ok || n > at_most || left / sizeof(T) < n) return ok = false, std::pair<const T*, std::uint64_t>{nullptr, 0};
+    return {reinterpret_cast<const T*>(take(n * sizeof(T))), n};
   }
   template <class T>
   std::vector<T> array(std::uint64_t at_most) {
-    const auto n = value<std::uint64_t>();
-    if (!ok || n > at_most || left / sizeof(T) < n) return ok = false, std::vector<T>{};
-    std::vector<T> v(n);
-    take(v.data(), n * sizeof(T));
-    return v;
-  }
-  // The bytes not read yet, summed; false when the stream ends first.
-  bool drain() {
-    char chunk[1 << 16];
-    while (left > 0) {
-      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(left, sizeof chunk));
-      if (!in.read(chunk, static_cast<std::streamsize>(n))) return false;
-      sum.bytes(chunk, n);
-      left -= n;
-    }
-    return true;
+    const auto [v, n] = array_in_place<T>(at_most);
+    return v ? std::vector<T>(v, v + n) : std::vector<T>{};
   }
 };
 
@@ -175,6 +159,10 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
   for (std::uint32_t e = 0; e < all_outer.size(); ++e) all_outer[e] = e;
   for (std::uint32_t e = 0; e < all_inner.size(); ++e) all_inner[e] = e;
   const std::size_t kinds = interval_ ? 2 : 1;
+  auto built = std::make_shared<std::pair<std::vector<std::uint32_t>, std::vector<std::uint16_t>>>();
+  std::vector<std::uint32_t>& entries = built->first;
+  std::vector<std::uint16_t>& lo2 = built->second;
+  storage_ = built;
   for (int l = o.first_level; l <= o.last_level; ++l) {
     Level lv;
     lv.level = l;
@@ -251,31 +239,33 @@ ListIndex::ListIndex(const std::vector<EdgeData>& outer, const std::vector<EdgeD
           for (std::size_t k = 0; k < by.size(); ++k) bounds[sorted][k] = by[k].first;
         }
         const std::size_t here = kept[slot].size() + (interval_ ? kept[slot + 1].size() : 0);
-        if (entries_.size() + (counted += here) > o.max_entries) over = true;
+        if (entries.size() + (counted += here) > o.max_entries) over = true;
       }
     });
     if (over) break;
     lv.begin.reserve(kept.size() + 1);
     for (std::size_t slot = 0; slot < kept.size(); ++slot) {
-      lv.begin.push_back(entries_.size());
-      entries_.insert(entries_.end(), kept[slot].begin(), kept[slot].end());
-      lo2_.insert(lo2_.end(), bounds[slot].begin(), bounds[slot].end());
+      lv.begin.push_back(entries.size());
+      entries.insert(entries.end(), kept[slot].begin(), kept[slot].end());
+      lo2.insert(lo2.end(), bounds[slot].begin(), bounds[slot].end());
     }
-    lv.begin.push_back(entries_.size());
+    lv.begin.push_back(entries.size());
     levels_.push_back(std::move(lv));
+    // The next level reads this one's lists; the arrays grow only here, between levels.
+    entries_ = entries.data(), lo2_ = lo2.data(), n_entries_ = entries.size();
   }
 }
 
 void ListIndex::lists_at(const Level& lv, int a, int b, int s, Lists& out) const {
   const std::size_t kinds = interval_ ? 2 : 1;
   const std::size_t slot = ((static_cast<std::size_t>(b) * lv.cells + a) * lv.sectors + s) * kinds;
-  out.outer = entries_.data() + lv.begin[slot];
+  out.outer = entries_ + lv.begin[slot];
   out.n_outer = lv.begin[slot + 1] - lv.begin[slot];
-  out.outer_lo2 = lo2_.data() + lv.begin[slot];
+  out.outer_lo2 = lo2_ + lv.begin[slot];
   if (interval_) {
-    out.inner = entries_.data() + lv.begin[slot + 1];
+    out.inner = entries_ + lv.begin[slot + 1];
     out.n_inner = lv.begin[slot + 2] - lv.begin[slot + 1];
-    out.inner_lo2 = lo2_.data() + lv.begin[slot + 1];
+    out.inner_lo2 = lo2_ + lv.begin[slot + 1];
   }
   out.level = lv.level;
 }
@@ -345,13 +335,14 @@ void ListIndex::write(std::ostream& out, std::uint64_t key) const {
     w.value(lv.level), w.value(lv.cells), w.value(lv.sectors);
     w.array(lv.x0), w.array(lv.x1), w.array(lv.y0), w.array(lv.y1), w.array(lv.cw), w.array(lv.ccw), w.array(lv.begin);
   }
-  w.array(entries_);
-  w.array(lo2_);
+  w.array(entries_, n_entries_);
+  w.array(lo2_, n_entries_);
   Fnv sum;
   sum.bytes(w.buf.data(), w.buf.size());
   out.write(kMagic, sizeof kMagic);
   auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(&v), sizeof v); };
   put(kFormat);
+  put(std::uint32_t{0});
   put(key);
   put(static_cast<std::uint64_t>(w.buf.size()));
   put(sum.h);
@@ -360,20 +351,56 @@ void ListIndex::write(std::ostream& out, std::uint64_t key) const {
 
 bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out,
                      std::string& why) {
-  char magic[sizeof kMagic];
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  auto words = std::make_shared<std::vector<std::uint64_t>>((bytes.size() + 7) / 8);  // aligned for the arrays
+  std::memcpy(words->data(), bytes.data(), bytes.size());
+  const auto* p = reinterpret_cast<const unsigned char*>(words->data());
+  return from_bytes(std::move(words), p, bytes.size(), key, n_outer, n_inner, out, why);
+}
+
+bool ListIndex::read_file(const std::string& path, std::uint64_t key, std::size_t n_outer, std::size_t n_inner,
+                          ListIndex& out, std::string& why) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return why = "no cache yet", false;
+  struct stat st {};
+  void* mapped = MAP_FAILED;
+  std::size_t size = 0;
+  if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    size = static_cast<std::size_t>(st.st_size);
+    mapped = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+  }
+  ::close(fd);  // the mapping holds the file
+  if (mapped == MAP_FAILED) {  // empty, not a plain file, or a file system that cannot map it
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return why = "could not read it", false;
+    return read(in, key, n_outer, n_inner, out, why);
+  }
+  std::shared_ptr<const void> pages(mapped, [size](const void* q) { ::munmap(const_cast<void*>(q), size); });
+  return from_bytes(std::move(pages), static_cast<const unsigned char*>(mapped), size, key, n_outer, n_inner, out, why);
+}
+
+bool ListIndex::from_bytes(std::shared_ptr<const void> storage, const unsigned char* bytes, std::size_t size,
+                           std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out, std::string& why) {
+  auto header = [&](std::size_t at, auto& v) {
+    if (at + sizeof v > size) return false;
+    std::memcpy(&v, bytes + at, sizeof v);
+    return true;
+  };
   std::uint32_t format = 0;
-  std::uint64_t file_key = 0, size = 0, checksum = 0;
-  auto get = [&](auto& v) { return static_cast<bool>(in.read(reinterpret_cast<char*>(&v), sizeof v)); };
-  if (!in.read(magic, sizeof magic) || std::memcmp(magic, kMagic, sizeof kMagic) != 0)
-    return why = "not an fdml map index", false;
-  if (!get(format) || format != kFormat)
+  std::uint64_t file_key = 0, payload = 0, checksum = 0;
+  if (size < sizeof kMagic || std::memcmp(bytes, kMagic, sizeof kMagic) != 0) return why = "not an fdml map index", false;
+  if (!header(8, format) || format != kFormat)
     return why = "cache format " + std::to_string(format) + ", this fdml reads " + std::to_string(kFormat), false;
-  if (!get(file_key) || !get(size) || !get(checksum)) return why = "damaged: its header is cut short", false;
+  if (!header(16, file_key) || !header(24, payload) || !header(32, checksum))
+    return why = "damaged: its header is cut short", false;
   if (file_key != key) return why = "the index of another map, map options or fdml version", false;
-  if (size > (std::uint64_t{1} << 36)) return why = "damaged: a payload of " + std::to_string(size) + " bytes", false;
-  // The payload is read into the index's arrays as it is summed. Damage anywhere is reported as
-  // the checksum's, even where it also breaks the layout: the rest is summed before saying so.
-  Reader r{in, size, {}};
+  if (payload != size - kHeader) return why = "damaged: cut short, or with bytes after its end", false;
+  // Damage anywhere is the checksum's to report, even where it also breaks the layout.
+  Fnv sum;
+  sum.bytes(bytes + kHeader, payload);
+  if (sum.h != checksum) return why = "damaged: its checksum does not match", false;
+
+  Cursor r{bytes + kHeader, payload, kHeader};
   ListIndex idx;
   idx.box_ = {r.value<double>(), r.value<double>(), r.value<double>(), r.value<double>()};
   idx.interval_ = r.value<std::uint8_t>() != 0;
@@ -397,26 +424,28 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
     idx.levels_.push_back(std::move(lv));
   }
   if (ok) {
-    idx.entries_ = r.array<std::uint32_t>(end);
-    idx.lo2_ = r.array<std::uint16_t>(end);  // a bound beside each edge of each list
-    ok = r.ok && r.left == 0 && idx.entries_.size() == end && idx.lo2_.size() == end;
+    const auto [entries, n_entries] = r.array_in_place<std::uint32_t>(end);
+    const auto [lo2, n_lo2] = r.array_in_place<std::uint16_t>(end);  // a bound beside each edge of each list
+    ok = r.ok && r.left == 0 && n_entries == end && n_lo2 == end;
+    idx.entries_ = entries, idx.lo2_ = lo2, idx.n_entries_ = n_entries;
   }
-  if (!r.drain()) return why = "damaged: cut short", false;
-  if (r.sum.sum() != checksum) return why = "damaged: its checksum does not match", false;
   // The checksum catches damage; these checks keep even a file that passes it from indexing
   // out of range.
   for (const Level& lv : idx.levels_)
     for (std::size_t slot = 0; ok && slot + 1 < lv.begin.size(); ++slot) {
       const std::size_t edges = kinds == 2 && slot % 2 == 1 ? n_inner : n_outer;
-      for (std::uint64_t k = lv.begin[slot]; ok && k < lv.begin[slot + 1]; ++k) ok = idx.entries_[k] < edges;
+      std::uint32_t largest = 0;
+      for (std::uint64_t k = lv.begin[slot]; k < lv.begin[slot + 1]; ++k) largest = std::max(largest, idx.entries_[k]);
+      ok = lv.begin[slot] == lv.begin[slot + 1] || largest < edges;
     }
   if (!ok) return why = "damaged: its lists do not fit this map", false;
+  idx.storage_ = std::move(storage);
   out = std::move(idx);
   return true;
 }
 
 std::size_t ListIndex::bytes() const {
-  std::size_t n = entries_.size() * sizeof(std::uint32_t) + lo2_.size() * sizeof(std::uint16_t);
+  std::size_t n = n_entries_ * (sizeof(std::uint32_t) + sizeof(std::uint16_t));
   for (const Level& lv : levels_)
     n += lv.begin.size() * sizeof(std::uint64_t) + (lv.x0.size() * 4) * sizeof(double) +
          lv.cw.size() * 2 * sizeof(Point2);

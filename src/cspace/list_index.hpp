@@ -5,6 +5,7 @@
 // Internal: build and query under a RoundingGuard.
 #include <cstdint>
 #include <iosfwd>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -61,18 +62,24 @@ class ListIndex {
   /// options, the format and fdml's version. A cache holding another key is another map's.
   static std::uint64_t key_of(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner, const BBox2& box,
                               const Options& options);
-  /// The index as bytes: a header (magic, format, key, payload size and checksum), then the payload.
+  /// The index as bytes: a header (magic, format, key, payload size and checksum), then the payload,
+  /// whose arrays start at multiples of 8 bytes so that they can be used where they lie.
   void write(std::ostream& out, std::uint64_t key) const;
   /// Reads what write() wrote for `key`; false, with the reason in `why`, when the bytes are not
   /// such an index (another format or key) or are damaged (size, checksum, or a list or offset
   /// out of range for edge counts `n_outer`, `n_inner`). `out` is unchanged then.
   static bool read(std::istream& in, std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out,
                    std::string& why);
+  /// The same from a file, whose lists are used in place: its pages are mapped, not copied (a tenth
+  /// of the time on a building's index). So a cache must be replaced (a new file renamed over it,
+  /// as Localizer does), never rewritten in place while a process reads it.
+  static bool read_file(const std::string& path, std::uint64_t key, std::size_t n_outer, std::size_t n_inner,
+                        ListIndex& out, std::string& why);
 
   bool empty() const { return levels_.empty(); }
   int first_level() const { return levels_.empty() ? -1 : levels_.front().level; }
   int last_level() const { return levels_.empty() ? -1 : levels_.back().level; }
-  std::size_t entries() const { return entries_.size(); }
+  std::size_t entries() const { return n_entries_; }
   std::size_t bytes() const;
 
  private:
@@ -85,10 +92,16 @@ class ListIndex {
   };
   const Level* level_for(int l) const;
   void lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
+  static bool from_bytes(std::shared_ptr<const void> storage, const unsigned char* bytes, std::size_t size,
+                         std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out, std::string& why);
 
   std::vector<Level> levels_;
-  std::vector<std::uint32_t> entries_;
-  std::vector<std::uint16_t> lo2_;  // beside entries_: each edge's lower bound over its list's fan
+  // Every list's edges, and beside each its lower bound: in the built index's arrays or in a cache
+  // file's mapped pages, which storage_ keeps.
+  std::shared_ptr<const void> storage_;
+  const std::uint32_t* entries_ = nullptr;
+  const std::uint16_t* lo2_ = nullptr;
+  std::size_t n_entries_ = 0;
   bool interval_ = false;
   BBox2 box_{};
 };

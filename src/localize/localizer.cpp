@@ -142,9 +142,7 @@ MapIndexInfo Localizer::map_index() const {
 }
 
 bool Localizer::Impl::read_list_index(const std::string& path, detail::ListIndex& out, std::string& why) const {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return why = "no cache yet", false;
-  return detail::ListIndex::read(in, list_index_key(), edges.size(), map.exact() ? 0 : inner_edges.size(), out, why);
+  return detail::ListIndex::read_file(path, list_index_key(), edges.size(), map.exact() ? 0 : inner_edges.size(), out, why);
 }
 
 bool Localizer::Impl::write_list_index(const std::string& path, std::string& why) const {

@@ -4,6 +4,8 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 #include <numeric>
 #include <sstream>
@@ -375,8 +377,9 @@ TEST(ListIndex, TheSameWhateverTheThreadCount) {
   EXPECT_EQ(built[0].entries(), built[2].entries());
 }
 
-// Written and read back, the index is the same; read with another key, cut short, with a byte
-// changed, or for a map with fewer edges than its lists name, it is refused with the reason.
+// Written and read back, from a stream or in place from a file, the index is the same; read with
+// another key, cut short, with a byte changed, or for a map with fewer edges than its lists name,
+// it is refused with the reason, both ways.
 TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
   const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
   RoundingGuard guard;
@@ -387,36 +390,51 @@ TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
   std::ostringstream out;
   built.write(out, key);
   const std::string bytes = out.str();
+  const std::string path = ::testing::TempDir() + "fdml_list_index_cache.idx";
+  auto save = [&](const std::string& data) { std::ofstream(path, std::ios::binary | std::ios::trunc) << data; };
   std::string why;
-  ListIndex back;
+  ListIndex streamed, mapped;
   {
     std::istringstream in(bytes);
-    ASSERT_TRUE(ListIndex::read(in, key, outer.size(), inner.size(), back, why)) << why;
+    ASSERT_TRUE(ListIndex::read(in, key, outer.size(), inner.size(), streamed, why)) << why;
+    save(bytes);
+    ASSERT_TRUE(ListIndex::read_file(path, key, outer.size(), inner.size(), mapped, why)) << why;
+    std::filesystem::remove(path);  // the mapping outlives the file's name
   }
-  EXPECT_EQ(back.entries(), built.entries());
-  EXPECT_EQ(back.bytes(), built.bytes());
-  Rng rng(9);
   int compared = 0;
-  for (int t = 0; t < 400; ++t) {
-    const detail::Fan fan = small_fan(rng, m.outer().bbox());
-    ListIndex::Lists a, b;
-    if (!built.find(fan, a)) continue;
-    ASSERT_TRUE(back.find(fan, b));
-    ++compared;
-    ASSERT_EQ(outer_of(a), outer_of(b));
-    ASSERT_EQ(inner_of(a), inner_of(b));
-    ASSERT_EQ(std::vector<std::uint16_t>(a.outer_lo2, a.outer_lo2 + a.n_outer), std::vector<std::uint16_t>(b.outer_lo2, b.outer_lo2 + b.n_outer));
-    ASSERT_EQ(std::vector<std::uint16_t>(a.inner_lo2, a.inner_lo2 + a.n_inner), std::vector<std::uint16_t>(b.inner_lo2, b.inner_lo2 + b.n_inner));
+  for (const ListIndex* back : {&streamed, &mapped}) {
+    EXPECT_EQ(back->entries(), built.entries());
+    EXPECT_EQ(back->bytes(), built.bytes());
+    Rng rng(9);
+    for (int t = 0; t < 400; ++t) {
+      const detail::Fan fan = small_fan(rng, m.outer().bbox());
+      ListIndex::Lists a, b;
+      if (!built.find(fan, a)) continue;
+      ASSERT_TRUE(back->find(fan, b));
+      ++compared;
+      ASSERT_EQ(outer_of(a), outer_of(b));
+      ASSERT_EQ(inner_of(a), inner_of(b));
+      ASSERT_EQ(std::vector<std::uint16_t>(a.outer_lo2, a.outer_lo2 + a.n_outer), std::vector<std::uint16_t>(b.outer_lo2, b.outer_lo2 + b.n_outer));
+      ASSERT_EQ(std::vector<std::uint16_t>(a.inner_lo2, a.inner_lo2 + a.n_inner), std::vector<std::uint16_t>(b.inner_lo2, b.inner_lo2 + b.n_inner));
+    }
   }
-  EXPECT_GT(compared, 200);
+  EXPECT_GT(compared, 400);
   auto refused = [&](const std::string& data, std::uint64_t k, std::size_t n_outer, const std::string& reason) {
-    std::istringstream in(data);
-    ListIndex unchanged;
-    std::string w;
-    const bool ok = ListIndex::read(in, k, n_outer, inner.size(), unchanged, w);
-    EXPECT_FALSE(ok) << reason;
-    EXPECT_NE(w.find(reason), std::string::npos) << "got '" << w << "', expected '" << reason << "'";
-    EXPECT_TRUE(unchanged.empty());
+    for (const bool from_file : {false, true}) {
+      ListIndex unchanged;
+      std::string w;
+      bool ok = false;
+      if (from_file) {
+        save(data);
+        ok = ListIndex::read_file(path, k, n_outer, inner.size(), unchanged, w);
+      } else {
+        std::istringstream in(data);
+        ok = ListIndex::read(in, k, n_outer, inner.size(), unchanged, w);
+      }
+      EXPECT_FALSE(ok) << reason;
+      EXPECT_NE(w.find(reason), std::string::npos) << "got '" << w << "', expected '" << reason << "'";
+      EXPECT_TRUE(unchanged.empty());
+    }
   };
   refused(bytes, key ^ 1, outer.size(), "another map");
   refused(bytes.substr(0, bytes.size() / 2), key, outer.size(), "cut short");
@@ -431,6 +449,12 @@ TEST(ListIndex, ACacheReadsBackTheSameIndexAndRefusesAnyOther) {
   other_format[8] = static_cast<char>(other_format[8] + 1);
   refused(other_format, key, outer.size(), "cache format");
   refused(bytes, key, outer.size() / 2, "do not fit");
+  refused(bytes + '\0', key, outer.size(), "bytes after its end");
+  refused("", key, outer.size(), "not an fdml map index");  // an empty file is not mapped: read as a stream
+  std::filesystem::remove(path);
+  ListIndex none;
+  EXPECT_FALSE(ListIndex::read_file(path, key, outer.size(), inner.size(), none, why));
+  EXPECT_EQ(why, "no cache yet");
 }
 
 }  // namespace
