@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -92,6 +93,7 @@ struct Localizer::Impl {
   mutable std::mutex cache_mutex;
   mutable std::map<int, std::shared_ptr<const GridData>> grids;
   mutable std::map<int, std::shared_ptr<const Grid>> polish_grids;  // sub-voxel grids finer than polish's masks (kMaxPolishMaskCells)
+  mutable std::atomic<int> polish_windows{0};  // queries that polished with masks of a window (polish_masks)
   // Heading tables by (n, dx, dy, dθ, δθ): a robot (and suggest_next) asks for the same motions
   // again and again, and a table costs O(n) rigorous evaluations.
   mutable std::map<std::array<double, 5>, std::shared_ptr<const HeadingTable>> tables;

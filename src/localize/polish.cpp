@@ -5,22 +5,28 @@ using namespace query;
 
 // Polish's masks of N cells per axis: the cached ones of the whole grid if there are, else those
 // of the cells that a sensor of a pose in `spans` (index boxes of n voxels per axis) may reach
-// under the readings' motions. A one-shot query with a few small components need not pay for a
+// under the readings' motions, and the points ahead of it where the annulus test looks (its
+// reading's near end). A one-shot query with a few small components need not pay for a
 // mask of the whole map; cells outside the window count as marked. With the map index (a
-// Localizer that serves many queries) the whole map's are built once and kept: building each
-// query's window cost nav2's warehouse 22-109 ms a warm query.
+// Localizer that serves many queries) the whole map's are built at the second query and kept:
+// building each query's window cost nav2's warehouse 22-109 ms a warm query, and the whole map's
+// about 100 ms once, which a one-shot query (`fdml localize --map-index-cache`) need not pay.
 std::shared_ptr<const GridData> Localizer::Impl::polish_masks(int N, int n, const std::vector<detail::Box>& spans,
                                              const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
-  if (o.map_index && o.prune_edges) return grid_for(N);
   {
     std::lock_guard lock(cache_mutex);
     if (const auto it = grids.find(N); it != grids.end()) return it->second;
   }
-  double reach = 0;
-  for (const Measurement& m : rs) reach = std::max(reach, std::hypot(m.motion.dx, m.motion.dy));
+  if (o.map_index && o.prune_edges && polish_windows.fetch_add(1) > 0) return grid_for(N);
+  double reach = 0, ahead = 0;
+  for (const Measurement& m : rs) {
+    reach = std::max(reach, std::hypot(m.motion.dx, m.motion.dy));
+    ahead = std::max(ahead, detail::reading_interval(m, o).lo);  // where the annulus test looks (refine.cpp)
+  }
   // Enclosures of the sensor offset over a voxel's headings may overshoot it by about its
   // angular width: 8/n > 2π/n.
-  reach = reach * (1 + 8.0 / n) + o.motion_tolerance_xy;
+  reach = reach * (1 + 8.0 / n) + o.motion_tolerance_xy + ahead;
+  if (!std::isfinite(reach)) return grid_for(N);
   const BBox2& b = map.outer().bbox();
   const int rx = static_cast<int>(std::min(std::ceil(reach / (b.width() / N)), double(N))) + 2;
   const int ry = static_cast<int>(std::min(std::ceil(reach / (b.height() / N)), double(N))) + 2;

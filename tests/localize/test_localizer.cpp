@@ -450,11 +450,12 @@ TEST(Localizer, PrepareChangesNoAnswerAndRefusesBadOptions) {
     o.polish = polish;
     o.tolerance = 0.02;
     prepared.prepare(o);
+    const Localizer fresh(m);  // polishes its first query with masks of a window, later ones with the whole map's
     for (int t = 0; t < 3; ++t) {
       const Point2 p = test::random_point_in(m.inner(), rng);
       const std::vector<Measurement> rs =
           readings(nominal, {p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)}, rotations(6));
-      const Result a = prepared.localize(rs, o), b = Localizer(m).localize(rs, o);
+      const Result a = prepared.localize(rs, o), b = fresh.localize(rs, o);
       ASSERT_EQ(a.cloud.keys(), b.cloud.keys()) << "n = " << n << ", polish " << polish;
       ASSERT_EQ(a.estimates.size(), b.estimates.size());
       answers += !a.cloud.empty();
