@@ -178,7 +178,8 @@ PixelMask grow8(const PixelMask& m, const PixelMask& allowed) {
   PixelMask out = m;
   for (int j = 0; j < m.height; ++j)
     for (int i = 0; i < m.width; ++i) {
-      if (m.at(i, j) || !allowed.at(i, j)) continue;
+      const std::size_t at = static_cast<std::size_t>(j) * m.width + i;
+      if (m.on[at] || !allowed.on[at]) continue;
       bool near = false;
       for (int dj = -1; dj <= 1 && !near; ++dj)
         for (int di = -1; di <= 1 && !near; ++di) near = m.at(i + di, j + dj);
@@ -444,12 +445,18 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
 
   // Nominal: pixels not occupied grown by half a pixel, on the lattice of half pixels.
   PixelMask half(2 * nx, 2 * ny), half_blocked(2 * nx, 2 * ny);
-  for (int j = 0; j < 2 * ny; ++j)
-    for (int i = 0; i < 2 * nx; ++i) {
-      const bool in_region = region.at(i / 2, j / 2);
-      half.set(i, j, in_region);
-      half_blocked.set(i, j, home.at(i / 2, j / 2) && !in_region);
+  const std::size_t wide = 2 * static_cast<std::size_t>(nx);
+  for (std::size_t j = 0; j < static_cast<std::size_t>(ny); ++j) {
+    std::uint8_t* h0 = half.on.data() + 2 * j * wide;
+    std::uint8_t* b0 = half_blocked.on.data() + 2 * j * wide;
+    for (std::size_t i = 0; i < static_cast<std::size_t>(nx); ++i) {
+      const std::uint8_t in_region = region.on[j * nx + i] != 0;
+      h0[2 * i] = h0[2 * i + 1] = in_region;
+      b0[2 * i] = b0[2 * i + 1] = home.on[j * nx + i] && !in_region;
     }
+    std::copy_n(h0, wide, h0 + wide);  // the same row twice
+    std::copy_n(b0, wide, b0 + wide);
+  }
   half = grow8(half, half_blocked);
   // Every occupied pixel holds part of an obstacle (M5): one that growth from two sides would clear
   // (a wall one pixel thick, a speckle) keeps its faces on its edges, or rays the robot's sensor

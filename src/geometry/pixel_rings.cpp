@@ -88,13 +88,33 @@ void make_well_composed(PixelMask& m, Bias bias) {
 }
 
 std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& sizes, Neighbours neighbours) {
-  // Two passes over the rows with a union-find of provisional labels: a flood fill pushed every
-  // pixel on a stack and took half of a large grid's load. Each pixel joins the labels of its
-  // neighbours already passed (left, and the row below); the final labels are numbered in the
-  // order of each component's first pixel, row by row, as a fill from there would number them.
+  // Runs of pixels along the rows, joined by a union-find with the runs of the row below that
+  // they touch: a grid's free space is long runs, so this asks a few joins a row where one per
+  // pixel took a third of a large grid's load (and a flood fill pushing every pixel, half). The
+  // final labels are numbered in the order of each component's first pixel, row by row, as a fill
+  // from there would number them.
   const int w = m.width, h = m.height;
-  std::vector<int> label(m.on.size(), -1);
-  std::vector<int> parent;
+  struct Run {
+    int j, a, b;  // pixels [a, b) of row j
+  };
+  std::vector<Run> runs;
+  std::vector<std::size_t> row_start(static_cast<std::size_t>(h) + 1, 0);
+  for (int j = 0; j < h; ++j) {
+    row_start[static_cast<std::size_t>(j)] = runs.size();
+    const std::uint8_t* row = m.on.data() + static_cast<std::size_t>(j) * w;
+    for (int i = 0; i < w;) {
+      if (!row[i]) {
+        ++i;
+        continue;
+      }
+      const int a = i;
+      while (i < w && row[i]) ++i;
+      runs.push_back({j, a, i});
+    }
+  }
+  row_start[static_cast<std::size_t>(h)] = runs.size();
+  std::vector<int> parent(runs.size());
+  for (std::size_t r = 0; r < runs.size(); ++r) parent[r] = static_cast<int>(r);
   auto find = [&](int a) {
     while (parent[a] != a) a = parent[a] = parent[parent[a]];
     return a;
@@ -103,41 +123,30 @@ std::vector<int> label_components(const PixelMask& m, std::vector<std::size_t>& 
     a = find(a), b = find(b);
     if (a != b) parent[std::max(a, b)] = std::min(a, b);
   };
-  const bool eight = neighbours == Neighbours::Eight;
-  for (int j = 0; j < h; ++j) {
-    const std::size_t row = static_cast<std::size_t>(j) * w, below = row - w;
-    for (int i = 0; i < w; ++i) {
-      if (!m.on[row + i]) continue;
-      int mine = -1;
-      auto meet = [&](std::size_t q) {
-        if (label[q] < 0) return;
-        if (mine < 0) mine = label[q];
-        else join(mine, label[q]);
-      };
-      if (i > 0) meet(row + i - 1);
-      if (j > 0) {
-        meet(below + i);
-        if (eight && i > 0) meet(below + i - 1);
-        if (eight && i + 1 < w) meet(below + i + 1);
-      }
-      if (mine < 0) {
-        mine = static_cast<int>(parent.size());
-        parent.push_back(mine);
-      }
-      label[row + i] = mine;
+  // Runs [a, b) and [c, d) of adjacent rows touch when they overlap, or for eight neighbours
+  // when they meet at a corner.
+  const int reach = neighbours == Neighbours::Eight ? 1 : 0;
+  for (int j = 1; j < h; ++j) {
+    std::size_t q = row_start[static_cast<std::size_t>(j) - 1];
+    const std::size_t q_end = row_start[static_cast<std::size_t>(j)];
+    for (std::size_t r = q_end; r < row_start[static_cast<std::size_t>(j) + 1]; ++r) {
+      const Run& run = runs[r];
+      while (q < q_end && runs[q].b + reach <= run.a) ++q;  // wholly left of this run
+      for (std::size_t t = q; t < q_end && runs[t].a < run.b + reach; ++t) join(static_cast<int>(r), static_cast<int>(t));
     }
   }
-  std::vector<int> final_id(parent.size(), -1);
+  std::vector<int> final_id(runs.size(), -1);
+  std::vector<int> label(m.on.size(), -1);
   sizes.clear();
-  for (int& l : label) {
-    if (l < 0) continue;
-    int& id = final_id[static_cast<std::size_t>(find(l))];
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    int& id = final_id[static_cast<std::size_t>(find(static_cast<int>(r)))];
     if (id < 0) {
       id = static_cast<int>(sizes.size());
       sizes.push_back(0);
     }
-    l = id;
-    ++sizes[static_cast<std::size_t>(id)];
+    const Run& run = runs[r];
+    std::fill_n(label.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(run.j) * w + run.a), run.b - run.a, id);
+    sizes[static_cast<std::size_t>(id)] += static_cast<std::size_t>(run.b - run.a);
   }
   return label;
 }
@@ -147,44 +156,63 @@ void keep_component(PixelMask& m, const std::vector<int>& labels, int keep) {
 }
 
 std::vector<IRing> trace_rings(const PixelMask& m) {
-  struct DirEdge {
-    IPoint a, b;
+  // A boundary edge is a side of an on pixel whose neighbour across it is off, directed so that
+  // the pixel lies on its left. At a lattice vertex of a well-composed set exactly one such edge
+  // leaves where one arrives, and the four pixels around the vertex say which: rings are walked
+  // pixel by pixel, each side marked when walked (a table of every edge by its start vertex took
+  // a tenth of a large grid's load). Rings start at the first unwalked side in the order of the
+  // pixels row by row and of the sides bottom, right, top, left.
+  enum Side : std::uint8_t { kBottom = 1, kRight = 2, kTop = 4, kLeft = 8 };
+  const int w = m.width, h = m.height;
+  std::vector<std::uint8_t> walked(m.on.size(), 0);
+  auto on = [&](std::int64_t i, std::int64_t j) { return m.at(static_cast<int>(i), static_cast<int>(j)); };
+  // The edge leaving vertex (x, y) once one has arrived there: its pixel and side.
+  auto leaving = [&](std::int64_t x, std::int64_t y, std::int64_t& pi, std::int64_t& pj) -> Side {
+    const bool ne = on(x, y), nw = on(x - 1, y), sw = on(x - 1, y - 1), se = on(x, y - 1);
+    const bool bottom = ne && !se, right = nw && !ne, top = sw && !nw, left = se && !sw;
+    FDML_ASSERT(bottom + right + top + left == 1);  // well-composed: one boundary edge leaves each vertex
+    if (bottom) return pi = x, pj = y, kBottom;
+    if (right) return pi = x - 1, pj = y, kRight;
+    if (top) return pi = x - 1, pj = y - 1, kTop;
+    return pi = x, pj = y - 1, kLeft;
   };
-  std::vector<DirEdge> edges;
-  for (int j = 0; j < m.height; ++j)
-    for (int i = 0; i < m.width; ++i) {
-      if (!m.at(i, j)) continue;
-      // The pixel stays on the left of each boundary edge.
-      if (!m.at(i, j - 1)) edges.push_back({{i, j}, {i + 1, j}});
-      if (!m.at(i + 1, j)) edges.push_back({{i + 1, j}, {i + 1, j + 1}});
-      if (!m.at(i, j + 1)) edges.push_back({{i + 1, j + 1}, {i, j + 1}});
-      if (!m.at(i - 1, j)) edges.push_back({{i, j + 1}, {i, j}});
-    }
-  const std::int64_t stride = static_cast<std::int64_t>(m.width) + 1;
-  auto key = [&](IPoint p) { return p.y * stride + p.x; };
-  std::unordered_map<std::int64_t, std::size_t> out;
-  out.reserve(edges.size() * 2);
-  for (std::size_t e = 0; e < edges.size(); ++e) {
-    const bool fresh = out.emplace(key(edges[e].a), e).second;
-    FDML_ASSERT(fresh);  // well-composed: one boundary edge leaves each lattice vertex
-  }
-  std::vector<char> used(edges.size(), 0);
   std::vector<IRing> rings;
-  for (std::size_t s = 0; s < edges.size(); ++s) {
-    if (used[s]) continue;
-    IRing loop;
-    for (std::size_t e = s; !used[e];) {
-      used[e] = 1;
-      loop.push_back(edges[e].a);
-      e = out.at(key(edges[e].b));
+  IRing loop;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const std::size_t at = static_cast<std::size_t>(j) * w + i;
+      if (!m.on[at]) continue;
+      // The sides whose neighbour is off, less those walked already; most pixels have none.
+      const int open = (j == 0 || !m.on[at - w] ? kBottom : 0) | (i + 1 == w || !m.on[at + 1] ? kRight : 0) |
+                       (j + 1 == h || !m.on[at + w] ? kTop : 0) | (i == 0 || !m.on[at - 1] ? kLeft : 0);
+      if ((open & ~walked[at]) == 0) continue;
+      for (const Side first : {kBottom, kRight, kTop, kLeft}) {
+        if (!(open & first) || (walked[at] & first)) continue;
+        loop.clear();
+        std::int64_t pi = i, pj = j;
+        Side side = first;
+        while (!(walked[static_cast<std::size_t>(pj) * w + pi] & side)) {
+          walked[static_cast<std::size_t>(pj) * w + pi] |= side;
+          // The edge's start and end vertices.
+          IPoint a, b;
+          switch (side) {
+            case kBottom: a = {pi, pj}, b = {pi + 1, pj}; break;
+            case kRight: a = {pi + 1, pj}, b = {pi + 1, pj + 1}; break;
+            case kTop: a = {pi + 1, pj + 1}, b = {pi, pj + 1}; break;
+            default: a = {pi, pj + 1}, b = {pi, pj}; break;
+          }
+          loop.push_back(a);
+          side = leaving(b.x, b.y, pi, pj);
+        }
+        IRing ring;
+        const std::size_t n = loop.size();
+        for (std::size_t v = 0; v < n; ++v) {
+          const IPoint p = loop[v == 0 ? n - 1 : v - 1], q = loop[v], r = loop[v + 1 == n ? 0 : v + 1];
+          if (cross(p, q, r) != 0) ring.push_back(q);
+        }
+        rings.push_back(std::move(ring));
+      }
     }
-    IRing ring;
-    for (std::size_t v = 0; v < loop.size(); ++v) {
-      const IPoint p = loop[(v + loop.size() - 1) % loop.size()], q = loop[v], r = loop[(v + 1) % loop.size()];
-      if (cross(p, q, r) != 0) ring.push_back(q);
-    }
-    rings.push_back(std::move(ring));
-  }
   std::stable_partition(rings.begin(), rings.end(), [](const IRing& r) { return twice_area(r) > 0; });
   FDML_ASSERT(rings.empty() || twice_area(rings.front()) > 0);
   return rings;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 #include "fdml/error.hpp"
 #include "fdml/geometry/map_interval.hpp"
@@ -278,6 +279,73 @@ TEST(PixelRings, ComponentsMatchAFloodFill) {
       ASSERT_EQ(sizes, want_sizes) << "trial " << trial;
     }
   EXPECT_EQ(trials, 300);
+}
+
+// The boundary of a well-composed set, traced from a table of all its boundary edges by start
+// vertex: a ring of vertices (collinear ones kept) per cycle, cycles in the order of their first
+// edge (pixels row by row; sides bottom, right, top, left).
+std::vector<detail::IRing> rings_from_edge_table(const detail::PixelMask& m) {
+  std::vector<std::pair<detail::IPoint, detail::IPoint>> edges;
+  for (int j = 0; j < m.height; ++j)
+    for (int i = 0; i < m.width; ++i) {
+      if (!m.at(i, j)) continue;
+      if (!m.at(i, j - 1)) edges.push_back({{i, j}, {i + 1, j}});
+      if (!m.at(i + 1, j)) edges.push_back({{i + 1, j}, {i + 1, j + 1}});
+      if (!m.at(i, j + 1)) edges.push_back({{i + 1, j + 1}, {i, j + 1}});
+      if (!m.at(i - 1, j)) edges.push_back({{i, j + 1}, {i, j}});
+    }
+  std::map<std::pair<std::int64_t, std::int64_t>, std::size_t> from;
+  for (std::size_t e = 0; e < edges.size(); ++e) from[{edges[e].first.x, edges[e].first.y}] = e;
+  std::vector<char> used(edges.size(), 0);
+  std::vector<detail::IRing> rings;
+  for (std::size_t s = 0; s < edges.size(); ++s) {
+    if (used[s]) continue;
+    detail::IRing ring;
+    for (std::size_t e = s; !used[e]; e = from.at({edges[e].second.x, edges[e].second.y})) {
+      used[e] = 1;
+      ring.push_back(edges[e].first);
+    }
+    rings.push_back(ring);
+  }
+  return rings;
+}
+
+// trace_rings on random well-composed masks (specks, blobs with holes, mazes, masks one pixel
+// wide, several components): the same rings as the edge table's, less their collinear vertices,
+// outer rings (counter-clockwise) first.
+TEST(PixelRings, TracedRingsAreTheBoundaryEdgesCycles) {
+  Rng rng(31);
+  int rings_compared = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const int w = trial % 10 == 0 ? 1 : 1 + static_cast<int>(rng.next() % 50);
+    const int h = trial % 10 == 5 ? 1 : 1 + static_cast<int>(rng.next() % 50);
+    detail::PixelMask m(w, h);
+    const double density = rng.uniform(0.05, 0.95);
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) m.set(i, j, rng.uniform(0, 1) < density);
+    detail::make_well_composed(m, trial % 2 ? detail::Bias::Grow : detail::Bias::Shrink);
+    if (m.count() == 0) continue;
+    std::vector<detail::IRing> want = rings_from_edge_table(m);
+    for (detail::IRing& r : want) {
+      detail::IRing kept;
+      for (std::size_t v = 0; v < r.size(); ++v) {
+        const detail::IPoint a = r[(v + r.size() - 1) % r.size()], b = r[v], c = r[(v + 1) % r.size()];
+        if ((b.x - a.x) * (c.y - b.y) != (b.y - a.y) * (c.x - b.x)) kept.push_back(b);
+      }
+      r = kept;
+    }
+    auto twice_area = [](const detail::IRing& r) {
+      std::int64_t s = 0;
+      for (std::size_t i = 0; i < r.size(); ++i) s += r[i].x * r[(i + 1) % r.size()].y - r[i].y * r[(i + 1) % r.size()].x;
+      return s;
+    };
+    std::stable_partition(want.begin(), want.end(), [&](const detail::IRing& r) { return twice_area(r) > 0; });
+    const std::vector<detail::IRing> got = detail::trace_rings(m);
+    ASSERT_EQ(got, want) << "trial " << trial << ", " << w << " x " << h;
+    ASSERT_GT(twice_area(got.front()), 0);
+    rings_compared += static_cast<int>(got.size());
+  }
+  EXPECT_GT(rings_compared, 1000);
 }
 
 TEST(PixelRings, SimplificationIsOneSidedAndBounded) {
