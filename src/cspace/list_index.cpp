@@ -353,7 +353,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
                      std::string& why) {
   const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   auto words = std::make_shared<std::vector<std::uint64_t>>((bytes.size() + 7) / 8);  // aligned for the arrays
-  std::memcpy(words->data(), bytes.data(), bytes.size());
+  if (!bytes.empty()) std::memcpy(words->data(), bytes.data(), bytes.size());
   const auto* p = reinterpret_cast<const unsigned char*>(words->data());
   return from_bytes(std::move(words), p, bytes.size(), key, n_outer, n_inner, out, why);
 }
