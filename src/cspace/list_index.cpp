@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -361,7 +362,7 @@ bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, s
 bool ListIndex::read_file(const std::string& path, std::uint64_t key, std::size_t n_outer, std::size_t n_inner,
                           ListIndex& out, std::string& why) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return why = "no cache yet", false;
+  if (fd < 0) return why = errno == ENOENT ? "no cache yet" : std::string("could not open it: ") + std::strerror(errno), false;
   struct stat st {};
   void* mapped = MAP_FAILED;
   std::size_t size = 0;
