@@ -440,7 +440,8 @@ bool apply_straddled_wall(const std::vector<EdgeData>& edges, const std::uint32_
   for (std::size_t k = 0; k < bounds.size(); ++k) {
     if (static_cast<int>(k) == only) continue;
     const EdgeData& e = edges[index[k]];
-    if (clip_of(e, wall) != Clip::None && !bound_beyond_wall(e, wall, fan, bounds[k])) bounds[k] = EdgeBound{kInf, 0, false, false};
+    const Clip clip = clip_of(e, wall);
+    if (clip == Clip::All || (clip == Clip::Part && !bound_edge(e, fan, bounds[k], &wall))) bounds[k] = EdgeBound{kInf, 0, false, false};
   }
   if (away) *away = &wall;
   return true;

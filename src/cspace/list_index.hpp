@@ -70,9 +70,9 @@ class ListIndex {
   /// out of range for edge counts `n_outer`, `n_inner`). `out` is unchanged then.
   static bool read(std::istream& in, std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out,
                    std::string& why);
-  /// The same from a file, whose lists are used in place: its pages are mapped, not copied (a tenth
-  /// of the time on a building's index). So a cache must be replaced (a new file renamed over it,
-  /// as Localizer does), never rewritten in place while a process reads it.
+  /// The same from a file, whose lists are used in place: its pages are mapped, not copied (a
+  /// quarter of the time on nav2's warehouse in a fresh process). So a cache must be replaced (a new
+  /// file renamed over it, as Localizer does), never rewritten in place while a process reads it.
   static bool read_file(const std::string& path, std::uint64_t key, std::size_t n_outer, std::size_t n_inner,
                         ListIndex& out, std::string& why);
 
@@ -90,7 +90,6 @@ class ListIndex {
     std::vector<Point2> cw, ccw;          // each sector's cone
     std::vector<std::uint64_t> begin;     // (cell, sector) → entries_ offsets, kinds interleaved
   };
-  const Level* level_for(int l) const;
   void lists_at(const Level& lv, int a, int b, int s, Lists& out) const;
   static bool from_bytes(std::shared_ptr<const void> storage, const unsigned char* bytes, std::size_t size,
                          std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out, std::string& why);

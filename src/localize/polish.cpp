@@ -6,11 +6,10 @@ using namespace query;
 // Polish's masks of N cells per axis: the cached ones of the whole grid if there are, else those
 // of the cells that a sensor of a pose in `spans` (index boxes of n voxels per axis) may reach
 // under the readings' motions, and the points ahead of it where the annulus test looks (its
-// reading's near end). A one-shot query with a few small components need not pay for a
-// mask of the whole map; cells outside the window count as marked. With the map index (a
+// reading's near end). A one-shot query whose readings are short next to the map need not pay
+// for a mask of the whole map; cells outside the window count as marked. With the map index (a
 // Localizer that serves many queries) the whole map's are built at the second query and kept:
-// building each query's window cost nav2's warehouse 22-109 ms a warm query, and the whole map's
-// about 100 ms once, which a one-shot query (`fdml localize --map-index-cache`) need not pay.
+// building each query's window cost nav2's warehouse 22-109 ms a warm query.
 std::shared_ptr<const GridData> Localizer::Impl::polish_masks(int N, int n, const std::vector<detail::Box>& spans,
                                              const std::vector<Measurement>& rs, const LocalizeOptions& o) const {
   {
