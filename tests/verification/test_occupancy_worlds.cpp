@@ -5,6 +5,7 @@
 // fdml's polygons.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <initializer_list>
 #include <numbers>
@@ -369,6 +370,189 @@ void run_ros_maps(std::initializer_list<const char*> names, UnknownPixels u, Thi
   }
 }
 
+// A rough world of the grid, as (M2) allows it and uniform growth never makes it: every free pixel
+// is free; each occupied pixel 8-adjacent to a pixel of R ∪ F (R: the 8-connected free and unknown
+// pixels around the seed) holds its own face — solid, a random scatter of its sub-pixels, a slanted
+// half-plane, or growth from one side —, the unknown pixels of R are free, blocked or scattered, and
+// no seam is crossed (a pixel edge between two blocked pixels that no pixel of R ∪ F touches keeps
+// the obstacle on both sides). With `unknown_blocked` (C6′) unknown pixels are read as occupied
+// ones first. Keeps the 4-connected part holding sub-pixel `seed`.
+// `stand` marks where (M3) lets the robot stand: the world's sub-pixels in a free pixel of R or in
+// an occupied one that touches such a pixel.
+struct RoughWorld {
+  World world;
+  std::vector<std::uint8_t> stand;
+};
+
+RoughWorld make_rough_world(const OccupancyGrid& g, Rng& rng, std::pair<int, int> seed, bool unknown_blocked) {
+  RoughWorld rw{World{&g, g.width * kSub, g.height * kSub, {}}, {}};
+  World& wd = rw.world;
+  const int pw = g.width, ph = g.height;
+  // Pixel (pi, pj), row 0 at the bottom; unknown read as occupied with `unknown_blocked`.
+  auto cell = [&](int pi, int pj) {
+    const Occupancy c = g.at(pi, ph - 1 - pj);
+    return unknown_blocked && c == Occupancy::Unknown ? Occupancy::Occupied : c;
+  };
+  auto inside = [&](int pi, int pj) { return pi >= 0 && pj >= 0 && pi < pw && pj < ph; };
+  std::vector<std::uint8_t> region(std::size_t(pw) * ph, 0);  // R
+  {
+    std::queue<std::pair<int, int>> q;
+    const int s0 = seed.first / kSub, s1 = seed.second / kSub;
+    region[std::size_t(s1) * pw + s0] = 1;
+    q.push({s0, s1});
+    while (!q.empty()) {
+      const auto [i, j] = q.front();
+      q.pop();
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int di = -1; di <= 1; ++di) {
+          const int a = i + di, b = j + dj;
+          if (!inside(a, b) || cell(a, b) == Occupancy::Occupied || region[std::size_t(b) * pw + a]) continue;
+          region[std::size_t(b) * pw + a] = 1;
+          q.push({a, b});
+        }
+    }
+  }
+  auto in_rf = [&](int pi, int pj) {
+    return inside(pi, pj) && (region[std::size_t(pj) * pw + pi] || cell(pi, pj) == Occupancy::Free);
+  };
+  auto blocked = [&](int pi, int pj) { return inside(pi, pj) && !in_rf(pi, pj); };
+  std::vector<std::uint8_t> on(std::size_t(wd.w) * wd.h, 0);
+  // R's unknown pixels: all solid, all free, all scattered, or each pixel its own way.
+  const int unknown_mode = static_cast<int>(rng.next() % 4);
+  auto set = [&](int pi, int pj, int a, int b, bool v) { on[std::size_t(pj * kSub + b) * wd.w + pi * kSub + a] = v; };
+  for (int pj = 0; pj < ph; ++pj)
+    for (int pi = 0; pi < pw; ++pi) {
+      const Occupancy c = cell(pi, pj);
+      bool borders = false;
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int di = -1; di <= 1; ++di) borders = borders || ((di || dj) && in_rf(pi + di, pj + dj));
+      int mode = 0;  // 0 solid, 1 free, 2 scatter, 3 half-plane, 4 grown from a side
+      if (c == Occupancy::Free)
+        mode = 1;
+      else if (c == Occupancy::Unknown && region[std::size_t(pj) * pw + pi])
+        mode = unknown_mode < 3 ? unknown_mode : static_cast<int>(rng.next() % 3);
+      else if (borders)
+        mode = std::array{0, 2, 3, 3, 4}[rng.next() % 5];
+      if (mode == 0) continue;
+      const double density = rng.uniform(0.1, 0.95);
+      const double phi = rng.uniform(-std::numbers::pi, std::numbers::pi), offset = rng.uniform(-2.5, 2.5);
+      const int side = static_cast<int>(rng.next() % 4), depth = 1 + static_cast<int>(rng.next() % (kSub - 1));
+      for (int b = 0; b < kSub; ++b)
+        for (int a = 0; a < kSub; ++a) {
+          const double cx = a + 0.5 - kSub / 2.0, cy = b + 0.5 - kSub / 2.0;
+          const int from_side = std::array{a, kSub - 1 - a, b, kSub - 1 - b}[side];
+          const bool v = mode == 1 || (mode == 2 && rng.uniform() < density) ||
+                         (mode == 3 && std::cos(phi) * cx + std::sin(phi) * cy > offset) || (mode == 4 && from_side < depth);
+          set(pi, pj, a, b, v);
+        }
+    }
+  // Seams: between blocked pixels (pi, pj) and (pi + di, pj + dj) (di + dj = 1) when none of the
+  // four pixels beside both is in R ∪ F.
+  for (int pj = 0; pj < ph; ++pj)
+    for (int pi = 0; pi < pw; ++pi)
+      for (const auto [di, dj] : {std::pair{1, 0}, std::pair{0, 1}}) {
+        const int qi = pi + di, qj = pj + dj;
+        if (!blocked(pi, pj) || !blocked(qi, qj)) continue;
+        const int ei = dj, ej = di;  // across the edge's direction
+        if (in_rf(pi + ei, pj + ej) || in_rf(pi - ei, pj - ej) || in_rf(qi + ei, qj + ej) || in_rf(qi - ei, qj - ej))
+          continue;
+        for (int s = 0; s < kSub; ++s) {
+          set(pi, pj, di ? kSub - 1 : s, dj ? kSub - 1 : s, false);
+          set(qi, qj, di ? 0 : s, dj ? 0 : s, false);
+        }
+      }
+  wd.free.assign(on.size(), 0);
+  rw.stand.assign(on.size(), 0);
+  if (!on[std::size_t(seed.second) * wd.w + seed.first]) return rw;
+  std::queue<std::pair<int, int>> fill;
+  fill.push(seed);
+  wd.free[std::size_t(seed.second) * wd.w + seed.first] = 1;
+  while (!fill.empty()) {
+    const auto [i, j] = fill.front();
+    fill.pop();
+    for (const auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+      const int a = i + di, b = j + dj;
+      if (a < 0 || b < 0 || a >= wd.w || b >= wd.h) continue;
+      const std::size_t k = std::size_t(b) * wd.w + a;
+      if (on[k] && !wd.free[k]) {
+        wd.free[k] = 1;
+        fill.push({a, b});
+      }
+    }
+  }
+  auto free_of_r = [&](int pi, int pj) {
+    return inside(pi, pj) && region[std::size_t(pj) * pw + pi] && cell(pi, pj) == Occupancy::Free;
+  };
+  for (std::size_t k = 0; k < on.size(); ++k) {
+    if (!wd.free[k]) continue;
+    const int pi = static_cast<int>(k % wd.w) / kSub, pj = static_cast<int>(k / wd.w) / kSub;
+    bool ok = free_of_r(pi, pj);
+    for (int dj = -1; dj <= 1 && !ok && cell(pi, pj) == Occupancy::Occupied; ++dj)
+      for (int di = -1; di <= 1; ++di) ok = ok || free_of_r(pi + di, pj + dj);
+    rw.stand[k] = ok;
+  }
+  return rw;
+}
+
+// `trials` rough worlds (make_rough_world), one pose in each where (M3) lets the robot stand.
+void run_rough(const MapCase& m, int trials, int n, Rng& rng, Tally& t) {
+  const OccupancyGrid& g = m.grid;
+  const MapInterval& map = m.localizer.map();
+  const Grid grid(map.outer().bbox(), n);
+  for (int trial = 0; trial < trials; ++trial) {
+    const Point2 p = test::random_point_in(map.inner(), rng);
+    const int si = static_cast<int>((p.x - g.origin_x) / g.resolution * kSub);
+    const int sj = static_cast<int>((p.y - g.origin_y) / g.resolution * kSub);
+    if (g.at(si / kSub, g.height - 1 - sj / kSub) != Occupancy::Free) {
+      ++t.skipped;
+      continue;
+    }
+    const RoughWorld rw = make_rough_world(g, rng, {si, sj}, m.unknown == UnknownPixels::Obstacle);
+    std::vector<std::size_t> cells;
+    for (std::size_t k = 0; k < rw.stand.size(); ++k)
+      if (rw.stand[k]) cells.push_back(k);
+    ASSERT_FALSE(cells.empty()) << g.name << ": the seed's free pixel is where the robot may stand";
+    const World& wd = rw.world;
+    const std::size_t k = cells[rng.next() % cells.size()];
+    const Real u = Real(k % wd.w) + rng.uniform(0.01, 0.99), v = Real(k / wd.w) + rng.uniform(0.01, 0.99);
+    const Real theta = rng.uniform(-std::numbers::pi, std::numbers::pi);
+    const double sigma = 0.01;
+    std::vector<Measurement> ms = turn_readings(wd, u, v, theta);
+    for (Measurement& r : ms) r.distance = std::max(0.0, r.distance + 0.9 * rng.uniform(-sigma, sigma));
+    LocalizeOptions o;
+    o.resolution = n;
+    o.tolerance = sigma;
+    const Result r = m.localizer.localize(ms, o);
+    ASSERT_NE(r.status, Status::BudgetExceeded) << g.name;
+    const Point2 at = map_point(g, u, v);
+    const bool in = r.cloud.contains(grid.cell_x(at.x), grid.cell_y(at.y), grid.cell_theta(double(theta)));
+    EXPECT_TRUE(in) << g.name << " rough world, pose " << at.x << " " << at.y << " " << double(theta);
+    t.in_cloud += in;
+    ++t.total;
+  }
+}
+
+// A 48 × 48 px room at 5 cm for rough worlds: a diagonal wall one pixel thick (8-connected, so the
+// free pixels on its two sides touch at corners), a wall two pixels thick, unknown pixels in the
+// open and in a corner (up to the outer wall), and speckles.
+OccupancyGrid rough_room() {
+  OccupancyGrid g = mid_pixel_room();
+  g.width = g.height = 48;
+  g.name = "room48";
+  g.cells.assign(48 * 48, Occupancy::Free);
+  for (int r = 0; r < 48; ++r)
+    for (int c = 0; c < 48; ++c) {
+      const bool border = r == 0 || c == 0 || r == 47 || c == 47;
+      const bool diagonal = c == r + 4 && r >= 8 && r < 28;
+      const bool thick = (r == 34 || r == 35) && c >= 6 && c < 30;
+      const bool speckle = (r == 40 && c == 40) || (r == 41 && c == 41) || (r == 24 && c == 10);
+      if (border || diagonal || thick || speckle) g.cells[r * 48 + c] = Occupancy::Occupied;
+      const bool blob = r >= 12 && r < 20 && c >= 28 && c < 40, corner = r >= 38 && r < 47 && c >= 28 && c < 47;
+      if (blob || corner) g.cells[r * 48 + c] = Occupancy::Unknown;
+    }
+  return g;
+}
+
 TEST(OccupancyWorlds, WallFacesInsideOccupiedPixelsKeepTheTruth) {
   Rng rng(30);
   Tally t;
@@ -450,6 +634,21 @@ TEST(OccupancyWorlds, SolidThinWallsLetRaysPastTheirEnds) {
     ++checked;
   }
   EXPECT_EQ(checked, 6);
+}
+
+// (M2) lets each occupied pixel hold a face of its own, and unknown pixels of the robot's region
+// be free: rough worlds (make_rough_world), read both ways (C6 and C6′), keep the truth.
+TEST(OccupancyWorlds, RoughFacesOfEachPixelKeepTheTruth) {
+  Rng rng(34);
+  Tally t;
+  for (const UnknownPixels u : {UnknownPixels::MayBeFree, UnknownPixels::Obstacle}) {
+    run_rough(MapCase(rough_room(), u), test::scaled(40, 4), test::resolution(64, 24), rng, t);
+    run_rough(MapCase(split_room(), u), test::scaled(20, 2), test::resolution(64, 24), rng, t);
+    for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"})
+      run_rough(ros_map(name, u, ThinWalls::MayHaveGaps), test::scaled(4, 1), test::resolution(128, 32), rng, t);
+    if (HasFatalFailure()) return;
+  }
+  expect_truth_always(t, test::scaled(140, 12));
 }
 
 // A 40 × 40 px room at 5 cm split by a wall one pixel thick (column 26) with a doorway of
