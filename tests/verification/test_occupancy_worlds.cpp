@@ -132,9 +132,20 @@ std::vector<Measurement> turn_readings(const World& wd, Real u, Real v, Real the
   return ms;
 }
 
-// Sub-pixel point (u, v) of the grid's world in map coordinates.
+// Sub-pixel point (u, v) of the grid's world in map coordinates (the image turned by the origin's
+// yaw about the origin, as map_server places it).
 Point2 map_point(const OccupancyGrid& g, Real u, Real v) {
-  return {g.origin_x + static_cast<double>(u) * g.resolution / kSub, g.origin_y + static_cast<double>(v) * g.resolution / kSub};
+  const Real x = u * g.resolution / kSub, y = v * g.resolution / kSub;
+  const Real c = std::cos(Real(g.origin_yaw)), s = std::sin(Real(g.origin_yaw));
+  return {static_cast<double>(g.origin_x + c * x - s * y), static_cast<double>(g.origin_y + s * x + c * y)};
+}
+
+// The sub-pixel of the grid's world that holds map point p.
+std::pair<int, int> sub_pixel_of(const OccupancyGrid& g, Point2 p) {
+  const Real x = Real(p.x) - g.origin_x, y = Real(p.y) - g.origin_y;
+  const Real c = std::cos(Real(g.origin_yaw)), s = std::sin(Real(g.origin_yaw));
+  return {static_cast<int>(std::floor((c * x + s * y) / g.resolution * kSub)),
+          static_cast<int>(std::floor((-s * x + c * y) / g.resolution * kSub))};
 }
 
 OccupancyOptions reading_unknown_as(UnknownPixels u) {
@@ -500,10 +511,9 @@ void run_rough(const MapCase& m, int trials, int n, Rng& rng, Tally& t) {
   const MapInterval& map = m.localizer.map();
   const Grid grid(map.outer().bbox(), n);
   for (int trial = 0; trial < trials; ++trial) {
-    const Point2 p = test::random_point_in(map.inner(), rng);
-    const int si = static_cast<int>((p.x - g.origin_x) / g.resolution * kSub);
-    const int sj = static_cast<int>((p.y - g.origin_y) / g.resolution * kSub);
-    if (g.at(si / kSub, g.height - 1 - sj / kSub) != Occupancy::Free) {
+    const auto [si, sj] = sub_pixel_of(g, test::random_point_in(map.inner(), rng));
+    if (si < 0 || sj < 0 || si >= g.width * kSub || sj >= g.height * kSub ||
+        g.at(si / kSub, g.height - 1 - sj / kSub) != Occupancy::Free) {
       ++t.skipped;
       continue;
     }
@@ -525,8 +535,9 @@ void run_rough(const MapCase& m, int trials, int n, Rng& rng, Tally& t) {
     const Result r = m.localizer.localize(ms, o);
     ASSERT_NE(r.status, Status::BudgetExceeded) << g.name;
     const Point2 at = map_point(g, u, v);
-    const bool in = r.cloud.contains(grid.cell_x(at.x), grid.cell_y(at.y), grid.cell_theta(double(theta)));
-    EXPECT_TRUE(in) << g.name << " rough world, pose " << at.x << " " << at.y << " " << double(theta);
+    const double heading = wrap_angle(static_cast<double>(theta) + g.origin_yaw);  // the image's heading, turned
+    const bool in = r.cloud.contains(grid.cell_x(at.x), grid.cell_y(at.y), grid.cell_theta(heading));
+    EXPECT_TRUE(in) << g.name << " rough world, pose " << at.x << " " << at.y << " " << heading;
     t.in_cloud += in;
     ++t.total;
   }
@@ -637,7 +648,8 @@ TEST(OccupancyWorlds, SolidThinWallsLetRaysPastTheirEnds) {
 }
 
 // (M2) lets each occupied pixel hold a face of its own, and unknown pixels of the robot's region
-// be free: rough worlds (make_rough_world), read both ways (C6 and C6′), keep the truth.
+// be free: rough worlds (make_rough_world), read both ways (C6 and C6′), keep the truth, on grids
+// placed as they are and turned by their origin's yaw.
 TEST(OccupancyWorlds, RoughFacesOfEachPixelKeepTheTruth) {
   Rng rng(34);
   Tally t;
@@ -646,9 +658,19 @@ TEST(OccupancyWorlds, RoughFacesOfEachPixelKeepTheTruth) {
     run_rough(MapCase(split_room(), u), test::scaled(20, 2), test::resolution(64, 24), rng, t);
     for (const char* name : {"depot", "tb3_sandbox", "aws_small_warehouse", "warehouse"})
       run_rough(ros_map(name, u, ThinWalls::MayHaveGaps), test::scaled(4, 1), test::resolution(128, 32), rng, t);
+    // Turned by the origin's yaw and far from the map's origin: the grid's pixels are no longer
+    // aligned with the classifier's cells.
+    OccupancyGrid turned = rough_room();
+    turned.origin_x = 1234.5;
+    turned.origin_y = -2345.25;
+    turned.origin_yaw = 0.6;
+    run_rough(MapCase(turned, u), test::scaled(30, 3), test::resolution(64, 24), rng, t);
+    OccupancyGrid depot = read_occupancy_yaml(test::map_path("ros/depot.yaml"));
+    depot.origin_yaw = -2.2;
+    run_rough(MapCase(depot, u), test::scaled(4, 1), test::resolution(128, 32), rng, t);
     if (HasFatalFailure()) return;
   }
-  expect_truth_always(t, test::scaled(140, 12));
+  expect_truth_always(t, test::scaled(200, 16));
 }
 
 // A 40 × 40 px room at 5 cm split by a wall one pixel thick (column 26) with a doorway of
