@@ -279,6 +279,7 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
   std::printf("map index: %s\n",
               base.map_index ? (to_string(L.map_index()) + " (once per map, before the first query)").c_str() : "off (--no-map-index)");
   if (!base.annulus) std::printf("annulus test: off (--no-annulus)\n");
+  if (!base.slabs) std::printf("slab test: off (--no-slabs)\n");
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
               "truth%", "peak_MiB");
   std::ofstream out;
@@ -403,6 +404,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
   std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "
               "median/p95 ms per warm query\n", k, turn, noise, noise, poses, threads_in_use());
   if (clearance > 0) std::printf("grids read with a clearance of %g m (proofs/04 C8); truths keep it in their world\n", clearance);
+  if (!o.annulus) std::printf("annulus test: off (--no-annulus)\n");
+  if (!o.slabs) std::printf("slab test: off (--no-slabs)\n");
   std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s %9s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
               "comps", "truth", "bx", "uniq", "peakMiB", "bounds_M");
   {
@@ -706,8 +709,9 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_option("--polish", polish, "certified queries: LocalizeOptions::polish (1 = off, the plain classifier)");
   bool no_map_index = false;
   app.add_flag("--no-map-index", no_map_index, "--speed, --real-maps: classify without the maps' index of edge lists (for comparison)");
-  bool no_annulus = false;
+  bool no_annulus = false, no_slabs = false;
   app.add_flag("--no-annulus", no_annulus, "--speed, --real-maps: classify without the annulus test (proofs/03 E11; for comparison)");
+  app.add_flag("--no-slabs", no_slabs, "--speed, --real-maps: classify without the joint slab test (proofs/03 E12; for comparison)");
   std::string candidates = "default";
   app.add_option("--candidates", candidates, "--active: default (suggest's) or wide (moves of up to 1 m, sideways too)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
@@ -733,6 +737,7 @@ int run_bench(int, const std::vector<std::string>& args) {
   classifier.polish = polish;
   classifier.map_index = !no_map_index;
   classifier.annulus = !no_annulus;
+  classifier.slabs = !no_slabs;
   const bool default_trials = trials_given->count() == 0 && poses_given->count() == 0;
   if (active) {
     ActiveSetup setup;

@@ -565,9 +565,95 @@ bool near_exit_within(const EdgeList& inner, const Fan& fan, double limit2) {
 
 }  // namespace
 
+UnitCone::UnitCone(const Fan& f) {
+  const Interval nw = CGAL::sqrt(Interval(f.cw.x) * f.cw.x + Interval(f.cw.y) * f.cw.y);
+  const Interval nc = CGAL::sqrt(Interval(f.ccw.x) * f.ccw.x + Interval(f.ccw.y) * f.ccw.y);
+  cw_x = f.cw.x / nw, cw_y = f.cw.y / nw, ccw_x = f.ccw.x / nc, ccw_y = f.ccw.y / nc;
+}
+
+void edge_slab(const EdgeData& e, const Fan& f, const UnitCone& unit, const Reading& r, bool at_least, bool at_most,
+               std::vector<Slab>& out) {
+  at_least = at_least && r.lo > 0;
+  at_most = at_most && r.hi < kInf;
+  if (!f.narrow || (!at_least && !at_most)) return;
+  // D at the cone's edges, for unit directions. On the cone (less than π/2 wide) D is a cosine:
+  // its largest value is at an end unless the cone may hold −n, where it is |n|; where D is
+  // positive at both ends, its least value is at an end.
+  const Interval dw = -(e.nx * unit.cw_x + e.ny * unit.cw_y), dc = -(e.nx * unit.ccw_x + e.ny * unit.ccw_y);
+  Slab s{e.nx, e.ny, -kInf, kInf};
+  if (at_least) {
+    // A ray that meets e's line from its free side has D > 0: 0 bounds D below in any case.
+    const double d_lo = dw.inf() > 0 && dc.inf() > 0 ? std::min(dw.inf(), dc.inf()) : 0.0;
+    s.lo = (e.c + Interval(r.lo) * d_lo).inf();
+  }
+  if (at_most) {
+    const bool may_hold_normal = (Interval(f.cw.y) * e.nx - Interval(f.cw.x) * e.ny).sup() >= 0 &&
+                                 (Interval(f.ccw.x) * e.ny - Interval(f.ccw.y) * e.nx).sup() >= 0;
+    const double d_hi = may_hold_normal ? CGAL::sqrt(e.nx * e.nx + e.ny * e.ny).sup() : std::max(dw.sup(), dc.sup());
+    s.hi = (e.c + Interval(r.hi) * d_hi).sup();
+  }
+  out.push_back(s);
+}
+
+bool slabs_meet(Interval x, Interval y, const std::vector<Slab>& slabs) {
+  // Contraction: each slab bounds x given y and y given x; a clause keeps the hull of what its
+  // slabs keep, and the box goes when a clause keeps nothing.
+  constexpr double kBig = 1e300;
+  auto narrow_by = [](Interval& v, const Interval& coef, const Interval& rest) {
+    if (coef.inf() <= 0 && coef.sup() >= 0) return true;  // no bound on v from this slab
+    const Interval w = rest / coef;
+    const double lo = std::max(v.inf(), w.inf()), hi = std::min(v.sup(), w.sup());
+    if (lo > hi) return false;
+    v = Interval(lo, hi);
+    return true;
+  };
+  for (int round = 0; round < 3; ++round)
+    for (std::size_t first = 0; first < slabs.size();) {
+      std::size_t last = first;
+      while (slabs[last].or_next && last + 1 < slabs.size()) ++last;
+      bool any = false;
+      double x0 = kInf, x1 = -kInf, y0 = kInf, y1 = -kInf;
+      for (std::size_t k = first; k <= last; ++k) {
+        const Slab& s = slabs[k];
+        const Interval range(std::max(s.lo, -kBig), std::min(s.hi, kBig));
+        Interval xa = x, ya = y;
+        if (!narrow_by(xa, s.nx, range - s.ny * ya) || !narrow_by(ya, s.ny, range - s.nx * xa)) continue;
+        any = true;
+        x0 = std::min(x0, xa.inf()), x1 = std::max(x1, xa.sup()), y0 = std::min(y0, ya.inf()), y1 = std::max(y1, ya.sup());
+      }
+      if (!any) return false;
+      x = Interval(x0, x1);
+      y = Interval(y0, y1);
+      first = last + 1;
+    }
+  return true;
+}
+
+namespace {
+
+// A clause of E12 (one slab per edge, `at_least` and `at_most` for each): the first hit, or the
+// exit from W⁻, of a consistent pose lies on one of the edges.
+void clause_of(const std::vector<EdgeData>& edges, const std::vector<std::uint32_t>& kept, const Fan& fan,
+               const UnitCone& unit, const Reading& r, bool at_least, std::vector<Slab>& out) {
+  if (kept.empty() || kept.size() > kSlabAlternatives) return;
+  const std::size_t before = out.size();
+  for (const std::uint32_t e : kept) {
+    const std::size_t n = out.size();
+    edge_slab(edges[e], fan, unit, r, at_least, true, out);
+    if (out.size() == n) {  // an edge without a bound: the clause bounds nothing
+      out.resize(before);
+      return;
+    }
+    out.back().or_next = true;
+  }
+  out.back().or_next = false;
+}
+
+}  // namespace
+
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
-                  double* h_lo, double* h_hi) {
+                  double* h_lo, double* h_hi, std::vector<Slab>* slabs) {
   thread_local std::vector<EdgeBound> bounds;
   const double r_hi2 = squared_hi(r);
   const Scan sc = scan(edges, in, n_in, out, bounds, fan, prune, chain_use(r, r_hi2));
@@ -580,7 +666,17 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
     if (h_hi) *h_hi = -kInf;
     return BoxClass::Excluded;
   }
-  return decide(lo2, std::min(max_hi2, sc.cert_hi2), r, r_hi2, h_lo, h_hi);
+  const BoxClass cls = decide(lo2, std::min(max_hi2, sc.cert_hi2), r, r_hi2, h_lo, h_hi);
+  if (slabs && cls == BoxClass::Undecided && prune && fan.narrow) {
+    // Every edge a consistent pose may hit first is kept: h = t_e for one of them.
+    std::size_t nearest = bounds.size();
+    for (std::size_t k = 0; k < bounds.size(); ++k)
+      if (bounds[k].certain_hit && (nearest == bounds.size() || bounds[k].hi2 < bounds[nearest].hi2)) nearest = k;
+    const UnitCone unit(fan);
+    if (nearest < bounds.size()) edge_slab(edges[out[nearest]], fan, unit, r, true, false, *slabs);
+    clause_of(edges, out, fan, unit, r, true, *slabs);
+  }
+  return cls;
 }
 
 std::vector<EdgeData> reversed_edges(const std::vector<EdgeData>& edges) {
@@ -592,7 +688,7 @@ std::vector<EdgeData> reversed_edges(const std::vector<EdgeData>& edges) {
 
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo, double* h_hi, const std::vector<EdgeData>* entry,
-                           bool lists) {
+                           bool lists, std::vector<Slab>* slabs) {
   thread_local std::vector<EdgeBound> bo, bi;
   // W⁺'s far edges lie beyond the reading's far end, so their bounds change no class (C5 step
   // 1b): the scan asks them only whether one may be hit, and then the largest upper bound is
@@ -621,6 +717,19 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     return BoxClass::Excluded;  // no sensor position of the fan lies in W⁺
   }
   const double hu2 = std::min(max_hi2, so.cert_hi2);
+  // W⁺'s nearest certain hit bounds h above for every position of the fan (E12); collected now,
+  // before the children's list reorders W⁺'s edges. Kept only if the box stays undecided.
+  const std::size_t slabs_before = slabs ? slabs->size() : 0;
+  if (slabs && prune && fan.narrow) {
+    std::size_t nearest = bo.size();
+    for (std::size_t k = 0; k < bo.size(); ++k)
+      if (bo[k].certain_hit && (nearest == bo.size() || bo[k].hi2 < bo[nearest].hi2)) nearest = k;
+    if (nearest < bo.size()) edge_slab((*outer.edges)[(*outer.out)[nearest]], fan, UnitCone(fan), r, true, false, *slabs);
+  }
+  auto excluded = [&] {
+    if (slabs) slabs->resize(slabs_before);
+    return BoxClass::Excluded;
+  };
   if (lists && prune) {
     // The children's list: the edges within the reading's far end, then the mark and the rest.
     thread_local std::vector<std::uint32_t> far;
@@ -644,7 +753,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     if (h_lo) *h_lo = 0;
     if (h_hi) *h_hi = CGAL::sqrt(Interval(hu2)).sup();
     const double r_lo2 = squared_lo(r);
-    if (hu2 < r_lo2) return BoxClass::Excluded;
+    if (hu2 < r_lo2) return excluded();
     if (!lists && near_exit_within(inner, fan, std::min(hu2, r_hi2))) return BoxClass::Undecided;
     scan(*inner.edges, inner.in, inner.n_in, *inner.out, bi, fan, false, {.limit2 = 0});
     // One W⁻ edge e cuts P, and every ray from its outer side crosses e's interior into W⁻: then
@@ -674,7 +783,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
       EdgeBound b;
       if (bound_edge((*entry)[inner.in[k]], fan, b) && b.certain_hit) entry2 = std::min(entry2, b.hi2);
     }
-    return entry2 < r_lo2 ? BoxClass::Excluded : BoxClass::Undecided;
+    return entry2 < r_lo2 ? excluded() : BoxClass::Undecided;
   }
   // Lower bounds come from W⁻ (the exit from W⁻ comes no later than the true hit), and only for
   // positions in W⁻: a fan that may reach W⁺ \ W⁻ may start next to an unmapped wall.
@@ -688,9 +797,14 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
     // a kept edge and no farther than its W⁺ exit: there is none.
     if (h_lo) *h_lo = kInf;
     if (h_hi) *h_hi = -kInf;
-    return BoxClass::Excluded;
+    return excluded();
   }
-  return decide(lo2, hu2, r, r_hi2, h_lo, h_hi);
+  const BoxClass cls = decide(lo2, hu2, r, r_hi2, h_lo, h_hi);
+  if (cls == BoxClass::Excluded) return excluded();
+  // Every position of the fan in W lies in W⁻, where a consistent pose leaves W⁻ through a kept
+  // edge no farther than h: t_e ≤ h for one of them.
+  if (slabs && prune && !may_meet_band && fan.narrow) clause_of(*inner.edges, *inner.out, fan, UnitCone(fan), r, false, *slabs);
+  return cls;
 }
 
 void edges_by_distance(const std::vector<EdgeData>& edges, const Interval& px, const Interval& py, EdgeOrder& out) {

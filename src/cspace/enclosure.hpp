@@ -115,6 +115,37 @@ inline double squared_hi(const Reading& r) {
 
 enum class BoxClass : std::uint8_t { Excluded, Undecided };
 
+/// A condition that the sensor position p of every pose of a fan consistent with a reading meets:
+/// n·p ∈ [lo, hi] for some n in (nx, ny) (lo may be −∞, hi +∞). Proof: proofs/03-enclosure.md (E12).
+struct Slab {
+  Interval nx, ny;
+  double lo, hi;
+  /// This slab or the next one is met (a clause of alternatives, ending at a slab without it).
+  bool or_next = false;
+};
+
+/// Up to this many edges a consistent pose's first hit may lie on make one clause of E12.
+inline constexpr std::size_t kSlabAlternatives = 8;
+
+/// A narrow fan's cone vectors over their norms, enclosed: computed once per fan for edge_slab().
+/// Must run under a RoundingGuard.
+struct UnitCone {
+  Interval cw_x, cw_y, ccw_x, ccw_y;
+  explicit UnitCone(const Fan& fan);
+};
+
+/// E12's conditions from edge e of a narrow fan, with D = −n·u over the fan's unit headings u and
+/// t_e = (n·p − c)/D the distance along the ray to e's line: `at_least` when h ≤ t_e for every pose
+/// of the fan (a certain hit), giving n·p − c ≥ r.lo·D; `at_most` when every consistent pose's
+/// first hit, or for a map interval its exit from W⁻, lies on e (h ≥ t_e), giving
+/// n·p − c ≤ r.hi·D. Appends nothing when neither gives a bound. Must run under a RoundingGuard.
+void edge_slab(const EdgeData& e, const Fan& fan, const UnitCone& unit, const Reading& r, bool at_least, bool at_most,
+               std::vector<Slab>& out);
+
+/// Whether some point of the box x × y may meet every clause of slabs: false only when none does (E12).
+/// Must run under a RoundingGuard.
+bool slabs_meet(Interval x, Interval y, const std::vector<Slab>& slabs);
+
 /// Classifies the fan against one reading. `in` is the inherited list of candidate edges; the
 /// surviving list is written to `out` (may alias nothing). With prune, edges farther than
 /// min(hU, reading.hi) are dropped (sound for every pose consistent with this reading), a box
@@ -122,9 +153,11 @@ enum class BoxClass : std::uint8_t { Excluded, Undecided };
 /// enclosure is the plain monotone one.
 /// `h_lo`, `h_hi` receive the enclosure of h over the fan (over the kept edges).
 /// Proof: proofs/03-enclosure.md (E, soundness) and proofs/03-enclosure.md (E6, pruning).
+/// With `slabs`, an undecided box appends E12's conditions from its nearest certain hit and, when
+/// at most kSlabAlternatives edges are left, one of those edges' (a clause).
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
                   std::vector<std::uint32_t>& out, const Fan& fan, const Reading& r, bool prune,
-                  double* h_lo = nullptr, double* h_hi = nullptr);
+                  double* h_lo = nullptr, double* h_hi = nullptr, std::vector<Slab>* slabs = nullptr);
 
 /// In a W⁺ list that classify_interval() wrote, the edges after this mark lay beyond the
 /// reading's far end over the fan it was written for (C5 step 1b).
@@ -149,10 +182,13 @@ struct EdgeList {
 /// `h_lo` is 0 in that case. Without `lists` (a leaf: no child reads them) the lists written are
 /// incomplete, and a scan stops once the class is known. With `lists` and `prune`, W⁺'s list
 /// written puts the edges beyond the reading's far end after kFarEdges; of those (`outer.far`),
-/// a scan asks only whether one may be hit. Proof: proofs/04-completeness.md (C5).
+/// a scan asks only whether one may be hit. With `slabs`, an undecided box appends E12's
+/// conditions from W⁺'s nearest certain hit and, for positions in W⁻ with at most
+/// kSlabAlternatives W⁻ edges left, one of those edges' (a clause). Proof: proofs/04-completeness.md (C5).
 BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool may_meet_band, const Fan& fan,
                            const Reading& r, bool prune, double* h_lo = nullptr, double* h_hi = nullptr,
-                           const std::vector<EdgeData>* entry = nullptr, bool lists = true);
+                           const std::vector<EdgeData>* entry = nullptr, bool lists = true,
+                           std::vector<Slab>* slabs = nullptr);
 
 /// The edges reversed: free side on the right of the originals (W⁻'s edges as seen from outside
 /// W⁻). Exact: the normal and offset intervals are negated. Proof: proofs/04-completeness.md (C5).

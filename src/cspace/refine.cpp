@@ -166,11 +166,17 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
     }
     sort_readings();
   }
+  // E12: each reading's slabs bound its sensor's positions; moved back by the sensor's offset over
+  // the box's headings, they bound the robot's, and every consistent pose meets them all.
+  thread_local std::vector<Slab> slabs;
+  slabs.clear();
+  const bool joint = p.joint && p.prune && p.max_outliers == 0;
   for (std::size_t o = 0; o < m; ++o) {
     const std::uint32_t i = order[o];
     if (excluded & (1u << i)) continue;
     const MeasurementSpec& ms = p.measurements[i];
     const Fan& fan = fan_of(i);
+    const std::size_t slabs_before = slabs.size();
     if (!may_meet(p, *p.mask, fan.px, fan.py)) {
       // The sensor would be inside a wall: this reading (its distance or its motion) is an
       // outlier of every pose of the box.
@@ -185,13 +191,29 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       const EdgeList inner{p.inner_edges, inner_in, n_inner, &out[m + i]};
       if (edge_tests) *edge_tests += inner.n_in;
       cls = classify_interval(outer, inner, may_meet(p, *p.band, fan.px, fan.py), fan, ms.reading, p.prune, nullptr,
-                              nullptr, p.entry_edges, lists);
+                              nullptr, p.entry_edges, lists, joint ? &slabs : nullptr);
     } else {
-      cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune);
+      cls = classify(*p.edges, outer.in, outer.n_in, out[i], fan, ms.reading, p.prune, nullptr, nullptr,
+                     joint ? &slabs : nullptr);
     }
     if (cls == BoxClass::Excluded && !exclude(i)) return false;
+    if (slabs.size() > slabs_before && (ms.table.has_offset || p.pos_tol > 0)) {
+      Interval ox(-p.pos_tol, p.pos_tol), oy(-p.pos_tol, p.pos_tol);
+      if (ms.table.has_offset) {
+        const auto [xl, xh] = ms.table.offset_x.query(b.k0, b.k1 - 1);
+        const auto [yl, yh] = ms.table.offset_y.query(b.k0, b.k1 - 1);
+        ox = ox + Interval(xl, xh);
+        oy = oy + Interval(yl, yh);
+      }
+      for (std::size_t k = slabs_before; k < slabs.size(); ++k) {
+        Slab& sl = slabs[k];
+        const Interval shift = sl.nx * ox + sl.ny * oy;
+        if (std::isfinite(sl.lo)) sl.lo = (Interval(sl.lo) - shift.sup()).inf();
+        if (std::isfinite(sl.hi)) sl.hi = (Interval(sl.hi) - shift.inf()).sup();
+      }
+    }
   }
-  return true;
+  return !joint || slabs.empty() || slabs_meet(x, y, slabs);
 }
 
 bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan) {

@@ -38,6 +38,9 @@ struct Problem {
   double pos_tol = 0;    ///< motion tolerance δxy
   int max_outliers = 0;
   bool prune = true;
+  /// With pruning and no outliers allowed: a box every reading keeps is still dropped when no
+  /// position of it meets all of their E12 slabs (proofs/03-enclosure.md, E12).
+  bool joint = true;
   /// With pruning: lists for coarse fans, used where shorter than the inherited ones; boxes too
   /// wide for its coarsest level are split without being classified (null: none).
   const ListIndex* list_index = nullptr;

@@ -146,10 +146,15 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
     improves(centre, e.loss);
     const auto& mem = members[c];
     const std::size_t stride = std::max<std::size_t>(1, mem.size() / per_component);
+    // A small component's voxels are sampled at 3 × 3 × 3 points each: a voxel that a grazed edge
+    // cuts may have its fit off its centre, and the cloud may keep only that voxel.
+    const int sub = mem.size() * 27 <= std::min<std::size_t>(per_component, 512) ? 3 : 1;
     auto& best = starts[c];
-    for (std::size_t t = 0; t < mem.size(); t += stride) {
+    for (std::size_t t = 0, point = 0; t < mem.size(); point = (point + 1) % (sub * sub * sub), t += point == 0 ? stride : 0) {
       const VoxelIndex idx = VoxelCloud::index_of(res.cloud.keys()[mem[t]]);
-      const Pose<double> q{grid.x_at(idx.i + 0.5), grid.y_at(idx.j + 0.5), grid.theta_at(idx.k + 0.5)};
+      auto at = [&](int p) { return (p + 0.5) / sub; };
+      const int a = static_cast<int>(point) % sub, b = static_cast<int>(point) / sub % sub, d = static_cast<int>(point) / (sub * sub);
+      const Pose<double> q{grid.x_at(idx.i + at(a)), grid.y_at(idx.j + at(b)), grid.theta_at(idx.k + at(d))};
       const double l = loss(q, rs);
       if (best.size() == kStarts && !(l < best.back().first)) continue;
       if (!feasible(q, rs)) continue;

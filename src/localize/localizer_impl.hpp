@@ -271,6 +271,7 @@ struct Localizer::Impl {
     p.pos_tol = o.motion_tolerance_xy;
     p.max_outliers = o.max_outliers;
     p.prune = o.prune_edges;
+    p.joint = o.slabs;
     if (o.prune_edges && o.map_index) p.list_index = &list_index();
     if (o.prune_edges && o.annulus) p.edge_grid = &edge_grid;
     p.measurements.resize(rs.size());

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <map>
 #include <numbers>
 #include <optional>
@@ -319,6 +320,72 @@ TEST(Enclosure, ContainsHAcrossDiscontinuities) {
     boxes += c.boxes;
   }
   EXPECT_GT(boxes, test::scaled(10000));
+}
+
+// E12's slabs hold the sensor position of every consistent pose: boxes around poses of W (some
+// looking at reflex vertices, where h jumps), readings around the exact h, any motion; the
+// sensor's position meets every clause that classify() appends, and other positions of the box
+// often do not (the slabs bound something).
+TEST(Enclosure, SlabsHoldTheSensorPositionOfEveryConsistentPose) {
+  long checked = 0, with_slabs = 0, positions = 0, cut = 0;
+  for (const Workspace& w : scenes()) {
+    const RayShooter shooter(w);
+    Checker c(w, shooter);
+    Rng rng(12);
+    std::vector<Point2> reflex;
+    for (const Ring& ring : w.rings())
+      for (std::size_t v = 0; v < ring.size(); ++v)
+        if (orientation(ring[(v + ring.size() - 1) % ring.size()], ring[v], ring[(v + 1) % ring.size()]) < 0)
+          reflex.push_back(ring[v]);
+    for (int trial = 0; trial < test::scaled(4000, 200); ++trial) {
+      const bool translate = rng.uniform() < 0.3;
+      const Motion<double> g{translate ? rng.uniform(-0.2, 0.2) : 0.0, translate ? rng.uniform(-0.2, 0.2) : 0.0,
+                             rng.uniform(-3, 3)};
+      const Point2 sensor = test::random_point_in(w, rng);
+      double phi = rng.uniform(-std::numbers::pi, std::numbers::pi);
+      if (!reflex.empty() && rng.uniform() < 0.4) {
+        const Point2 v = reflex[rng.next() % reflex.size()];
+        phi = std::atan2(v.y - sensor.y, v.x - sensor.x);
+      }
+      const double theta = wrap_angle(phi - g.dtheta);
+      const Pose<double> q{sensor.x - (g.dx * std::cos(theta) - g.dy * std::sin(theta)),
+                           sensor.y - (g.dx * std::sin(theta) + g.dy * std::cos(theta)), theta};
+      if (q.x < w.bbox().xmin || q.x >= w.bbox().xmax || q.y < w.bbox().ymin || q.y >= w.bbox().ymax) continue;
+      if (w.locate({q.x, q.y}) != Location::Inside) continue;
+      const Pose<double> s = compose(q, g);
+      const double hv = shooter.h(s.x, s.y, s.theta);
+      const int n = std::array{32, 128, 512}[rng.next() % 3];
+      const Grid& grid = c.grid_of(n);
+      const int i = grid.cell_x(q.x), j = grid.cell_y(q.y), k = grid.cell_theta(q.theta);
+      const int r = static_cast<int>(rng.next() % 3);
+      const HeadingTable t = make_heading_table(n, g.dx, g.dy, g.dtheta, 0.0);
+      RoundingGuard guard;
+      const Fan fan = detail::make_fan(t, Interval(grid.x_lo(std::max(0, i - r)), grid.x_hi(std::min(n, i + r + 1))),
+                                       Interval(grid.y_lo(std::max(0, j - r)), grid.y_hi(std::min(n, j + r + 1))),
+                                       std::max(0, k - r), std::min(n - 1, k + r), 0.0);
+      const detail::Reading reading{hv - rng.uniform(0, 0.05), hv + rng.uniform(0, 0.05)};
+      std::vector<std::uint32_t> all(c.edges.size()), out;
+      for (std::uint32_t e = 0; e < all.size(); ++e) all[e] = e;
+      std::vector<detail::Slab> slabs;
+      ASSERT_NE(detail::classify(c.edges, all.data(), all.size(), out, fan, reading, true, nullptr, nullptr, &slabs),
+                detail::BoxClass::Excluded);
+      ++checked;
+      if (slabs.empty()) continue;
+      ++with_slabs;
+      ASSERT_TRUE(detail::slabs_meet(Interval(s.x), Interval(s.y), slabs))
+          << w.name() << ": pose " << q.x << " " << q.y << " " << q.theta << ", h " << hv << ", n " << n;
+      for (int a = 0; a < 8; ++a) {
+        const double x = rng.uniform(fan.px.inf(), fan.px.sup()), y = rng.uniform(fan.py.inf(), fan.py.sup());
+        ++positions;
+        cut += !detail::slabs_meet(Interval(x), Interval(y), slabs);
+      }
+    }
+  }
+  std::printf("%ld boxes, %ld with slabs; %ld of %ld other positions of their boxes meet no slab of a clause\n", checked,
+              with_slabs, cut, positions);
+  EXPECT_GE(checked, test::scaled(10000, 500));
+  EXPECT_GT(with_slabs, checked / 4);
+  EXPECT_GT(cut, positions / 10);
 }
 
 // Voxels cut by one wall (proofs/03 E8): positions on both sides of an edge, headings into the

@@ -33,7 +33,7 @@ struct Scene {
 
 struct Stats {
   long trials = 0, adversarial = 0;
-  // Runs with sub-voxels or polish against the plain cloud (neither).
+  // Runs with sub-voxels, polish or slabs against the plain cloud (none of them).
   long voxels = 0, plain_voxels = 0, outside_plain = 0, components = 0, plain_components = 0;
   std::map<int, std::vector<double>> fraction;  // per k: cloud voxels / n³
   std::map<int, std::vector<int>> components_by_k;
@@ -59,9 +59,10 @@ bool grazing_pose(const Scene& s, Rng& rng, Pose<double>& q) {
   return false;
 }
 
-// The (subdivision, polish) of a run that is compared with the plain cloud (neither).
+// The (subdivision, polish, slabs) of a run that is compared with the plain cloud (none of them).
 struct AgainstPlain {
   int subdivision = 1, polish = 1;
+  bool slabs = true;
 };
 
 // With the default options, or with `against` and then also with neither.
@@ -100,6 +101,7 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
   if (against) {
     o.subdivision = against->subdivision;
     o.polish = against->polish;
+    o.slabs = against->slabs;
   }
   const Result r = s.localizer.localize(ms, o);
   ASSERT_NE(r.status, Status::BudgetExceeded);
@@ -107,10 +109,12 @@ void run_trial(const Scene& s, Rng& rng, int k, bool noise, bool translate, bool
   const int i = g.cell_x(q.x), j = g.cell_y(q.y), kk = g.cell_theta(q.theta);
   ASSERT_TRUE(r.cloud.contains(i, j, kk)) << s.w.name() << " pose " << q.x << " " << q.y << " " << q.theta << " k=" << k
                                           << " noise " << sigma << " translate " << translate << " adversarial "
-                                          << adversarial << " subdivision " << o.subdivision << " polish " << o.polish;
+                                          << adversarial << " subdivision " << o.subdivision << " polish " << o.polish
+                                          << " slabs " << o.slabs;
   if (against) {
     o.subdivision = 1;
     o.polish = 1;
+    o.slabs = false;
     const Result plain_result = s.localizer.localize(ms, o);
     const VoxelCloud& plain = plain_result.cloud;
     st.voxels += static_cast<long>(r.cloud.size());
@@ -173,7 +177,7 @@ TEST(Verification, TruthIsAlwaysInTheCertifiedCloud) {
 }
 
 // Trials on the shipped maps and a generated 40-gon with 3 holes, each compared with the plain
-// cloud; `options(rep)` gives the (subdivision, polish) of repetition `rep`.
+// cloud; `options(rep)` gives the (subdivision, polish, slabs) of repetition `rep`.
 template <class Options>
 Stats against_plain(std::uint64_t scene_seed, std::uint64_t rng_seed, std::initializer_list<int> ks, Options options) {
   std::vector<Workspace> ws;
@@ -221,6 +225,17 @@ TEST(Verification, PolishedCloudHoldsTheTruthAndHasFewerComponents) {
   EXPECT_GE(st.trials, test::scaled(200));
   EXPECT_EQ(st.outside_plain, 0);  // polish removes voxels and adds none
   EXPECT_LT(static_cast<double>(st.components), 0.8 * static_cast<double>(st.plain_components));
+}
+
+// Slabs (proofs/03 E12) ask the readings to fit one position of a box: they only remove voxels,
+// never the truth's, and with several readings the cloud is tighter.
+TEST(Verification, SlabsDropVoxelsWhereTheReadingsFitNoCommonPosition) {
+  const Stats st = against_plain(207, 79, {2, 3, 6}, [](int) { return AgainstPlain{1, 1, true}; });
+  if (HasFatalFailure()) return;
+  std::printf("%ld trials: %ld voxels with slabs, %ld without\n", st.trials, st.voxels, st.plain_voxels);
+  EXPECT_GE(st.trials, test::scaled(150));
+  EXPECT_EQ(st.outside_plain, 0);
+  EXPECT_LT(static_cast<double>(st.voxels), 0.95 * static_cast<double>(st.plain_voxels));
 }
 
 }  // namespace

@@ -72,6 +72,10 @@ struct LocalizeOptions {
   /// proofs/03 E11): what removes the boxes whose rays graze an obstacle's silhouette but read a
   /// distance between its near and far walls. Off only for comparison.
   bool annulus = true;
+  /// With prune_edges and no outliers allowed, discard a box that every reading keeps when no
+  /// position of it meets all of the slabs the readings' nearest walls put the sensor in (proofs/03
+  /// E12): the readings must fit one pose, not each some pose of the box. Off only for comparison.
+  bool slabs = true;
   /// Certified: classify on the grid of subdivision·n cells and keep a voxel of n only when one
   /// of its subdivision³ sub-voxels survives. Each test holds for a whole box, so a voxel that
   /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
