@@ -595,7 +595,7 @@ void edge_slab(const EdgeData& e, const Fan& f, const UnitCone& unit, const Read
   out.push_back(s);
 }
 
-bool slabs_meet(Interval x, Interval y, const std::vector<Slab>& slabs) {
+bool contract_by_slabs(Interval& x, Interval& y, const std::vector<Slab>& slabs) {
   // Contraction: each slab bounds x given y and y given x; a clause keeps the hull of what its
   // slabs keep, and the box goes when a clause keeps nothing.
   constexpr double kBig = 1e300;

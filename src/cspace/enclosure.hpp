@@ -142,9 +142,13 @@ struct UnitCone {
 void edge_slab(const EdgeData& e, const Fan& fan, const UnitCone& unit, const Reading& r, bool at_least, bool at_most,
                std::vector<Slab>& out);
 
+/// Narrows the box x × y to a box that holds every point of it meeting each clause of slabs;
+/// false when none does (E12). Must run under a RoundingGuard.
+bool contract_by_slabs(Interval& x, Interval& y, const std::vector<Slab>& slabs);
+
 /// Whether some point of the box x × y may meet every clause of slabs: false only when none does (E12).
 /// Must run under a RoundingGuard.
-bool slabs_meet(Interval x, Interval y, const std::vector<Slab>& slabs);
+inline bool slabs_meet(Interval x, Interval y, const std::vector<Slab>& slabs) { return contract_by_slabs(x, y, slabs); }
 
 /// Classifies the fan against one reading. `in` is the inherited list of candidate edges; the
 /// surviving list is written to `out` (may alias nothing). With prune, edges farther than

@@ -89,7 +89,7 @@ bool annulus_split(const Problem& p, const Box& b, std::uint32_t& excluded, std:
 
 bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests,
-                  bool lists) {
+                  bool lists, Positions* within) {
   const Grid& g = *p.grid;
   if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
   const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
@@ -213,7 +213,10 @@ bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<st
       }
     }
   }
-  return !joint || slabs.empty() || slabs_meet(x, y, slabs);
+  Interval kx = x, ky = y;
+  if (joint && !slabs.empty() && !contract_by_slabs(kx, ky, slabs)) return false;
+  if (within) *within = {kx, ky};
+  return true;
 }
 
 bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan) {
@@ -322,20 +325,32 @@ struct Refiner {
       std::vector<std::vector<std::uint32_t>>& lists;
       ~GiveBack() { to.push_back(std::move(lists)); }
     } give_back{spares, lists};
-    if (!classify_box(p, b, in, lists, excluded, &st.edge_tests, !b.leaf())) return;
+    Positions within;
+    if (!classify_box(p, b, in, lists, excluded, &st.edge_tests, !b.leaf(), &within)) return;
     if (b.leaf()) {
       found.local().push_back(voxel_key(b.i0, b.j0, b.k0));
       if (voxels.fetch_add(1, std::memory_order_relaxed) + 1 > limits.max_voxels) abort = true;
       return;
     }
     // Excluded measurements keep their (stale) list; children skip them by the mask.
-    descend(b, lists, true, excluded);
+    descend(b, lists, true, excluded, &within);
   }
 
-  // Runs b's children, in parallel while they are large.
-  void descend(const Box& b, const std::vector<std::vector<std::uint32_t>>& lists, bool has_lists, std::uint32_t excluded) {
+  // Runs b's children, in parallel while they are large; with `within`, only those whose
+  // positions meet it (the rest hold no consistent pose, E12).
+  void descend(const Box& b, const std::vector<std::vector<std::uint32_t>>& lists, bool has_lists, std::uint32_t excluded,
+               const Positions* within = nullptr) {
     Box kids[8];
-    const int nk = split(b, kids);
+    int nk = split(b, kids);
+    if (within) {
+      const Grid& g = *p.grid;
+      int kept = 0;
+      for (int c = 0; c < nk; ++c)
+        if (g.x_lo(kids[c].i0) <= within->x.sup() && g.x_hi(kids[c].i1) >= within->x.inf() &&
+            g.y_lo(kids[c].j0) <= within->y.sup() && g.y_hi(kids[c].j1) >= within->y.inf())
+          kids[kept++] = kids[c];
+      nk = kept;
+    }
     const long volume = static_cast<long>(b.i1 - b.i0) * (b.j1 - b.j0) * (b.k1 - b.k0);
     if (volume > 512) {
       detail::parallel_for(0, nk, [&](int c) {

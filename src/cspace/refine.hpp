@@ -107,11 +107,18 @@ bool voxel_fan(const Problem& p, std::size_t m, int i, int j, int k, Fan& fan);
 void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<double, double>>& out,
                       const EdgeOrder* by_distance = nullptr);
 
+/// Positions (x, y) of a box.
+struct Positions {
+  Interval x, y;
+};
+
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
 /// writes the children's lists, unless `lists` is false (a leaf: they may then be incomplete).
-/// Exposed for tests. Proof: proofs/04-completeness.md (C, C2).
+/// `within`, when given, receives a part of the box's positions that holds every consistent
+/// pose's (E12's contraction; the whole box without slabs). Exposed for tests.
+/// Proof: proofs/04-completeness.md (C, C2), proofs/03-enclosure.md (E12).
 bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests,
-                  bool lists = true);
+                  bool lists = true, Positions* within = nullptr);
 
 }  // namespace fdml::detail
