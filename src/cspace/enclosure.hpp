@@ -124,8 +124,9 @@ struct Slab {
   bool or_next = false;
 };
 
-/// Up to this many edges a consistent pose's first hit may lie on make one clause of E12.
-inline constexpr std::size_t kSlabAlternatives = 8;
+/// Up to this many edges a consistent pose's first hit may lie on make one clause of E12 (8 did as
+/// well on the bundled grids and the lab; 32 took the campus at n = 512 from 5.8 to 3.8 M boxes).
+inline constexpr std::size_t kSlabAlternatives = 32;
 
 /// A narrow fan's cone vectors over their norms, enclosed: computed once per fan for edge_slab().
 /// Must run under a RoundingGuard.
