@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <bit>
+#include <climits>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -87,12 +88,42 @@ bool annulus_split(const Problem& p, const Box& b, std::uint32_t& excluded, std:
 
 }  // namespace
 
+bool raster_hull(const PixelRaster& r, Interval& x, Interval& y) {
+  if (r.yaw != 0) return true;
+  const double res = r.resolution;
+  const double slack = 1e-9 * res + 1e-13 * (std::abs(r.origin_x) + std::abs(r.origin_y) + (r.width + r.height) * res);
+  // The pixels whose squares may meet the box: the slack dwarfs the rounding of these quotients.
+  auto first = [&](double v, double origin) { return static_cast<long>(std::floor((v - slack - origin) / res)); };
+  auto last = [&](double v, double origin) { return static_cast<long>(std::floor((v + slack - origin) / res)); };
+  const long i0 = std::max(0L, first(x.inf(), r.origin_x)), i1 = std::min<long>(r.width - 1, last(x.sup(), r.origin_x));
+  const long j0 = std::max(0L, first(y.inf(), r.origin_y)), j1 = std::min<long>(r.height - 1, last(y.sup(), r.origin_y));
+  long hi0 = LONG_MAX, hi1 = -1, hj0 = LONG_MAX, hj1 = -1;
+  for (long j = j0; j <= j1; ++j) {
+    const std::uint8_t* row = r.on.data() + static_cast<std::size_t>(j) * r.width;
+    long a = i0, b = i1;
+    while (a <= b && !row[a]) ++a;
+    if (a > b) continue;
+    while (!row[b]) --b;
+    hi0 = std::min(hi0, a), hi1 = std::max(hi1, b), hj0 = std::min(hj0, j), hj1 = j;
+  }
+  if (hi1 < 0) return false;
+  const double x0 = std::max(x.inf(), r.origin_x + static_cast<double>(hi0) * res - slack);
+  const double x1 = std::min(x.sup(), r.origin_x + static_cast<double>(hi1 + 1) * res + slack);
+  const double y0 = std::max(y.inf(), r.origin_y + static_cast<double>(hj0) * res - slack);
+  const double y1 = std::min(y.sup(), r.origin_y + static_cast<double>(hj1 + 1) * res + slack);
+  if (x0 > x1 || y0 > y1) return false;
+  x = Interval(x0, x1);
+  y = Interval(y0, y1);
+  return true;
+}
+
 bool classify_box(const Problem& p, const Box& b, std::span<const std::vector<std::uint32_t>* const> in,
                   std::vector<std::vector<std::uint32_t>>& out, std::uint32_t& excluded, std::uint64_t* edge_tests,
                   bool lists, Positions* within) {
   const Grid& g = *p.grid;
   if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return false;
-  const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
+  Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
+  if (p.prune && p.raster && !raster_hull(*p.raster, x, y)) return false;
   const std::size_t m = p.measurements.size();
   out.resize(p.lists());
   int n_excluded = std::popcount(excluded);

@@ -32,6 +32,9 @@ struct Problem {
   /// (occupancy grids); null: `mask`. Sensors need only lie in W⁺.
   const CellMask* position = nullptr;
   const CellMask& position_mask() const { return position ? *position : *mask; }
+  /// Those positions' pixels (null: none): with pruning, a box's fans start from the part of the
+  /// box that their pixels may cover, not the whole box.
+  const PixelRaster* raster = nullptr;
   std::vector<MeasurementSpec> measurements;
   /// The masks' grid has n / mask_scale cells per axis; its cells are unions of this grid's.
   int mask_scale = 1;
@@ -111,6 +114,12 @@ void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<do
 struct Positions {
   Interval x, y;
 };
+
+/// Narrows the box x × y of positions to the part that the raster's pixels may cover (closed
+/// squares, widened by far more than the rounding of their corners); false when they cover none.
+/// An axis-aligned raster only: a turned one leaves the box as it is. Must run under a
+/// RoundingGuard. Proof: proofs/04-completeness.md (C: its step 1).
+bool raster_hull(const PixelRaster& r, Interval& x, Interval& y);
 
 /// Whether the box survives all measurements given inherited lists (nullptr = all edges);
 /// writes the children's lists, unless `lists` is false (a leaf: they may then be incomplete).

@@ -262,7 +262,7 @@ struct Localizer::Impl {
     p.grid = grid ? grid : &gd.grid;
     p.mask_scale = grid ? grid->n() / gd.grid.n() : 1;
     p.mask = &gd.mask;
-    if (map.positions()) p.position = &gd.position;
+    if (map.positions()) p.position = &gd.position, p.raster = map.positions();
     if (!map.exact()) {
       p.inner_edges = &inner_edges;
       p.entry_edges = &entry_edges;

@@ -3,8 +3,10 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <array>
 #include <numbers>
 
+#include "cspace/refine.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/map_interval.hpp"
 #include "fdml/io/map.hpp"
@@ -385,6 +387,66 @@ TEST(Refine, PolishOverAWindowKeepsWhatTheWholeMasksKeep) {
   }
   EXPECT_GE(queries, static_cast<std::size_t>(trials));  // of 3 · trials
   EXPECT_GT(voxels, 0u);
+}
+
+// A box of positions narrowed to a raster's pixels (proofs/04 Theorem C, step 1) keeps every
+// point of every pixel inside the box, and reaches no more than a hair beyond them: random rasters
+// near and far from the origin, random boxes, the clipped pixels' corners checked.
+TEST(Refine, RasterHullKeepsEveryPixelPointOfTheBox) {
+  Rng rng(41);
+  long boxes = 0, narrowed = 0, empty = 0;
+  for (int t = 0; t < test::scaled(400, 40); ++t) {
+    PixelRaster r;
+    r.width = 1 + static_cast<int>(rng.next() % 40);
+    r.height = 1 + static_cast<int>(rng.next() % 40);
+    r.resolution = std::array{0.05, 0.1, 0.025, 1.0 / 3}[rng.next() % 4];
+    const double far = rng.uniform() < 0.3 ? 1e4 : 1;
+    r.origin_x = rng.uniform(-5, 5) * far;
+    r.origin_y = rng.uniform(-5, 5) * far;
+    const double density = rng.uniform(0.02, 0.6);
+    r.on.resize(static_cast<std::size_t>(r.width) * r.height);
+    for (auto& v : r.on) v = rng.uniform() < density;
+    const double res = r.resolution;
+    for (int b = 0; b < 20; ++b) {
+      const double x0 = r.origin_x + rng.uniform(-2, r.width + 2) * res, x1 = x0 + rng.uniform(0, 10) * res;
+      const double y0 = r.origin_y + rng.uniform(-2, r.height + 2) * res, y1 = y0 + rng.uniform(0, 10) * res;
+      RoundingGuard guard;
+      Interval hx(x0, x1), hy(y0, y1);
+      const bool any = detail::raster_hull(r, hx, hy);
+      ++boxes;
+      double cx0 = INFINITY, cx1 = -INFINITY, cy0 = INFINITY, cy1 = -INFINITY;  // hull of the clipped pixels
+      for (int j = 0; j < r.height; ++j)
+        for (int i = 0; i < r.width; ++i) {
+          if (!r.at(i, j)) continue;
+          const double a0 = std::max(x0, r.origin_x + i * res), a1 = std::min(x1, r.origin_x + (i + 1) * res);
+          const double b0 = std::max(y0, r.origin_y + j * res), b1 = std::min(y1, r.origin_y + (j + 1) * res);
+          if (a0 > a1 || b0 > b1) continue;
+          cx0 = std::min(cx0, a0), cx1 = std::max(cx1, a1), cy0 = std::min(cy0, b0), cy1 = std::max(cy1, b1);
+        }
+      if (cx0 > cx1) {
+        empty += !any;
+        continue;
+      }
+      ASSERT_TRUE(any) << "a pixel meets the box";
+      ASSERT_GE(hx.inf(), x0);
+      ASSERT_LE(hx.sup(), x1);
+      ASSERT_GE(hy.inf(), y0);
+      ASSERT_LE(hy.sup(), y1);
+      ASSERT_LE(hx.inf(), cx0);
+      ASSERT_GE(hx.sup(), cx1);
+      ASSERT_LE(hy.inf(), cy0);
+      ASSERT_GE(hy.sup(), cy1);
+      const double hair = 1e-6 * res + 1e-11 * far;
+      EXPECT_GE(hx.inf(), cx0 - hair);
+      EXPECT_LE(hx.sup(), cx1 + hair);
+      EXPECT_GE(hy.inf(), cy0 - hair);
+      EXPECT_LE(hy.sup(), cy1 + hair);
+      narrowed += hx.sup() - hx.inf() < x1 - x0 - 1e-3 * res || hy.sup() - hy.inf() < y1 - y0 - 1e-3 * res;
+    }
+  }
+  std::printf("%ld boxes: %ld narrowed, %ld left empty\n", boxes, narrowed, empty);
+  EXPECT_GT(narrowed, boxes / 4);
+  EXPECT_GT(empty, 0);
 }
 
 TEST(Refine, OutputIsDeterministicAcrossRuns) {
