@@ -409,8 +409,8 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
   const PixelMask region = open;
   // `m` grown by the blocked pixels that touch it, with `also` added, made well-composed, the
   // component holding W⁻.
-  auto grown_component = [&](PixelMask m, const PixelMask* also) {
-    m = grow8(m, blocked);
+  auto grown_component = [&](PixelMask m, const PixelMask* also, const PixelMask& into) {
+    m = grow8(m, into);
     if (also)
       for (std::size_t p = 0; p < m.on.size(); ++p) m.on[p] = m.on[p] || also->on[p];
     detail::make_well_composed(m, Bias::Grow);
@@ -418,14 +418,19 @@ MapInterval occupancy_to_map(const OccupancyGrid& given, const OccupancyOptions&
     detail::keep_component(m, labels, labels[any]);
     return m;
   };
-  const PixelMask home = grown_component(region, nullptr);
-  // W⁺: R and every free pixel grown the same way (a wall face may lie anywhere inside the
-  // occupied pixels that touch one), the part joined to `home`. Free pixels walled off from R are
-  // free space a ray once reached: growth from them may open a way through; unknown space walled
-  // off from R stays out (proofs/04 C6).
-  PixelMask reached = free_pixels;
-  for (std::size_t p = 0; p < reached.on.size(); ++p) reached.on[p] = reached.on[p] || region.on[p];
-  open = grown_component(std::move(reached), &home);
+  const PixelMask home = grown_component(region, nullptr, blocked);
+  // W⁺: R and every free pixel grown by the pixels that touch one, blocked or unknown (a wall face
+  // may lie anywhere inside them), the part joined to `home`. Free pixels walled off from R are
+  // free space a ray once reached: growth from them may open a way through, and an unknown pixel
+  // beside them may hold free space too (a rough world of tb3_sandbox whose ray crossed a freed wall
+  // pixel, a walled-off free pixel and the unknown pixel beside it lost its truth when only
+  // blocked pixels were added); unknown space farther from them stays out (proofs/04 C6).
+  PixelMask reached = free_pixels, beside = blocked;
+  for (std::size_t p = 0; p < reached.on.size(); ++p) {
+    reached.on[p] = reached.on[p] || region.on[p];
+    beside.on[p] = beside.on[p] || (image_open.on[p] && !free_pixels.on[p]);
+  }
+  open = grown_component(std::move(reached), &home, beside);
 
   // Positions: free pixels, and the part of a bordering occupied pixel in front of its wall face.
   auto raster = std::make_shared<PixelRaster>();

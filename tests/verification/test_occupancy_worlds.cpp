@@ -673,6 +673,28 @@ TEST(OccupancyWorlds, RoughFacesOfEachPixelKeepTheTruth) {
   expect_truth_always(t, test::scaled(200, 16));
 }
 
+// A free pixel walled off from the robot's region is free space a ray once reached, and the
+// unknown pixels beside it may hold free space too (M2: they lie in its block): W⁺ holds them, and
+// not the unknown pixels beyond. A 30 × 20 px grid: the room of mid_pixel_room, a wall two pixels
+// thick (columns 19, 20) with one free pixel in it at column 20, and unknown space to the right.
+TEST(OccupancyWorlds, UnknownPixelsBesideAWalledOffFreePixelMayHoldFreeSpace) {
+  OccupancyGrid g = mid_pixel_room();
+  g.width = 30;
+  g.cells.assign(30 * 20, Occupancy::Unknown);
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 21; ++c) {
+      const bool wall = r == 0 || r == 19 || c == 0 || c >= 19;
+      g.cells[r * 30 + c] = wall && !(r == 10 && c == 20) ? Occupancy::Occupied : Occupancy::Free;
+    }
+  const MapInterval map = occupancy_to_map(g);
+  // Pixel (column c, image row r) at its centre.
+  auto centre = [&](int c, int r) { return Point2{g.origin_x + (c + 0.5) * g.resolution, g.origin_y + (19 - r + 0.5) * g.resolution}; };
+  EXPECT_NE(map.outer().locate(centre(20, 10)), Location::Outside);  // the walled-off free pixel
+  for (const int r : {9, 10, 11}) EXPECT_NE(map.outer().locate(centre(21, r)), Location::Outside) << "row " << r;
+  EXPECT_EQ(map.outer().locate(centre(23, 10)), Location::Outside);
+  EXPECT_EQ(map.inner().locate(centre(20, 10)), Location::Outside);  // not the robot's region
+}
+
 // A 40 × 40 px room at 5 cm split by a wall one pixel thick (column 26) with a doorway of
 // `door` pixels (rows 18 …), and pillars: single pixels and a 2 × 2 block.
 OccupancyGrid room_with_doorway(int door) {
