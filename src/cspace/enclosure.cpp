@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <tuple>
 
 namespace fdml::detail {
@@ -649,6 +650,15 @@ void clause_of(const std::vector<EdgeData>& edges, const std::vector<std::uint32
   out.back().or_next = false;
 }
 
+// The nearest of the scanned edges' certain hits (E12 (a) takes its slab): its place in
+// `bounds`, or bounds.size() when no edge is one.
+std::size_t nearest_certain_hit(const std::vector<EdgeBound>& bounds) {
+  std::size_t nearest = bounds.size();
+  for (std::size_t k = 0; k < bounds.size(); ++k)
+    if (bounds[k].certain_hit && (nearest == bounds.size() || bounds[k].hi2 < bounds[nearest].hi2)) nearest = k;
+  return nearest;
+}
+
 }  // namespace
 
 BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, std::size_t n_in,
@@ -669,11 +679,9 @@ BoxClass classify(const std::vector<EdgeData>& edges, const std::uint32_t* in, s
   const BoxClass cls = decide(lo2, std::min(max_hi2, sc.cert_hi2), r, r_hi2, h_lo, h_hi);
   if (slabs && cls == BoxClass::Undecided && prune && fan.narrow) {
     // Every edge a consistent pose may hit first is kept: h = t_e for one of them.
-    std::size_t nearest = bounds.size();
-    for (std::size_t k = 0; k < bounds.size(); ++k)
-      if (bounds[k].certain_hit && (nearest == bounds.size() || bounds[k].hi2 < bounds[nearest].hi2)) nearest = k;
     const UnitCone unit(fan);
-    if (nearest < bounds.size()) edge_slab(edges[out[nearest]], fan, unit, r, true, false, *slabs);
+    if (const std::size_t k = nearest_certain_hit(bounds); k < bounds.size())
+      edge_slab(edges[out[k]], fan, unit, r, true, false, *slabs);
     clause_of(edges, out, fan, unit, r, true, *slabs);
   }
   return cls;
@@ -720,12 +728,15 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   // W⁺'s nearest certain hit bounds h above for every position of the fan (E12); collected now,
   // before the children's list reorders W⁺'s edges. Kept only if the box stays undecided.
   const std::size_t slabs_before = slabs ? slabs->size() : 0;
-  if (slabs && prune && fan.narrow) {
-    std::size_t nearest = bo.size();
-    for (std::size_t k = 0; k < bo.size(); ++k)
-      if (bo[k].certain_hit && (nearest == bo.size() || bo[k].hi2 < bo[nearest].hi2)) nearest = k;
-    if (nearest < bo.size()) edge_slab((*outer.edges)[(*outer.out)[nearest]], fan, UnitCone(fan), r, true, false, *slabs);
-  }
+  const bool want_slabs = slabs && prune && fan.narrow;
+  std::optional<UnitCone> unit;  // made when first needed, for W⁺'s slab and W⁻'s clause alike
+  auto unit_cone = [&]() -> const UnitCone& {
+    if (!unit) unit.emplace(fan);
+    return *unit;
+  };
+  if (want_slabs)
+    if (const std::size_t k = nearest_certain_hit(bo); k < bo.size())
+      edge_slab((*outer.edges)[(*outer.out)[k]], fan, unit_cone(), r, true, false, *slabs);
   auto excluded = [&] {
     if (slabs) slabs->resize(slabs_before);
     return BoxClass::Excluded;
@@ -803,7 +814,7 @@ BoxClass classify_interval(const EdgeList& outer, const EdgeList& inner, bool ma
   if (cls == BoxClass::Excluded) return excluded();
   // Every position of the fan in W lies in W⁻, where a consistent pose leaves W⁻ through a kept
   // edge no farther than h: t_e ≤ h for one of them.
-  if (slabs && prune && !may_meet_band && fan.narrow) clause_of(*inner.edges, *inner.out, fan, UnitCone(fan), r, false, *slabs);
+  if (want_slabs && !may_meet_band) clause_of(*inner.edges, *inner.out, fan, unit_cone(), r, false, *slabs);
   return cls;
 }
 
