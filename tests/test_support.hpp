@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "fdml/geometry/pose.hpp"
+#include "fdml/geometry/predicates.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/geometry/scene_generator.hpp"
 #include "fdml/io/map.hpp"
@@ -39,6 +40,16 @@ inline int resolution(int full, int small) { return reduced() ? small : full; }
 /// FDML_TEST_SCALE = f, so a scaled run still visits every scene and variant of the enumeration.
 inline bool sampled(long i) {
   return i % static_cast<long>(std::ceil(1 / test_scale())) == 0;
+}
+
+/// The reflex vertices of w (a right turn, free space on the left), where h jumps.
+inline std::vector<Point2> reflex_vertices(const Workspace& w) {
+  std::vector<Point2> out;
+  for (const Ring& ring : w.rings())
+    for (std::size_t v = 0; v < ring.size(); ++v)
+      if (orientation(ring[(v + ring.size() - 1) % ring.size()], ring[v], ring[(v + 1) % ring.size()]) < 0)
+        out.push_back(ring[v]);
+  return out;
 }
 
 inline std::string map_path(const std::string& file) { return std::string(FDML_DATA_DIR) + "/maps/" + file; }

@@ -11,7 +11,6 @@
 #include "cspace/enclosure.hpp"
 #include "fdml/cspace/grid.hpp"
 #include "fdml/geometry/pose.hpp"
-#include "fdml/geometry/predicates.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "test_support.hpp"
 
@@ -274,12 +273,7 @@ TEST(Enclosure, ContainsHAcrossDiscontinuities) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
     Rng rng(8);
-    std::vector<Point2> reflex;
-    for (const Ring& ring : w.rings())
-      for (std::size_t v = 0; v < ring.size(); ++v) {
-        const Point2 p = ring[(v + ring.size() - 1) % ring.size()], q = ring[v], r = ring[(v + 1) % ring.size()];
-        if (orientation(p, q, r) < 0) reflex.push_back(q);  // right turn with free space on the left
-      }
+    const std::vector<Point2> reflex = test::reflex_vertices(w);
     if (reflex.empty()) continue;
     for (int trial = 0; trial < test::scaled(3000); ++trial) {
       const Point2 v = reflex[rng.next() % reflex.size()];
@@ -332,11 +326,7 @@ TEST(Enclosure, SlabsHoldTheSensorPositionOfEveryConsistentPose) {
     const RayShooter shooter(w);
     Checker c(w, shooter);
     Rng rng(12);
-    std::vector<Point2> reflex;
-    for (const Ring& ring : w.rings())
-      for (std::size_t v = 0; v < ring.size(); ++v)
-        if (orientation(ring[(v + ring.size() - 1) % ring.size()], ring[v], ring[(v + 1) % ring.size()]) < 0)
-          reflex.push_back(ring[v]);
+    const std::vector<Point2> reflex = test::reflex_vertices(w);
     for (int trial = 0; trial < test::scaled(4000, 200); ++trial) {
       const bool translate = rng.uniform() < 0.3;
       const Motion<double> g{translate ? rng.uniform(-0.2, 0.2) : 0.0, translate ? rng.uniform(-0.2, 0.2) : 0.0,

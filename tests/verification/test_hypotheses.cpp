@@ -10,7 +10,6 @@
 #include <optional>
 
 #include "fdml/cspace/grid.hpp"
-#include "fdml/geometry/predicates.hpp"
 #include "localize/reading_interval.hpp"
 #include "test_support.hpp"
 
@@ -264,11 +263,7 @@ TEST(Hypotheses, AReadingThatGrazesAReflexVertexKeepsTheTruth) {
   Rng rng(104);
   long trials = 0;
   for (const Workspace& w : test::test_scenes()) {
-    std::vector<Point2> reflex;
-    for (const Ring& ring : w.rings())
-      for (std::size_t v = 0; v < ring.size(); ++v)
-        if (orientation(ring[(v + ring.size() - 1) % ring.size()], ring[v], ring[(v + 1) % ring.size()]) < 0)
-          reflex.push_back(ring[v]);
+    const std::vector<Point2> reflex = test::reflex_vertices(w);
     if (reflex.empty()) continue;
     const Localizer loc(w);
     const BBox2& b = w.bbox();

@@ -32,6 +32,29 @@ struct World {
   Occupancy pixel(int i, int j) const { return g->at(i / kSub, g->height - 1 - j / kSub); }
 };
 
+// The world's free space: the sub-pixels of `on` 4-connected to sub-pixel `seed` (none when the
+// seed is off).
+void keep_seed_component(World& wd, const std::vector<std::uint8_t>& on, std::pair<int, int> seed) {
+  wd.free.assign(on.size(), 0);
+  if (!on[std::size_t(seed.second) * wd.w + seed.first]) return;
+  std::queue<std::pair<int, int>> fill;
+  fill.push(seed);
+  wd.free[std::size_t(seed.second) * wd.w + seed.first] = 1;
+  while (!fill.empty()) {
+    const auto [i, j] = fill.front();
+    fill.pop();
+    for (const auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+      const int a = i + di, b = j + dj;
+      if (a < 0 || b < 0 || a >= wd.w || b >= wd.h) continue;
+      const std::size_t k = std::size_t(b) * wd.w + a;
+      if (on[k] && !wd.free[k]) {
+        wd.free[k] = 1;
+        fill.push({a, b});
+      }
+    }
+  }
+}
+
 // Free pixels grown by `steps` sub-pixels (L∞) into occupied pixels (and unknown ones when
 // `into_unknown`: C6′ lets a face lie there too); unknown pixels are obstacles. With `keep_whole`,
 // an occupied pixel that growth would clear keeps its whole obstacle (C7's worlds). Keeps the
@@ -76,23 +99,7 @@ World make_world(const OccupancyGrid& g, int steps, std::pair<int, int> seed, bo
           for (int b = 0; b < kSub; ++b)
             for (int a = 0; a < kSub; ++a) on[std::size_t(pj * kSub + b) * wd.w + pi * kSub + a] = 0;
       }
-  wd.free.assign(on.size(), 0);
-  std::queue<std::pair<int, int>> fill;
-  fill.push(seed);
-  wd.free[std::size_t(seed.second) * wd.w + seed.first] = 1;
-  while (!fill.empty()) {
-    const auto [i, j] = fill.front();
-    fill.pop();
-    for (const auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
-      const int a = i + di, b = j + dj;
-      if (a < 0 || b < 0 || a >= wd.w || b >= wd.h) continue;
-      const std::size_t k = std::size_t(b) * wd.w + a;
-      if (on[k] && !wd.free[k]) {
-        wd.free[k] = 1;
-        fill.push({a, b});
-      }
-    }
-  }
+  keep_seed_component(wd, on, seed);
   return wd;
 }
 
@@ -472,25 +479,9 @@ RoughWorld make_rough_world(const OccupancyGrid& g, Rng& rng, std::pair<int, int
           set(qi, qj, di ? 0 : s, dj ? 0 : s, false);
         }
       }
-  wd.free.assign(on.size(), 0);
+  keep_seed_component(wd, on, seed);
   rw.stand.assign(on.size(), 0);
-  if (!on[std::size_t(seed.second) * wd.w + seed.first]) return rw;
-  std::queue<std::pair<int, int>> fill;
-  fill.push(seed);
-  wd.free[std::size_t(seed.second) * wd.w + seed.first] = 1;
-  while (!fill.empty()) {
-    const auto [i, j] = fill.front();
-    fill.pop();
-    for (const auto [di, dj] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
-      const int a = i + di, b = j + dj;
-      if (a < 0 || b < 0 || a >= wd.w || b >= wd.h) continue;
-      const std::size_t k = std::size_t(b) * wd.w + a;
-      if (on[k] && !wd.free[k]) {
-        wd.free[k] = 1;
-        fill.push({a, b});
-      }
-    }
-  }
+  if (!wd.free[std::size_t(seed.second) * wd.w + seed.first]) return rw;
   auto free_of_r = [&](int pi, int pj) {
     return inside(pi, pj) && region[std::size_t(pj) * pw + pi] && cell(pi, pj) == Occupancy::Free;
   };

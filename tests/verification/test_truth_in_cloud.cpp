@@ -9,7 +9,6 @@
 #include <optional>
 
 #include "fdml/cspace/grid.hpp"
-#include "fdml/geometry/predicates.hpp"
 #include "fdml/geometry/ray_shooter.hpp"
 #include "fdml/localize/localizer.hpp"
 #include "test_support.hpp"
@@ -24,11 +23,7 @@ struct Scene {
   RayShooter shooter;
   Localizer localizer;
   std::vector<Point2> reflex;
-  explicit Scene(Workspace ws) : w(ws), shooter(w), localizer(w) {
-    for (const Ring& r : w.rings())
-      for (std::size_t v = 0; v < r.size(); ++v)
-        if (orientation(r[(v + r.size() - 1) % r.size()], r[v], r[(v + 1) % r.size()]) < 0) reflex.push_back(r[v]);
-  }
+  explicit Scene(Workspace ws) : w(ws), shooter(w), localizer(w), reflex(test::reflex_vertices(w)) {}
 };
 
 struct Stats {
