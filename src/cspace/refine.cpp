@@ -11,6 +11,7 @@
 #include <climits>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <numeric>
 
 namespace fdml::detail {
@@ -277,12 +278,13 @@ void voxel_acceptance(const Problem& p, const Fan& fan, std::vector<std::pair<do
 
 namespace {
 
-// The up to 8 children of a box, halving each axis that is wider than one cell.
-int split(const Box& b, Box kids[8]) {
+// The up to 8 children of a box, halving the axes in `axes` (bit 0: x, 1: y, 2: θ) that are wider
+// than one cell.
+int split(const Box& b, Box kids[8], unsigned axes = 7) {
   int nk = 0;
-  const int im = b.i1 - b.i0 > 1 ? (b.i0 + b.i1) / 2 : b.i1;
-  const int jm = b.j1 - b.j0 > 1 ? (b.j0 + b.j1) / 2 : b.j1;
-  const int km = b.k1 - b.k0 > 1 ? (b.k0 + b.k1) / 2 : b.k1;
+  const int im = b.i1 - b.i0 > 1 && (axes & 1) ? (b.i0 + b.i1) / 2 : b.i1;
+  const int jm = b.j1 - b.j0 > 1 && (axes & 2) ? (b.j0 + b.j1) / 2 : b.j1;
+  const int km = b.k1 - b.k0 > 1 && (axes & 4) ? (b.k0 + b.k1) / 2 : b.k1;
   for (int a = 0; a < 2; ++a)
     for (int c = 0; c < 2; ++c)
       for (int d = 0; d < 2; ++d) {
@@ -290,6 +292,45 @@ int split(const Box& b, Box kids[8]) {
         if (k.i0 < k.i1 && k.j0 < k.j1 && k.k0 < k.k1) kids[nk++] = k;
       }
   return nk;
+}
+
+// A cell's width on each axis in metres, a heading's at the map's mean free path π·A/L (area A,
+// boundary length L; Cauchy's mean chord): a ray turned by Δθ moves its hit by about its length
+// times Δθ, one moved by Δp by about Δp. It depends on the map alone, so that a query with one more
+// reading splits the same boxes and keeps a subset of the voxels.
+struct CellWidths {
+  double x, y, theta;
+};
+
+CellWidths cell_widths(const Problem& p) {
+  // W⁻'s rings for a map interval (W⁺'s list holds one-sided strips), the map's otherwise.
+  const std::vector<EdgeData>& edges = p.inner_edges ? *p.inner_edges : *p.edges;
+  double twice_area = 0, length = 0;
+  for (const EdgeData& e : edges) {
+    if (e.gate != 0) continue;
+    twice_area += e.ax * e.by - e.bx * e.ay;
+    length += std::hypot(e.bx - e.ax, e.by - e.ay);
+  }
+  const BBox2& box = p.grid->box();
+  double reach = std::numbers::pi * 0.5 * std::abs(twice_area) / length;
+  if (!(reach > 0 && reach < std::hypot(box.width(), box.height()))) reach = 0.25 * std::hypot(box.width(), box.height());
+  const int n = p.grid->n();
+  return {box.width() / n, box.height() / n, reach * 2 * std::numbers::pi / n};
+}
+
+// The axes of b worth halving: of those wider than one cell, the ones at least half as wide (in
+// metres, CellWidths) as the widest. Halving an axis that is narrow beside another barely narrows
+// the enclosures, and would only multiply the boxes that stay undecided.
+unsigned split_axes(const Box& b, const CellWidths& w) {
+  const int cells[3] = {b.i1 - b.i0, b.j1 - b.j0, b.k1 - b.k0};
+  const double width[3] = {cells[0] * w.x, cells[1] * w.y, cells[2] * w.theta};
+  double widest = 0;
+  for (int a = 0; a < 3; ++a)
+    if (cells[a] > 1) widest = std::max(widest, width[a]);
+  unsigned axes = 0;
+  for (int a = 0; a < 3; ++a)
+    if (cells[a] > 1 && width[a] >= 0.5 * widest) axes |= 1u << a;
+  return axes;
 }
 
 struct Refiner {
@@ -317,6 +358,7 @@ struct Refiner {
   // AWS 15.5 -> 6.8 ms, warehouse 27.0 -> 23.9 ms, against splitting only the boxes whose index
   // lists held more than 150 edges a reading; from a quarter of the finest width, no better.
   int split_from = 0;
+  CellWidths widths{};
   bool split_first(const Box& b) const {
     return split_from > 0 && (b.i1 - b.i0 >= split_from || b.j1 - b.j0 >= split_from || b.k1 - b.k0 >= split_from);
   }
@@ -372,7 +414,7 @@ struct Refiner {
   void descend(const Box& b, const std::vector<std::vector<std::uint32_t>>& lists, bool has_lists, std::uint32_t excluded,
                const Positions* within = nullptr) {
     Box kids[8];
-    int nk = split(b, kids);
+    int nk = split(b, kids, has_lists ? split_axes(b, widths) : 7);
     if (within) {
       const Grid& g = *p.grid;
       int kept = 0;
@@ -457,6 +499,7 @@ std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, 
     RoundingGuard guard;
     const int n = p.grid->n();
     r.widest = index_widest(p, false);
+    r.widths = cell_widths(p);
     if (const int fine = index_widest(p, true); fine > 0) r.split_from = std::max(2, fine / 2);
     r.run(Box{0, n, 0, n, 0, n}, {}, false, 0);
   }
