@@ -348,9 +348,6 @@ struct Refiner {
   // (0: every box is); set when the index's coarsest fans hold every measurement's fan of a box
   // that size.
   int widest = 0;
-  bool too_wide(const Box& b) const {
-    return widest > 0 && (b.i1 - b.i0 > widest || b.j1 - b.j0 > widest || b.k1 - b.k0 > widest);
-  }
   // Boxes at least this many cells wide on some axis (half the index's finest cells, and at least
   // 2: a leaf is never split) are split unclassified too, after their annulus tests (0: none).
   // Bounding a wide box's lists costs more than its children's annulus tests and look-ups: warm
@@ -359,21 +356,31 @@ struct Refiner {
   // lists held more than 150 edges a reading; from a quarter of the finest width, no better.
   int split_from = 0;
   CellWidths widths{};
-  bool split_first(const Box& b) const {
-    return split_from > 0 && (b.i1 - b.i0 >= split_from || b.j1 - b.j0 >= split_from || b.k1 - b.k0 >= split_from);
+  // The axes to halve before classifying (0: classify the box): every axis, when one is wider than
+  // the index's coarsest fans or split_from cells or more — except the headings where split_axes
+  // would not halve them and the index still holds them. Where positions are far wider than
+  // headings, the first boxes classified keep wide headings: on the campus at n = 512, 8,192 boxes
+  // 64 headings wide instead of 32,768 of 16, and a query's edge bounds fall from 343 M to 119 M.
+  unsigned unclassified_axes(const Box& b) const {
+    const int cells[3] = {b.i1 - b.i0, b.j1 - b.j0, b.k1 - b.k0};
+    const bool keep_theta = !(split_axes(b, widths) & 4u) && !(widest > 0 && cells[2] > widest);
+    bool wide = false;
+    for (int a = 0; a < (keep_theta ? 2 : 3); ++a)
+      wide = wide || (widest > 0 && cells[a] > widest) || (split_from > 0 && cells[a] >= split_from);
+    return wide ? (keep_theta ? 3u : 7u) : 0u;
   }
 
   void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
-    if (!has_parent && (too_wide(b) || split_first(b))) {
+    if (const unsigned axes = has_parent ? 0 : unclassified_axes(b); axes) {
       // Wider than the index's fans, or half as wide as its finest: split unclassified (keeping
       // a box is always sound), and let the children start from the index's lists instead of
       // every edge. The annulus tests still run: a reading one clears is excluded for
       // all of the box's children at the cost of one test.
       if (!mask_any(p, p.position_mask(), b.i0, b.i1 - 1, b.j0, b.j1 - 1)) return;
       if (!annulus_split(p, b, excluded, &stats.local().edge_tests)) return;
-      descend(b, parent_lists, false, excluded);
+      descend(b, parent_lists, false, excluded, axes);
       return;
     }
     RefineStats& st = stats.local();
@@ -406,15 +413,15 @@ struct Refiner {
       return;
     }
     // Excluded measurements keep their (stale) list; children skip them by the mask.
-    descend(b, lists, true, excluded, &within);
+    descend(b, lists, true, excluded, split_axes(b, widths), &within);
   }
 
   // Runs b's children, in parallel while they are large; with `within`, only those whose
   // positions meet it (the rest hold no consistent pose, E12).
   void descend(const Box& b, const std::vector<std::vector<std::uint32_t>>& lists, bool has_lists, std::uint32_t excluded,
-               const Positions* within = nullptr) {
+               unsigned axes, const Positions* within = nullptr) {
     Box kids[8];
-    int nk = split(b, kids, has_lists ? split_axes(b, widths) : 7);
+    int nk = split(b, kids, axes);
     if (within) {
       const Grid& g = *p.grid;
       int kept = 0;
