@@ -305,13 +305,14 @@ struct CellWidths {
 CellWidths cell_widths(const Problem& p) {
   // W⁻'s rings for a map interval (W⁺'s list holds one-sided strips), the map's otherwise.
   const std::vector<EdgeData>& edges = p.inner_edges ? *p.inner_edges : *p.edges;
+  const BBox2& box = p.grid->box();
   double twice_area = 0, length = 0;
   for (const EdgeData& e : edges) {
     if (e.gate != 0) continue;
-    twice_area += e.ax * e.by - e.bx * e.ay;
+    // From the box's corner: a map far from the origin loses no digits to cancellation.
+    twice_area += (e.ax - box.xmin) * (e.by - box.ymin) - (e.bx - box.xmin) * (e.ay - box.ymin);
     length += std::hypot(e.bx - e.ax, e.by - e.ay);
   }
-  const BBox2& box = p.grid->box();
   double reach = std::numbers::pi * 0.5 * std::abs(twice_area) / length;
   if (!(reach > 0 && reach < std::hypot(box.width(), box.height()))) reach = 0.25 * std::hypot(box.width(), box.height());
   const int n = p.grid->n();
