@@ -14,32 +14,49 @@ Usage: bench/rough_worlds.py MAP.yaml SEED TRIALS [ORIGIN_X ORIGIN_Y YAW]
 (needs the Python module in build/python: scripts/build -DFDML_WITH_PYTHON=ON). Prints one line per
 lost truth (its query saved as lost_*.json in the working directory) and a summary line.
 """
-import sys, os, json, math, random, time, tempfile
+import json
+import math
+import os
+import random
+import sys
+import tempfile
+import time
+from collections import deque
+
 import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'build', 'python'))
 import fdml
 
+
+
 def read_pgm(path):
-    d = open(path, 'rb').read()
-    toks = []; i = 0
-    while len(toks) < 4:
-        while d[i:i+1].isspace(): i += 1
-        if d[i:i+1] == b'#':
-            while d[i:i+1] != b'\n': i += 1
+    """A binary PGM (P5, 8 bits) as rows of bytes, the first row at the top."""
+    data = open(path, 'rb').read()
+    fields, i = [], 0
+    while len(fields) < 4:
+        while data[i:i + 1].isspace():
+            i += 1
+        if data[i:i + 1] == b'#':
+            i = data.index(b'\n', i)
             continue
         j = i
-        while not d[j:j+1].isspace(): j += 1
-        toks.append(d[i:j]); i = j
-    i += 1
-    w, h, mx = int(toks[1]), int(toks[2]), int(toks[3])
-    return np.frombuffer(d[i:i + w * h], dtype=np.uint8).reshape(h, w).copy()
+        while not data[j:j + 1].isspace():
+            j += 1
+        fields.append(data[i:j])
+        i = j
+    width, height = int(fields[1]), int(fields[2])
+    return np.frombuffer(data[i + 1:i + 1 + width * height], dtype=np.uint8).reshape(height, width).copy()
+
 
 def parse_yaml(path):
-    y = {}
-    for l in open(path):
-        if ':' in l and not l.strip().startswith('#'):
-            k, v = l.split(':', 1); y[k.strip()] = v.split('#')[0].strip()
-    return y
+    """The flat keys of a map_server YAML file, as strings."""
+    keys = {}
+    for line in open(path):
+        if ':' in line and not line.strip().startswith('#'):
+            k, v = line.split(':', 1)
+            keys[k.strip()] = v.split('#')[0].strip()
+    return keys
+
 
 src, seed, trials = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 rng = random.Random(seed)
@@ -47,7 +64,8 @@ y = parse_yaml(src)
 img = read_pgm(os.path.join(os.path.dirname(src), y['image']))
 res = float(y['resolution'])
 origin = [float(v) for v in y['origin'].strip('[]').split(',')]
-if len(sys.argv) > 4: origin = [float(sys.argv[4]), float(sys.argv[5]), float(sys.argv[6])]
+if len(sys.argv) > 4:
+    origin = [float(v) for v in sys.argv[4:7]]
 negate = int(y.get('negate', 0))
 p = (img.astype(float) if negate else (255 - img.astype(float))) / 255.0
 occ = p > float(y['occupied_thresh']); free = p < float(y['free_thresh'])
@@ -95,7 +113,8 @@ S = free_sub
 tmp = os.path.join(tempfile.mkdtemp(prefix='fdml-rough-'), 'world')
 out = np.where(S, 254, 0).astype(np.uint8)
 with open(tmp + '.pgm', 'wb') as f:
-    f.write(b'P5\n%d %d\n255\n' % (W * U, H * U)); f.write(out.tobytes())
+    f.write(b'P5\n%d %d\n255\n' % (W * U, H * U))
+    f.write(out.tobytes())
 with open(tmp + '.yaml', 'w') as f:
     f.write(f'image: {os.path.basename(tmp)}.pgm\nresolution: {res / U!r}\norigin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n')
 gy = tmp + '_grid.yaml'
@@ -103,58 +122,81 @@ with open(gy, 'w') as f:
     f.write(f'image: {os.path.abspath(os.path.join(os.path.dirname(src), y["image"]))}\nresolution: {res!r}\norigin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\nnegate: {negate}\noccupied_thresh: {y["occupied_thresh"]}\nfree_thresh: {y["free_thresh"]}\n')
 world = fdml.Localizer(tmp + '.yaml')
 grid = fdml.Localizer(gy)
-cy, sy = math.cos(origin[2]), math.sin(origin[2])
-from collections import deque
+
+
 def label(mask, eight):
-    lab = np.full(mask.shape, -1, dtype=np.int32); n = 0; sizes = []
-    nbrs = [(-1,0),(1,0),(0,-1),(0,1)] + ([(-1,-1),(-1,1),(1,-1),(1,1)] if eight else [])
+    """Connected components of `mask` (4- or 8-neighbours): labels and sizes."""
+    labels = np.full(mask.shape, -1, dtype=np.int32)
+    sizes = []
+    steps = [(-1, 0), (1, 0), (0, -1), (0, 1)] + ([(-1, -1), (-1, 1), (1, -1), (1, 1)] if eight else [])
     for r0, c0 in np.argwhere(mask):
-        if lab[r0, c0] >= 0: continue
-        q = deque([(r0, c0)]); lab[r0, c0] = n; k = 0
-        while q:
-            r, c = q.popleft(); k += 1
-            for dr, dc in nbrs:
+        if labels[r0, c0] >= 0:
+            continue
+        queue = deque([(r0, c0)])
+        labels[r0, c0] = len(sizes)
+        size = 0
+        while queue:
+            r, c = queue.popleft()
+            size += 1
+            for dr, dc in steps:
                 rr, cc = r + dr, c + dc
-                if 0 <= rr < H and 0 <= cc < W and mask[rr, cc] and lab[rr, cc] < 0:
-                    lab[rr, cc] = n; q.append((rr, cc))
-        sizes.append(k); n += 1
-    return lab, sizes
-fl, fs = label(free, False)
-big = int(np.argmax(fs))
-rl, _ = label(free | (~free & ~occ), True)
-rid = rl[np.argwhere(fl == big)[0][0], np.argwhere(fl == big)[0][1]]
-fr = np.argwhere(free & (rl == rid))
-lost = 0; done = 0; stats = []
-t0 = time.time()
+                if inside(rr, cc) and mask[rr, cc] and labels[rr, cc] < 0:
+                    labels[rr, cc] = len(sizes)
+                    queue.append((rr, cc))
+        sizes.append(size)
+    return labels, sizes
+
+
+# (M3): the robot stands in R, the 8-connected region of free and unknown pixels that holds the
+# largest free 4-component (fdml's default region); its free pixels are where poses are drawn.
+free_labels, free_sizes = label(free, False)
+largest = np.argwhere(free_labels == int(np.argmax(free_sizes)))[0]
+region_labels, _ = label(free | ~occ, True)
+region_free = np.argwhere(free & (region_labels == region_labels[largest[0], largest[1]]))
+
+
+def in_cloud(cloud, x, y, theta):
+    """Whether a voxel of the cloud ((N, 6) bounds) holds the pose, θ taken modulo 2π."""
+    xy = (cloud[:, 0] <= x) & (x <= cloud[:, 1]) & (cloud[:, 2] <= y) & (y <= cloud[:, 3])
+    turns = np.zeros(len(cloud), dtype=bool)
+    for t in (theta - 2 * math.pi, theta, theta + 2 * math.pi):
+        turns |= (cloud[:, 4] <= t) & (t <= cloud[:, 5])
+    return bool((xy & turns).any())
+
+
+cos_yaw, sin_yaw = math.cos(origin[2]), math.sin(origin[2])
+lost = done = over_budget = 0
+voxels = []
+start = time.time()
 while done < trials:
-    r, c = fr[rng.randrange(len(fr))]
+    r, c = region_free[rng.randrange(len(region_free))]
     u, v = (c + rng.random()) * res, (H - 1 - r + rng.random()) * res
-    x, yy = origin[0] + cy * u - sy * v, origin[1] + sy * u + cy * v
-    th = rng.uniform(-math.pi, math.pi)
-    mode = rng.random()
-    ms = []; ok = True
+    x, y_ = origin[0] + cos_yaw * u - sin_yaw * v, origin[1] + sin_yaw * u + cos_yaw * v
+    theta = rng.uniform(-math.pi, math.pi)
+    moves = rng.random() >= 0.7
+    readings = []
     for k in range(6):
-        if mode < 0.7: mot = (0.0, 0.0, k * math.pi / 4)
-        else: mot = (0.1 * k * rng.choice([0, 1]), 0.0, k * math.pi / 4)
-        hh = world.predict(x, yy, th, *mot)
-        if not (hh == hh) or hh > 50: ok = False; break
-        ms.append(fdml.Measurement(dx=mot[0], dy=mot[1], dtheta=mot[2], distance=max(0.0, hh + rng.uniform(-0.01, 0.01))))
-    if not ok: continue
-    try:
-        R = grid.localize(ms, resolution=256, tolerance=0.01, time_budget_ms=60000)
-    except Exception as e:
-        print('error', e); continue
+        motion = (0.1 * k * rng.choice([0, 1]) if moves else 0.0, 0.0, k * math.pi / 4)
+        h = world.predict(x, y_, theta, *motion)
+        if not (h <= 50):  # NaN: the pose (or the moved sensor) is outside the world
+            break
+        readings.append(fdml.Measurement(dx=motion[0], dy=motion[1], dtheta=motion[2],
+                                         distance=max(0.0, h + rng.uniform(-0.01, 0.01))))
+    if len(readings) < 6:
+        continue
+    result = grid.localize(readings, resolution=256, tolerance=0.01)
     done += 1
-    cl = np.array(R.cloud).reshape(-1, 6)
-    d = (th - cl[:, 4] + math.pi) % (2 * math.pi) - math.pi + cl[:, 4]
-    inside = ((cl[:, 0] <= x) & (x <= cl[:, 1]) & (cl[:, 2] <= yy) & (yy <= cl[:, 3]) &
-              (((cl[:, 4] <= th) & (th <= cl[:, 5])) | ((cl[:, 4] <= th + 2*math.pi) & (th + 2*math.pi <= cl[:, 5])) | ((cl[:, 4] <= th - 2*math.pi) & (th - 2*math.pi <= cl[:, 5])))).any()
-    stats.append(sum(R.voxels))
-    if not inside and R.status != 'budget_exceeded':
+    voxels.append(sum(result.voxels))
+    if result.status == 'budget_exceeded':
+        over_budget += 1
+    elif not in_cloud(np.array(result.cloud).reshape(-1, 6), x, y_, theta):
         lost += 1
-        print('LOST', src, seed, 'truth', x, yy, th, 'mode', mode, 'status', R.status, 'voxels', sum(R.voxels), 'd', [m.distance for m in ms], flush=True)
-        json.dump({'truth': [x, yy, th], 'measurements': [{'distance': m.distance, 'motion': list(m.motion)} for m in ms], 'tolerance': 0.01},
-                  open(f'lost_{os.path.basename(src)}_{seed}_{done}.json', 'w'))
-print(src, 'seed', seed, 'trials', done, 'lost', lost, 'median voxels', sorted(stats)[len(stats)//2], 'time %.0f s' % (time.time() - t0))
-for f in [tmp + ".pgm", tmp + ".yaml", gy]: os.remove(f)
+        print('LOST', src, seed, 'truth', x, y_, theta, 'status', result.status, 'voxels', voxels[-1], flush=True)
+        with open(f'lost_{os.path.basename(src)}_{seed}_{done}.json', 'w') as f:
+            json.dump({'truth': [x, y_, theta], 'tolerance': 0.01,
+                       'measurements': [{'distance': m.distance, 'motion': list(m.motion)} for m in readings]}, f)
+print(src, 'seed', seed, 'trials', done, 'lost', lost, 'budget_exceeded', over_budget,
+      'median voxels', sorted(voxels)[len(voxels) // 2], 'time %.0f s' % (time.time() - start))
+for f in [tmp + '.pgm', tmp + '.yaml', gy]:
+    os.remove(f)
 os.rmdir(os.path.dirname(tmp))
