@@ -10,7 +10,9 @@ holding the largest free 4-component, (M3)); six readings a quarter turn apart, 
 moves, with uniform noise within the tolerance; each is localized on the original grid under
 map_server's meaning (n = 256, tolerance 0.01 m) and the truth must lie in a voxel of the cloud.
 
-Usage: bench/rough_worlds.py MAP.yaml SEED TRIALS [ORIGIN_X ORIGIN_Y YAW]
+Usage: bench/rough_worlds.py [--errors] MAP.yaml SEED TRIALS [ORIGIN_X ORIGIN_Y YAW]
+--errors: each trial may also have a relative tolerance (noise up to it), motion tolerances (the
+moves made off by up to them) and one outlier reading (a random distance, one outlier allowed).
 (needs the Python module in build/python: scripts/build -DFDML_WITH_PYTHON=ON). Prints one line per
 lost truth (its query saved as lost_*.json in the working directory) and a summary line.
 """
@@ -58,6 +60,9 @@ def parse_yaml(path):
     return keys
 
 
+errors = '--errors' in sys.argv
+if errors:
+    sys.argv.remove('--errors')
 src, seed, trials = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 rng = random.Random(seed)
 y = parse_yaml(src)
@@ -174,26 +179,41 @@ while done < trials:
     x, y_ = origin[0] + cos_yaw * u - sin_yaw * v, origin[1] + sin_yaw * u + cos_yaw * v
     theta = rng.uniform(-math.pi, math.pi)
     moves = rng.random() >= 0.7
+    options = {}
+    if errors:
+        options = {'relative_tolerance': rng.choice([0.0, rng.uniform(0, 0.02)]),
+                   'motion_tolerance_xy': rng.choice([0.0, rng.uniform(0, 0.05)]),
+                   'motion_tolerance_theta': rng.choice([0.0, rng.uniform(0, 0.02)]),
+                   'max_outliers': rng.choice([0, 0, 1])}
+        outlier = rng.randrange(6) if options['max_outliers'] else -1
     readings = []
     for k in range(6):
         motion = (0.1 * k * rng.choice([0, 1]) if moves else 0.0, 0.0, k * math.pi / 4)
-        h = world.predict(x, y_, theta, *motion)
+        made = motion
+        if errors and k > 0:  # the move made, off the nominal one by less than the tolerances
+            off, turn = 0.999 * options['motion_tolerance_xy'] * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
+            made = (motion[0] + off * math.cos(turn), motion[1] + off * math.sin(turn),
+                    motion[2] + 0.999 * rng.uniform(-1, 1) * options['motion_tolerance_theta'])
+        h = world.predict(x, y_, theta, *made)
         if not (h <= 50):  # NaN: the pose (or the moved sensor) is outside the world
             break
-        readings.append(fdml.Measurement(dx=motion[0], dy=motion[1], dtheta=motion[2],
-                                         distance=max(0.0, h + rng.uniform(-0.01, 0.01))))
+        eps = 0.01 + (0.999 * options['relative_tolerance'] * h if errors else 0.0)
+        d = max(0.0, h + rng.uniform(-eps, eps))
+        if errors and k == outlier:
+            d = rng.uniform(0, 8)
+        readings.append(fdml.Measurement(dx=motion[0], dy=motion[1], dtheta=motion[2], distance=d))
     if len(readings) < 6:
         continue
-    result = grid.localize(readings, resolution=256, tolerance=0.01)
+    result = grid.localize(readings, resolution=256, tolerance=0.01, **options)
     done += 1
     voxels.append(sum(result.voxels))
     if result.status == 'budget_exceeded':
         over_budget += 1
     elif not in_cloud(np.array(result.cloud).reshape(-1, 6), x, y_, theta):
         lost += 1
-        print('LOST', src, seed, 'truth', x, y_, theta, 'status', result.status, 'voxels', voxels[-1], flush=True)
+        print('LOST', src, seed, 'truth', x, y_, theta, 'status', result.status, 'voxels', voxels[-1], options, flush=True)
         with open(f'lost_{os.path.basename(src)}_{seed}_{done}.json', 'w') as f:
-            json.dump({'truth': [x, y_, theta], 'tolerance': 0.01,
+            json.dump({'truth': [x, y_, theta], 'tolerance': 0.01, 'options': options,
                        'measurements': [{'distance': m.distance, 'motion': list(m.motion)} for m in readings]}, f)
 print(src, 'seed', seed, 'trials', done, 'lost', lost, 'budget_exceeded', over_budget,
       'median voxels', sorted(voxels)[len(voxels) // 2], 'time %.0f s' % (time.time() - start))
