@@ -84,8 +84,9 @@ def inside(r, c):
 
 
 def rough_pixel(r, c):
-    """Clears strips 0-3 quarters deep from each free side of pixel (r, c), a square from each free
-    corner, keeping at least one row and one column of sub-pixels across each axis."""
+    """Clears strips 0-3 quarters deep from each free side of pixel (r, c), leaving a row or column
+    between opposite ones, and a square from each free corner; a pixel cleared whole gets its centre
+    sub-pixel back, so that it still holds a point of an obstacle (M5)."""
     def is_free(dr, dc):
         return inside(r + dr, c + dc) and free[r + dr, c + dc]
     up, down, left, right = is_free(-1, 0), is_free(1, 0), is_free(0, -1), is_free(0, 1)
