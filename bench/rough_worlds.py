@@ -73,7 +73,8 @@ if len(sys.argv) > 4:
     origin = [float(v) for v in sys.argv[4:7]]
 negate = int(y.get('negate', 0))
 p = (img.astype(float) if negate else (255 - img.astype(float))) / 255.0
-occ = p > float(y['occupied_thresh']); free = p < float(y['free_thresh'])
+occ = p > float(y['occupied_thresh'])
+free = p < float(y['free_thresh'])
 H, W = img.shape
 U = 4
 free_sub = np.repeat(np.repeat(free, U, 0), U, 1)  # True = free, U × U sub-pixels a pixel
@@ -115,17 +116,24 @@ for dr in (-1, 0, 1):
         touches_free |= padded[1 + dr:1 + dr + H, 1 + dc:1 + dc + W]
 for r, c in np.argwhere(touches_free & ~free):
     rough_pixel(r, c)
-S = free_sub
+
+
+def write_map_yaml(path, image, resolution, negate, occupied_thresh, free_thresh):
+    """A map_server YAML file for `image`, placed at `origin`."""
+    with open(path, 'w') as f:
+        f.write(f'image: {image}\nresolution: {resolution!r}\n'
+                f'origin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\nnegate: {negate}\n'
+                f'occupied_thresh: {occupied_thresh}\nfree_thresh: {free_thresh}\n')
+
+
 tmp = os.path.join(tempfile.mkdtemp(prefix='fdml-rough-'), 'world')
-out = np.where(S, 254, 0).astype(np.uint8)
 with open(tmp + '.pgm', 'wb') as f:
     f.write(b'P5\n%d %d\n255\n' % (W * U, H * U))
-    f.write(out.tobytes())
-with open(tmp + '.yaml', 'w') as f:
-    f.write(f'image: {os.path.basename(tmp)}.pgm\nresolution: {res / U!r}\norigin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n')
-gy = tmp + '_grid.yaml'
-with open(gy, 'w') as f:
-    f.write(f'image: {os.path.abspath(os.path.join(os.path.dirname(src), y["image"]))}\nresolution: {res!r}\norigin: [{origin[0]!r}, {origin[1]!r}, {origin[2]!r}]\nnegate: {negate}\noccupied_thresh: {y["occupied_thresh"]}\nfree_thresh: {y["free_thresh"]}\n')
+    f.write(np.where(free_sub, 254, 0).astype(np.uint8).tobytes())
+write_map_yaml(tmp + '.yaml', os.path.basename(tmp) + '.pgm', res / U, 0, 0.65, 0.196)
+gy = tmp + '_grid.yaml'  # the bundled grid, placed at `origin` too
+write_map_yaml(gy, os.path.abspath(os.path.join(os.path.dirname(src), y['image'])), res, negate,
+               y['occupied_thresh'], y['free_thresh'])
 world = fdml.Localizer(tmp + '.yaml')
 grid = fdml.Localizer(gy)
 
