@@ -128,8 +128,19 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   // The loss is not convex (h jumps at every edge a ray grazes): local least squares starts from
   // each component's few best voxel centres, not only from the best.
   constexpr std::size_t kStarts = 8;
+  // On a polygon, starts in one voxel lead the local search to the same minimum: one start per
+  // voxel gave the same losses (one of 90 queries on the lab scan and the floor plan 1e-4 higher) in
+  // a third of this stage's time. A grid's nominal map has steps of half a pixel, several within a
+  // voxel, and minima between them: each of a voxel's best starts is searched (one per voxel left
+  // the best losses 6–11 % higher on the depot and the warehouse, geometric mean of 60 queries).
+  const bool one_start_per_voxel = map.exact();
   constexpr int kMultiStart = 8;  // components, best first, that get every start
-  std::vector<std::vector<std::pair<double, Pose<double>>>> starts(res.components);
+  struct Start {
+    double loss;
+    Pose<double> pose;
+    std::uint32_t voxel;
+  };
+  std::vector<std::vector<Start>> starts(res.components);
   // The time budget covers the estimates too: a map of many edges and a cloud of many components
   // (a campus of look-alike buildings) would otherwise search for minutes after it ran out.
   std::atomic<int> unsearched{0}, unrefined{0};
@@ -156,15 +167,20 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
       const int a = static_cast<int>(point) % sub, b = static_cast<int>(point) / sub % sub, d = static_cast<int>(point) / (sub * sub);
       const Pose<double> q{grid.x_at(idx.i + at(a)), grid.y_at(idx.j + at(b)), grid.theta_at(idx.k + at(d))};
       const double l = loss(q, rs);
-      if (best.size() == kStarts && !(l < best.back().first)) continue;
+      if (best.size() == kStarts && !(l < best.back().loss)) continue;
+      const auto same = one_start_per_voxel
+                            ? std::find_if(best.begin(), best.end(), [&](const Start& s) { return s.voxel == mem[t]; })
+                            : best.end();
+      if (same != best.end() && !(l < same->loss)) continue;
       if (!feasible(q, rs)) continue;
-      if (best.size() == kStarts) best.pop_back();
-      best.insert(std::upper_bound(best.begin(), best.end(), l, [](double a, const auto& b) { return a < b.first; }),
-                  {l, q});
+      if (same != best.end()) best.erase(same);
+      else if (best.size() == kStarts) best.pop_back();
+      best.insert(std::upper_bound(best.begin(), best.end(), l, [](double a, const Start& b) { return a < b.loss; }),
+                  Start{l, q, mem[t]});
     }
-    if (!best.empty() && best.front().first < e.loss) {
-      e.loss = best.front().first;
-      e.pose = best.front().second;
+    if (!best.empty() && best.front().loss < e.loss) {
+      e.loss = best.front().loss;
+      e.pose = best.front().pose;
     }
     if (std::isinf(e.loss)) {
       e.pose = feasible_in_box(centre, e.box);
@@ -246,11 +262,11 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
     }
     Estimate& e = res.estimates[order[r]];
     auto& from = starts[order[r]];
-    if (from.empty() || from.front().first > e.loss) from.insert(from.begin(), {e.loss, e.pose});
+    if (from.empty() || from.front().loss > e.loss) from.insert(from.begin(), Start{e.loss, e.pose, UINT32_MAX});
     if (r >= kMultiStart) from.resize(1);  // far down the ranking, one start is enough
-    for (const auto& [l0, q0] : from) {  // the best first: a later start must do better
-      double l = l0;
-      const Pose<double> q = compass_search(q0, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
+    for (const Start& start : from) {  // the best first: a later start must do better
+      double l = start.loss;
+      const Pose<double> q = compass_search(start.pose, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
                                             [&](const Pose<double>& t) { return improves(t, l); }, [] { return false; });
       if (l < e.loss) {
         e.loss = l;

@@ -419,6 +419,37 @@ TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
   }
 }
 
+// On a polygon the local search starts from one pose per voxel (estimates.cpp): with exact
+// readings, turns and short moves, some estimate must still reach the truth to rounding.
+TEST(Localizer, EstimatesOnAPolygonReachTheTruthOfExactReadings) {
+  for (const char* scene : {"lab_lidar.poly", "scene01.poly"}) {
+    const Workspace w = read_poly(test::map_path(scene));
+    const RayShooter shooter(w);
+    const Localizer L(w);
+    Rng rng(29);
+    const int trials = test::scaled(24, 6);
+    for (int t = 0; t < trials; ++t) {
+      const Point2 p = test::random_point_in(w, rng);
+      const Pose<double> truth{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
+      std::vector<Motion<double>> gs = rotations(6);
+      if (t % 2) gs[3] = {rng.uniform(0, 0.3), 0, gs[3].dtheta};
+      const Pose<double> moved = compose(truth, gs[3]);
+      if (shooter.locate({moved.x, moved.y}) != Location::Inside) continue;  // the move left the room
+      const std::vector<Measurement> ms = readings(shooter, truth, gs);
+      LocalizeOptions o;
+      o.resolution = 200;
+      const Result r = L.localize(ms, o);
+      ASSERT_FALSE(r.estimates.empty()) << scene;
+      const bool reached = std::any_of(r.estimates.begin(), r.estimates.end(), [&](const Estimate& e) {
+        return std::abs(e.pose.x - truth.x) < 1e-6 && std::abs(e.pose.y - truth.y) < 1e-6 &&
+               std::abs(angle_difference(e.pose.theta, truth.theta)) < 1e-6 && e.loss < 1e-12;
+      });
+      EXPECT_TRUE(reached) << scene << " truth " << truth.x << " " << truth.y << " " << truth.theta << ", best loss "
+                           << r.estimates[0].loss << " at " << r.estimates[0].pose.x << " " << r.estimates[0].pose.y;
+    }
+  }
+}
+
 TEST(Localizer, SquareRoomIsAmbiguous) {
   const Workspace w = read_poly(test::map_path("square_room_2m.poly"));
   const RayShooter s(w);
