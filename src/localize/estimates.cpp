@@ -255,25 +255,46 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   for (int c = 0; c < res.components; ++c) order[c] = c;
   std::sort(order.begin(), order.end(), [&](int x, int y) { return res.estimates[x].loss < res.estimates[y].loss; });
   const int nref = std::min<int>(o.refine_estimates, res.components);
-  detail::parallel_for(0, nref, [&](int r) {
-    if (out_of_time()) {
-      ++unrefined;
-      return;
-    }
-    Estimate& e = res.estimates[order[r]];
+  // A start's search depends on no other's, so each is a task of its own: one component's starts
+  // (the usual answer has one) share the threads. The best result wins, the earliest start on ties,
+  // whatever the thread count.
+  struct Search {
+    int r;
+    const Start* start;
+    double loss;
+    Pose<double> pose;
+    bool done;
+  };
+  std::vector<Search> searches;
+  for (int r = 0; r < nref; ++r) {
+    const Estimate& e = res.estimates[order[r]];
     auto& from = starts[order[r]];
     if (from.empty() || from.front().loss > e.loss) from.insert(from.begin(), Start{e.loss, e.pose, UINT32_MAX});
     if (r >= kMultiStart) from.resize(1);  // far down the ranking, one start is enough
-    for (const Start& start : from) {  // the best first: a later start must do better
-      double l = start.loss;
-      const Pose<double> q = compass_search(start.pose, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
-                                            [&](const Pose<double>& t) { return improves(t, l); }, [] { return false; });
-      if (l < e.loss) {
-        e.loss = l;
-        e.pose = q;
-      }
+    for (const Start& start : from) searches.push_back({r, &start, INFINITY, {}, false});
+  }
+  detail::parallel_for(std::size_t{0}, searches.size(), [&](std::size_t j) {
+    Search& sr = searches[j];
+    if (out_of_time()) return;
+    const Estimate& e = res.estimates[order[sr.r]];
+    sr.loss = sr.start->loss;
+    sr.pose = compass_search(sr.start->pose, e.box, {0.5 * b.width() / n, 0.5 * b.height() / n, 0.5 * ct}, 24,  // half a voxel
+                             [&](const Pose<double>& t) { return improves(t, sr.loss); }, [] { return false; });
+    sr.done = true;
+  });
+  std::vector<char> refined(nref, 0);
+  for (const Search& sr : searches) {
+    Estimate& e = res.estimates[order[sr.r]];
+    refined[sr.r] |= sr.done;
+    if (sr.done && sr.loss < e.loss) {
+      e.loss = sr.loss;
+      e.pose = sr.pose;
     }
-    if (r < kMultiStart) e.pose = levenberg_marquardt(e.pose, e.loss, e.box);
+  }
+  unrefined = static_cast<int>(std::count(refined.begin(), refined.end(), 0));
+  detail::parallel_for(0, std::min(nref, kMultiStart), [&](int r) {
+    Estimate& e = res.estimates[order[r]];
+    if (refined[r] && !out_of_time()) e.pose = levenberg_marquardt(e.pose, e.loss, e.box);
   });
   std::stable_sort(res.estimates.begin(), res.estimates.end(),
                    [](const Estimate& x, const Estimate& y) { return x.loss < y.loss; });
