@@ -126,19 +126,15 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
     return true;
   };
   // The loss is not convex (h jumps at every edge a ray grazes): local least squares starts from
-  // each component's few best voxel centres, not only from the best.
+  // each component's few best voxel centres, not only from the best. Searching fewer of them (one
+  // per voxel, or only the best three after a coarse search of all) missed exact fits on the floor
+  // plan and on the depot (Localizer.EstimatesReachTheTruthPastAGrazedEdge), where a voxel that a
+  // grazed edge cuts holds several minima.
   constexpr std::size_t kStarts = 8;
-  // On a polygon, starts in one voxel lead the local search to the same minimum: one start per
-  // voxel gave the same losses (one of 90 queries on the lab scan and the floor plan 1e-4 higher) in
-  // a third of this stage's time. A grid's nominal map has steps of half a pixel, several within a
-  // voxel, and minima between them: each of a voxel's best starts is searched (one per voxel left
-  // the best losses 6–11 % higher on the depot and the warehouse, geometric mean of 60 queries).
-  const bool one_start_per_voxel = map.exact();
   constexpr int kMultiStart = 8;  // components, best first, that get every start
   struct Start {
     double loss;
     Pose<double> pose;
-    std::uint32_t voxel;
   };
   std::vector<std::vector<Start>> starts(res.components);
   // The time budget covers the estimates too: a map of many edges and a cloud of many components
@@ -168,15 +164,10 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
       const Pose<double> q{grid.x_at(idx.i + at(a)), grid.y_at(idx.j + at(b)), grid.theta_at(idx.k + at(d))};
       const double l = loss(q, rs);
       if (best.size() == kStarts && !(l < best.back().loss)) continue;
-      const auto same = one_start_per_voxel
-                            ? std::find_if(best.begin(), best.end(), [&](const Start& s) { return s.voxel == mem[t]; })
-                            : best.end();
-      if (same != best.end() && !(l < same->loss)) continue;
       if (!feasible(q, rs)) continue;
-      if (same != best.end()) best.erase(same);
-      else if (best.size() == kStarts) best.pop_back();
+      if (best.size() == kStarts) best.pop_back();
       best.insert(std::upper_bound(best.begin(), best.end(), l, [](double a, const Start& b) { return a < b.loss; }),
-                  Start{l, q, mem[t]});
+                  Start{l, q});
     }
     if (!best.empty() && best.front().loss < e.loss) {
       e.loss = best.front().loss;
@@ -269,7 +260,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   for (int r = 0; r < nref; ++r) {
     const Estimate& e = res.estimates[order[r]];
     auto& from = starts[order[r]];
-    if (from.empty() || from.front().loss > e.loss) from.insert(from.begin(), Start{e.loss, e.pose, UINT32_MAX});
+    if (from.empty() || from.front().loss > e.loss) from.insert(from.begin(), Start{e.loss, e.pose});
     if (r >= kMultiStart) from.resize(1);  // far down the ranking, one start is enough
     for (const Start& start : from) searches.push_back({r, &start, INFINITY, {}, false});
   }

@@ -422,12 +422,12 @@ TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
 // On a polygon the local search starts from one pose per voxel (estimates.cpp): with exact
 // readings, turns and short moves, some estimate must still reach the truth to rounding.
 TEST(Localizer, EstimatesOnAPolygonReachTheTruthOfExactReadings) {
-  for (const char* scene : {"lab_lidar.poly", "scene01.poly"}) {
+  for (const char* scene : {"lab_lidar.poly", "checkpoint.poly", "scene01.poly"}) {
     const Workspace w = read_poly(test::map_path(scene));
     const RayShooter shooter(w);
     const Localizer L(w);
     Rng rng(29);
-    const int trials = test::scaled(24, 6);
+    const int trials = test::scaled(40, 8);
     for (int t = 0; t < trials; ++t) {
       const Point2 p = test::random_point_in(w, rng);
       const Pose<double> truth{p.x, p.y, rng.uniform(-std::numbers::pi, std::numbers::pi)};
