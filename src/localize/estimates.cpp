@@ -85,6 +85,9 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   };
   auto compass_search = [&](Pose<double> q, const std::array<double, 6>& box, std::array<double, 3> step,
                             int iterations, auto&& better, auto&& done) {
+    // `better` accepts only a strict improvement of a function of the pose, so the pose the
+    // search just left is never better: a move that lands on it exactly is not asked.
+    Pose<double> left{NAN, NAN, NAN};
     for (int it = 0, halved = 0; it < iterations && halved < kHalvings && !done(); ++it) {
       bool improved = false;
       for (int axis = 0; axis < 3; ++axis)
@@ -93,7 +96,9 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
           double* v = axis == 0 ? &t.x : axis == 1 ? &t.y : &t.theta;
           *v += sgn * step[axis];
           if (!in_box(t, box)) continue;
+          if (t.x == left.x && t.y == left.y && t.theta == left.theta) continue;
           if (better(t)) {
+            left = q;
             q = t;
             improved = true;
           }
