@@ -144,7 +144,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   std::vector<std::vector<Start>> starts(res.components);
   // The time budget covers the estimates too: a map of many edges and a cloud of many components
   // (a campus of look-alike buildings) would otherwise search for minutes after it ran out.
-  std::atomic<int> unsearched{0}, unrefined{0};
+  std::atomic<int> unsearched{0};
   auto out_of_time = [&] { return Clock::now() > deadline; };
   detail::parallel_for(0, res.components, [&](int c) {
     Estimate& e = res.estimates[c];
@@ -287,7 +287,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
       e.pose = sr.pose;
     }
   }
-  unrefined = static_cast<int>(std::count(refined.begin(), refined.end(), 0));
+  const auto unrefined = std::count(refined.begin(), refined.end(), 0);
   detail::parallel_for(0, std::min(nref, kMultiStart), [&](int r) {
     Estimate& e = res.estimates[order[r]];
     if (refined[r] && !out_of_time()) e.pose = levenberg_marquardt(e.pose, e.loss, e.box);
@@ -297,7 +297,7 @@ void Localizer::Impl::estimate_components(Result& res, const std::vector<Measure
   if (unsearched > 0 || unrefined > 0)
     res.message = "time budget of " + format_ms(o.time_budget_ms) + " ms exceeded while estimating: " +
                   std::to_string(unsearched.load()) + " of " + std::to_string(res.components) +
-                  " components keep their centres, and " + std::to_string(unrefined.load()) + " of the " +
+                  " components keep their centres, and " + std::to_string(unrefined) + " of the " +
                   std::to_string(nref) + " best are not refined (the cloud is complete)";
   res.timing.estimates_ms = ms_since(t3);
 }

@@ -419,8 +419,9 @@ TEST(Localizer, EstimatesReachTheTruthPastAGrazedEdge) {
   }
 }
 
-// On a polygon the local search starts from one pose per voxel (estimates.cpp): with exact
-// readings, turns and short moves, some estimate must still reach the truth to rounding.
+// A voxel that a grazed edge cuts may hold several minima of the loss, so the local search starts
+// from each component's best few samples (estimates.cpp): with exact readings, turns and short
+// moves, some estimate must reach the truth to rounding (one start per voxel failed this).
 TEST(Localizer, EstimatesOnAPolygonReachTheTruthOfExactReadings) {
   for (const char* scene : {"lab_lidar.poly", "checkpoint.poly", "scene01.poly"}) {
     const Workspace w = read_poly(test::map_path(scene));
