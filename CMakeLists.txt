@@ -53,6 +53,7 @@ add_library(fdml
   src/cspace/enclosure.cpp
   src/cspace/refine.cpp
   src/cspace/list_index.cpp
+  src/cspace/reach_table.cpp
   src/cspace/edge_grid.cpp
   src/cspace/dense.cpp
   src/cspace/heuristic.cpp

@@ -280,6 +280,7 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
               base.map_index ? (to_string(L.map_index()) + " (once per map, before the first query)").c_str() : "off (--no-map-index)");
   if (!base.annulus) std::printf("annulus test: off (--no-annulus)\n");
   if (!base.slabs) std::printf("slab test: off (--no-slabs)\n");
+  if (!base.reach_table) std::printf("reach tables: off (--no-reach-table)\n");
   std::printf("%6s %10s %10s %10s %10s %12s %8s %10s\n", "n", "median_ms", "p90_ms", "max_ms", "boxes", "voxels",
               "truth%", "peak_MiB");
   std::ofstream out;
@@ -406,6 +407,7 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
   if (clearance > 0) std::printf("grids read with a clearance of %g m (proofs/04 C8); truths keep it in their world\n", clearance);
   if (!o.annulus) std::printf("annulus test: off (--no-annulus)\n");
   if (!o.slabs) std::printf("slab test: off (--no-slabs)\n");
+  if (!o.reach_table) std::printf("reach tables: off (--no-reach-table)\n");
   std::printf("%-22s %-10s %5s %9s %9s %9s %6s %7s %3s %4s %8s %9s\n", "map", "mode", "n", "median_ms", "p95_ms", "voxels",
               "comps", "truth", "bx", "uniq", "peakMiB", "bounds_M");
   {
@@ -709,9 +711,11 @@ int run_bench(int, const std::vector<std::string>& args) {
   app.add_option("--polish", polish, "certified queries: LocalizeOptions::polish (1 = off, the plain classifier)");
   bool no_map_index = false;
   app.add_flag("--no-map-index", no_map_index, "--speed, --real-maps: classify without the maps' index of edge lists (for comparison)");
-  bool no_annulus = false, no_slabs = false;
+  bool no_annulus = false, no_slabs = false, no_reach = false;
   app.add_flag("--no-annulus", no_annulus, "--speed, --real-maps: classify without the annulus test (proofs/03 E11; for comparison)");
   app.add_flag("--no-slabs", no_slabs, "--speed, --real-maps: classify without the joint slab test (proofs/03 E12; for comparison)");
+  app.add_flag("--no-reach-table", no_reach,
+               "--speed, --real-maps: classify without the maps' tables of where h may reach (proofs/04 C10; for comparison)");
   std::string candidates = "default";
   app.add_option("--candidates", candidates, "--active: default (suggest's) or wide (moves of up to 1 m, sideways too)");
   app.add_flag("--oracle", oracle, "--active: also the greedy bound that knows the truth (a localize per candidate)");
@@ -738,6 +742,7 @@ int run_bench(int, const std::vector<std::string>& args) {
   classifier.map_index = !no_map_index;
   classifier.annulus = !no_annulus;
   classifier.slabs = !no_slabs;
+  classifier.reach_table = !no_reach;
   const bool default_trials = trials_given->count() == 0 && poses_given->count() == 0;
   if (active) {
     ActiveSetup setup;

@@ -326,7 +326,8 @@ int main(int argc, char** argv) {
   std::string map, meas_file, mode = "certified", cloud_file;
   int resolution = 200, max_outliers = 0, subdivision = 1, polish = LocalizeOptions{}.polish;
   std::size_t polish_max = LocalizeOptions{}.polish_max_voxels;
-  bool as_json = false, no_timings = false, map_index = false, no_annulus = false, no_slabs = false;
+  bool as_json = false, no_timings = false, map_index = false, no_annulus = false, no_slabs = false,
+       no_reach = false;
   std::string map_index_cache;
   double rel_tol = 0, mtol_xy = 0, mtol_th = 0, time_budget = 60000, mem_budget = 2048, map_tol = 0;
   std::string map_seed;
@@ -383,6 +384,9 @@ int main(int argc, char** argv) {
                 "certified: without the annulus test (proofs/03 E11): a larger cloud, still certified, for comparison");
   loc->add_flag("--no-slabs", no_slabs,
                 "certified: without the readings' joint slab test (proofs/03 E12): a larger cloud, still certified, for comparison");
+  loc->add_flag("--no-reach-table", no_reach,
+                "certified, with --map-index: without the map's table of where h may reach (proofs/04 C10): the same "
+                "guarantee, more boxes classified, for comparison");
   std::string device = "cpu";
   loc->add_option("--device", device, "cpu | opencl (heuristic corner sampling)");
   loc->add_option("--cloud", cloud_file, "write the voxel cloud here");
@@ -512,6 +516,7 @@ int main(int argc, char** argv) {
       o.map_index = map_index || !map_index_cache.empty();
       o.annulus = !no_annulus;
       o.slabs = !no_slabs;
+      o.reach_table = !no_reach;
       if (!map_index_cache.empty() && o.mode == Mode::Certified) {
         const MapIndexInfo mi = L.map_index(map_index_cache);
         if (!mi.note.empty()) std::fprintf(stderr, "map index: %s\n", mi.note.c_str());

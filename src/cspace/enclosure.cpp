@@ -156,8 +156,7 @@ void append_strips(const std::vector<WallStrip>& strips, std::vector<EdgeData>& 
   }
 }
 
-Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol) {
-  Fan f;
+void fan_positions(const HeadingTable& t, int k0, int k1, double pos_tol, Interval& x, Interval& y) {
   if (t.has_offset) {
     const auto [xl, xh] = t.offset_x.query(k0, k1);
     const auto [yl, yh] = t.offset_y.query(k0, k1);
@@ -168,10 +167,14 @@ Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, doub
     x = x + Interval(-pos_tol, pos_tol);
     y = y + Interval(-pos_tol, pos_tol);
   }
+}
+
+Fan make_fan(const HeadingTable& t, Interval x, Interval y, int k0, int k1, double pos_tol) {
+  Fan f;
+  fan_positions(t, k0, k1, pos_tol, x, y);
   f.px = x;
   f.py = y;
-  // Narrow: the cone spans less than π/2, so it is convex and some box face bounds it behind.
-  f.narrow = (k1 - k0 + 1) * t.cell_angle < 0.5 * M_PI;
+  f.narrow = fan_narrow(t, k0, k1);
   if (f.narrow) f.set_cone(t.cw[k0], t.ccw[k1]);
   return f;
 }

@@ -2,6 +2,7 @@
 // Certified enclosure of h∘g over a box (DESIGN §3). Internal: needs a RoundingGuard.
 #include <cstdint>
 #include <limits>
+#include <numbers>
 #include <utility>
 #include <vector>
 
@@ -48,6 +49,14 @@ struct Fan {
   /// Makes the fan narrow with cone (cw, ccw) over the current P. Must run under a RoundingGuard.
   void set_cone(Point2 cw, Point2 ccw);
 };
+
+/// A fan's sensor positions: the box x × y moved by the table's offsets over heading cells
+/// [k0, k1] and widened by `pos_tol` (motion tolerance δxy). Proof: proofs/03-enclosure.md (E0).
+void fan_positions(const HeadingTable& t, int k0, int k1, double pos_tol, Interval& x, Interval& y);
+
+/// Whether the fan of heading cells [k0, k1] is narrow: its cone spans less than π/2, so it is
+/// convex and some box face bounds it behind.
+inline bool fan_narrow(const HeadingTable& t, int k0, int k1) { return (k1 - k0 + 1) * t.cell_angle < 0.5 * std::numbers::pi; }
 
 /// The fan of a box of heading cells [k0, k1] and xy bounds, for one measurement's table.
 /// `pos_tol` widens P (motion tolerance δxy). Proof: proofs/03-enclosure.md (E0).

@@ -13,7 +13,6 @@
 #include <limits>
 #include <numbers>
 #include <numeric>
-
 namespace fdml::detail {
 namespace {
 
@@ -371,9 +370,39 @@ struct Refiner {
     return wide ? (keep_theta ? 3u : 7u) : 0u;
   }
 
+  // Each reading's bins in p.reach.
+  std::uint64_t window[32] = {};
+
+  // Per reading and heading cell k, the table's sectors of the cone edges of k (sector_first of
+  // its clockwise edge, sector_last of the other).
+  std::vector<std::vector<int>> sector_first, sector_last;
+
+  // The readings that p.reach shows no pose of b to hold join `excluded`; false when that makes
+  // more outliers than allowed (b holds no pose). Proof: proofs/04-completeness.md (C10).
+  bool reach_keeps(const Box& b, std::uint32_t& excluded) const {
+    const Grid& g = *p.grid;
+    const Interval x(g.x_lo(b.i0), g.x_hi(b.i1)), y(g.y_lo(b.j0), g.y_hi(b.j1));
+    const int k0 = b.k0, k1 = b.k1 - 1;
+    for (std::size_t i = 0; i < p.measurements.size(); ++i) {
+      if (excluded & (1u << i)) continue;
+      // The sensor's positions and cone as make_fan() has them, without the cone's normals.
+      const HeadingTable& t = p.measurements[i].table;
+      Interval px = x, py = y;
+      fan_positions(t, k0, k1, p.pos_tol, px, py);
+      const std::uint64_t m = fan_narrow(t, k0, k1) ? p.reach->marks(px, py, sector_first[i][k0], sector_last[i][k1])
+                                     : p.reach->marks(px, py, 0, p.reach->sectors() - 1);
+      if (!(m & window[i])) {
+        excluded |= 1u << i;
+        if (std::popcount(excluded) > p.max_outliers) return false;
+      }
+    }
+    return true;
+  }
+
   void run(const Box& b, const std::vector<std::vector<std::uint32_t>>& parent_lists, bool has_parent,
            std::uint32_t excluded) {
     if (abort.load(std::memory_order_relaxed)) return;
+    if (p.reach && p.prune && !reach_keeps(b, excluded)) return;
     if (const unsigned axes = has_parent ? 0 : unclassified_axes(b); axes) {
       // Wider than the index's fans, or half as wide as its finest: split unclassified (keeping
       // a box is always sound), and let the children start from the index's lists instead of
@@ -509,6 +538,18 @@ std::vector<std::uint64_t> refine(const Problem& p, const RefineLimits& limits, 
     r.widest = index_widest(p, false);
     r.widths = cell_widths(p);
     if (const int fine = index_widest(p, true); fine > 0) r.split_from = std::max(2, fine / 2);
+    if (p.reach) {
+      r.sector_first.resize(p.measurements.size());
+      r.sector_last.resize(p.measurements.size());
+      for (std::size_t i = 0; i < p.measurements.size(); ++i) {
+        const HeadingTable& t = p.measurements[i].table;
+        r.window[i] = p.reach->bins(p.measurements[i].reading.lo, p.measurements[i].reading.hi);
+        for (int k = 0; k < t.n; ++k) {
+          r.sector_first[i].push_back(p.reach->sector_first(t.cw[k]));
+          r.sector_last[i].push_back(p.reach->sector_last(t.ccw[k]));
+        }
+      }
+    }
     r.run(Box{0, n, 0, n, 0, n}, {}, false, 0);
   }
   std::vector<std::uint64_t> keys;

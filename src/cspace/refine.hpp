@@ -9,6 +9,7 @@
 #include "cspace/edge_grid.hpp"
 #include "cspace/enclosure.hpp"
 #include "cspace/list_index.hpp"
+#include "cspace/reach_table.hpp"
 #include "fdml/cloud/voxel_cloud.hpp"
 #include "fdml/cspace/grid.hpp"
 
@@ -47,6 +48,10 @@ struct Problem {
   /// With pruning: lists for coarse fans, used where shorter than the inherited ones; boxes too
   /// wide for its coarsest level are split without being classified (null: none).
   const ListIndex* list_index = nullptr;
+  /// With pruning: where h may reach over small cells of sensor poses. Before any other test, a
+  /// reading whose distances no cell under a box's fan may take is excluded for the box and its
+  /// children (null: none).
+  const ReachTable* reach = nullptr;
   /// The boundary edges (W⁻'s and W⁺'s for a map interval) by cell, for the annulus test (null: none).
   const EdgeGrid* edge_grid = nullptr;
   /// Edge lists a box carries: one per measurement, two for a map interval (W⁺ first, then W⁻).

@@ -127,18 +127,46 @@ const Workspace& Localizer::workspace() const { return impl_->w; }
 const MapInterval& Localizer::map() const { return impl_->map; }
 
 std::string to_string(const MapIndexInfo& info) {
-  char buf[160];
+  char buf[240];
+  int at;
   if (info.first_level < 0)
-    std::snprintf(buf, sizeof buf, "no levels, built in %.0f ms", info.build_ms);
+    at = std::snprintf(buf, sizeof buf, "no levels, built in %.0f ms", info.build_ms);
   else
-    std::snprintf(buf, sizeof buf, "levels %d-%d, %.1f MiB, %s in %.0f ms", info.first_level, info.last_level,
-                  info.bytes / 1048576.0, info.from_cache ? "read from its cache" : "built", info.build_ms);
+    at = std::snprintf(buf, sizeof buf, "levels %d-%d, %.1f MiB, %s in %.0f ms", info.first_level, info.last_level,
+                       info.bytes / 1048576.0, info.from_cache ? "read from its cache" : "built", info.build_ms);
+  if (info.reach_bytes > 0 && at > 0 && static_cast<std::size_t>(at) < sizeof buf)
+    std::snprintf(buf + at, sizeof buf - at, "; reach tables %.1f MiB, built in %.0f ms", info.reach_bytes / 1048576.0,
+                  info.reach_ms);
   return buf;
 }
 
 MapIndexInfo Localizer::map_index() const {
   const detail::ListIndex& index = impl_->list_index();
-  return {impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level(), impl_->list_index_from_cache, ""};
+  MapIndexInfo info{impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level(), impl_->list_index_from_cache};
+  std::lock_guard lock(impl_->cache_mutex);
+  info.reach_bytes = impl_->reach_bytes;
+  info.reach_ms = impl_->reach_ms;
+  return info;
+}
+
+// The table's cells nest in the grid's (2 cells an axis, 4 headings a sector) where that fits in
+// 2^20 cells (8 MiB); past that, each axis is halved until it fits. On nav2's warehouse at n = 256
+// it costs 3.8 s once, and cuts the summed classification of 20 queries by 18 %; on a floor of
+// rooms 62 m across (the campus of 2 × 2 buildings as a grid at 5 cm), 3.3× at the median.
+std::shared_ptr<const detail::ReachTable> Localizer::Impl::reach_for(int n) const {
+  detail::ReachTable::Options ro{std::max(1, n / 2), std::max(4, n / 4)};
+  while (static_cast<double>(ro.cells) * ro.cells * ro.sectors > double(1 << 20))
+    ro = {(ro.cells + 1) / 2, std::max(4, (ro.sectors + 1) / 2)};
+  const detail::ListIndex& index = list_index();
+  return cached(reach_tables, n, [&] {
+    const auto t0 = Clock::now();
+    auto t = std::make_shared<const detail::ReachTable>(edges, map.outer(), map.exact() ? nullptr : &inner_edges,
+                                                        map.exact() ? nullptr : &entry_edges,
+                                                        map.exact() ? nullptr : &map.inner(), &index, ro);
+    reach_ms += query::ms_since(t0);
+    reach_bytes += t->bytes();
+    return t;
+  });
 }
 
 bool Localizer::Impl::read_list_index(const std::string& path, detail::ListIndex& out, std::string& why) const {
@@ -260,7 +288,9 @@ bool Localizer::Impl::classify_certified(Result& res, const std::vector<Measurem
   LocalizeOptions fine = o;
   fine.resolution = n * s;
   const auto fine_grid = s == 1 ? nullptr : grid_for(n * s);
-  const detail::Problem p = problem(rs, fine, fine_grid ? *fine_grid : gd);
+  detail::Problem p = problem(rs, fine, fine_grid ? *fine_grid : gd);
+  const auto reach = o.prune_edges && o.map_index && o.reach_table ? reach_for(fine.resolution) : nullptr;
+  p.reach = reach.get();
   res.timing.setup_ms = ms_since(t0);
   const auto t1 = Clock::now();
   detail::RefineLimits lim;

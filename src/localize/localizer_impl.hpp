@@ -156,6 +156,12 @@ struct Localizer::Impl {
                                     map.outer().bbox(), {});
     list_index_ms = query::ms_since(t0);
   }
+  // Per resolution, the table of where h may reach over small cells of sensor poses (at most four
+  // kept), built with the map index: its lists start the table's enclosures.
+  mutable std::map<int, std::shared_ptr<const detail::ReachTable>> reach_tables;
+  mutable double reach_ms = 0;  // every table built so far
+  mutable std::size_t reach_bytes = 0;
+  std::shared_ptr<const detail::ReachTable> reach_for(int n) const;
   std::uint64_t list_index_key() const {
     return detail::ListIndex::key_of(edges, map.exact() ? nullptr : &inner_edges, map.outer().bbox(), {});
   }

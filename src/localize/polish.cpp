@@ -48,6 +48,7 @@ void Localizer::Impl::prepare(const LocalizeOptions& o) const {
   grid_for(n);
   if (o.mode != Mode::Certified) return;
   grid_for(cells);
+  if (o.map_index && o.prune_edges && o.reach_table) reach_for(cells);
   const auto [P, Q] = polish_factors(cells, o);
   if (P <= 1) return;
   if (Q > 1 && o.map_index && o.prune_edges) grid_for(cells * Q);

@@ -76,6 +76,10 @@ struct LocalizeOptions {
   /// position of it meets all of the slabs the readings' nearest walls put the sensor in (proofs/03
   /// E12): the readings must fit one pose, not each some pose of the box. Off only for comparison.
   bool slabs = true;
+  /// With map_index, also the map's table (one per resolution, built on first use) of the
+  /// distances h may take over small cells of sensor poses: a box goes for a reading whose
+  /// distance no cell under it may take, at a few look-ups (proofs/04 C10). Off only for comparison.
+  bool reach_table = true;
   /// Certified: classify on the grid of subdivision·n cells and keep a voxel of n only when one
   /// of its subdivision³ sub-voxels survives. Each test holds for a whole box, so a voxel that
   /// passes every reading alone (each somewhere else in it) but no sub-voxel passes them all is
@@ -207,11 +211,16 @@ struct MapIndexInfo {
   std::size_t bytes = 0;      ///< memory it holds
   int first_level = -1, last_level = -1;  ///< quadtree levels held (2^l cells an axis); -1: none
   bool from_cache = false;    ///< read from the cache file, not built
+  /// The tables of where h may reach that queries have built so far, one per resolution (with
+  /// the index, at a query's or prepare()'s first use of a resolution): their memory and time.
+  std::size_t reach_bytes = 0;
+  double reach_ms = 0;
   /// With a cache file: why it was not used ("" when it was, or when there was none), and
   /// whether writing the rebuilt index there failed.
   std::string note;
 };
-/// "levels 3-4, 11.7 MiB, built in 400 ms" (or "no levels, ..." when none fitted its bound).
+/// "levels 3-4, 11.7 MiB, built in 400 ms" (or "no levels, ..." when none fitted its bound), then
+/// "; reach tables 9.1 MiB, built in 900 ms" when there are.
 std::string to_string(const MapIndexInfo& info);
 
 /// Preprocesses a workspace once (ray-shooting index, edge data), then answers many queries.
