@@ -399,7 +399,8 @@ int run_real_maps(const std::string& maps, int n, int poses, int k, double turn,
       out << csv_field(map) << "," << eo << "," << ei << "," << load_ms << "," << mode << "," << nn << "," << percentile(st.ms, 0.5)
           << "," << percentile(st.ms, 0.95) << "," << percentile(st.voxels, 0.5) << "," << percentile(st.components, 0.5)
           << "," << 1.0 * st.truth_in / std::max<std::size_t>(1, st.ms.size()) << "," << st.over_budget << "," << rss
-          << "," << mi.build_ms << "," << mi.bytes / 1048576.0 << "," << percentile(st.bounds, 0.5) << "\n" << std::flush;
+          << "," << mi.build_ms + mi.reach_ms << "," << (mi.bytes + mi.reach_bytes) / 1048576.0 << ","
+          << percentile(st.bounds, 0.5) << "\n" << std::flush;
     if (indexed) std::printf("%-22s map index: %s\n", "", to_string(mi).c_str());
   };
   std::printf("k = %d readings %.4f rad apart, noise +-%.2f m (tolerance %.2f), %d poses per map, %d thread(s); "

@@ -19,6 +19,7 @@
 
 #include "fdml/version.hpp"
 
+#include "common/fnv.hpp"
 #include "common/parallel.hpp"
 
 namespace fdml::detail {
@@ -31,27 +32,6 @@ constexpr std::uint32_t kFormat = 4;
 constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'};
 // Magic, format, 4 bytes of padding, key, payload size, checksum: the payload starts at a multiple of 8.
 constexpr std::size_t kHeader = 40;
-
-// FNV-1a, 64 bits, over raw bytes taken eight at a time.
-struct Fnv {
-  std::uint64_t h = 1469598103934665603ull;
-  void bytes(const void* p, std::size_t n) {
-    const auto* c = static_cast<const unsigned char*>(p);
-    std::size_t i = 0;
-    // Eight bytes a step over the bulk: a checksum of tens of megabytes in a few milliseconds.
-    for (; i + 8 <= n; i += 8) {
-      std::uint64_t w;
-      std::memcpy(&w, c + i, 8);
-      h = (h ^ w) * 1099511628211ull;
-    }
-    for (; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
-  }
-  template <class T>
-  void value(const T& v) {
-    static_assert(std::is_trivially_copyable_v<T>);
-    bytes(&v, sizeof v);
-  }
-};
 
 // Appends plain values and arrays (this machine's byte order; the key holds it). Each array (its
 // length, then its elements) starts at a multiple of 8 bytes of the file.

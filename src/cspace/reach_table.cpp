@@ -2,11 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <istream>
+#include <iterator>
+#include <ostream>
 #include <limits>
 #include <numbers>
 #include <numeric>
 #include <tuple>
 
+#include "common/fnv.hpp"
 #include "common/parallel.hpp"
 #include "cspace/list_index.hpp"
 #include "fdml/error.hpp"
@@ -39,6 +44,12 @@ std::uint64_t bin_range(int from, int to) {
 
 // Blocks of 2^kTop cells an axis and 2^kTop sectors start the build.
 constexpr int kTop = 3;
+
+// Bump when the marks a table holds change for the same map and options (the build, the bins).
+constexpr std::uint32_t kFormat = 1;
+constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'R', 'C', 'H', '\n'};
+// Magic, format, 4 bytes of padding, key, payload size, checksum.
+constexpr std::size_t kHeader = 40;
 
 }  // namespace
 
@@ -207,6 +218,85 @@ std::uint64_t ReachTable::marks(const Interval& px, const Interval& py, int firs
     return m;
   }
   return ~std::uint64_t{0};
+}
+
+std::uint64_t ReachTable::key_of(std::uint64_t map_key, const Options& options) {
+  Fnv f;
+  f.value(kFormat);
+  f.value(map_key);
+  f.value(options.cells);
+  f.value(options.sectors);
+  return f.h;
+}
+
+void ReachTable::write(std::ostream& out, std::uint64_t key) const {
+  std::string buf;
+  auto value = [&](const auto& v) { buf.append(reinterpret_cast<const char*>(&v), sizeof v); };
+  value(options_.cells), value(options_.sectors), value(r0_), value(per_log_), value(widen_);
+  value(box_.xmin), value(box_.ymin), value(box_.xmax), value(box_.ymax);
+  value(static_cast<std::uint32_t>(levels_.size()));
+  for (const Level& lv : levels_) {
+    value(lv.cells), value(lv.sectors);
+    buf.append(reinterpret_cast<const char*>(lv.marks.data()), lv.marks.size() * sizeof(std::uint64_t));
+  }
+  Fnv sum;
+  sum.bytes(buf.data(), buf.size());
+  out.write(kMagic, sizeof kMagic);
+  auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(&v), sizeof v); };
+  put(kFormat);
+  put(std::uint32_t{0});
+  put(key);
+  put(static_cast<std::uint64_t>(buf.size()));
+  put(sum.h);
+  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+}
+
+bool ReachTable::read(std::istream& in, std::uint64_t key, ReachTable& out, std::string& why) {
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  std::size_t at = 0;
+  auto take = [&](auto& v) {
+    if (at + sizeof v > bytes.size()) return false;
+    std::memcpy(&v, bytes.data() + at, sizeof v);
+    at += sizeof v;
+    return true;
+  };
+  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+    return why = "not an fdml reach table", false;
+  at = sizeof kMagic;
+  std::uint32_t format = 0, pad = 0;
+  std::uint64_t file_key = 0, payload = 0, checksum = 0;
+  if (!take(format) || format != kFormat)
+    return why = "table format " + std::to_string(format) + ", this fdml reads " + std::to_string(kFormat), false;
+  if (!take(pad) || !take(file_key) || !take(payload) || !take(checksum)) return why = "damaged: its header is cut short", false;
+  if (file_key != key) return why = "the table of another map, map options, resolution or fdml version", false;
+  if (payload != bytes.size() - kHeader) return why = "damaged: cut short, or with bytes after its end", false;
+  Fnv sum;
+  sum.bytes(bytes.data() + kHeader, payload);
+  if (sum.h != checksum) return why = "damaged: its checksum does not match", false;
+  ReachTable t;
+  std::uint32_t levels = 0;
+  if (!take(t.options_.cells) || !take(t.options_.sectors) || !take(t.r0_) || !take(t.per_log_) || !take(t.widen_) ||
+      !take(t.box_.xmin) || !take(t.box_.ymin) || !take(t.box_.xmax) || !take(t.box_.ymax) || !take(levels))
+    return why = "damaged: its payload is cut short", false;
+  // The levels must be the ones a build makes for these options, so that look-ups stay in range.
+  int cells = t.options_.cells, sectors = t.options_.sectors;
+  if (cells < 1 || sectors < 4 || levels > 64) return why = "damaged: its options are out of range", false;
+  for (std::uint32_t l = 0; l < levels; ++l) {
+    Level lv;
+    if (!take(lv.cells) || !take(lv.sectors) || lv.cells != cells || lv.sectors != sectors)
+      return why = "damaged: its levels do not match its options", false;
+    const std::size_t n = static_cast<std::size_t>(cells) * cells * sectors;
+    if (at + n * sizeof(std::uint64_t) > bytes.size()) return why = "damaged: its payload is cut short", false;
+    lv.marks.resize(n);
+    std::memcpy(lv.marks.data(), bytes.data() + at, n * sizeof(std::uint64_t));
+    at += n * sizeof(std::uint64_t);
+    t.levels_.push_back(std::move(lv));
+    cells = (cells + 1) / 2, sectors = (sectors + 1) / 2;
+  }
+  if (t.levels_.empty() || t.levels_.back().cells != 1 || t.levels_.back().sectors != 1 || at != bytes.size())
+    return why = "damaged: its levels do not match its options", false;
+  out = std::move(t);
+  return true;
 }
 
 std::size_t ReachTable::bytes() const {

@@ -4,6 +4,8 @@
 // it would cost an enclosure per reading (issue "Real building maps"). Internal: build and query
 // under a RoundingGuard.
 #include <cstdint>
+#include <iosfwd>
+#include <string>
 #include <vector>
 
 #include "cspace/enclosure.hpp"
@@ -47,6 +49,17 @@ class ReachTable {
   int sector_last(Point2 ccw) const;
   int sectors() const { return options_.sectors; }
   std::size_t bytes() const;
+
+  /// The table as bytes: magic, format, key, payload size and checksum, then the payload (the
+  /// options, the bins' scale, the widening and each level's marks).
+  void write(std::ostream& out, std::uint64_t key) const;
+  /// Reads what write() wrote for `key`; false, with the reason in `why`, when the bytes are not
+  /// such a table (another format or key) or are damaged (size, checksum or layout). `out` is
+  /// unchanged then.
+  static bool read(std::istream& in, std::uint64_t key, ReachTable& out, std::string& why);
+  /// What a table is a function of besides the map (whose key `map_key` is, ListIndex::key_of):
+  /// its options and the format.
+  static std::uint64_t key_of(std::uint64_t map_key, const Options& options);
 
  private:
   int bin(double t) const;

@@ -375,7 +375,7 @@ struct Refiner {
 
   // Per reading and heading cell k, the table's sectors of the cone edges of k (sector_first of
   // its clockwise edge, sector_last of the other).
-  std::vector<std::vector<int>> sector_first, sector_last;
+  std::vector<std::vector<int>> sector_first{}, sector_last{};
 
   // The readings that p.reach shows no pose of b to hold join `excluded`; false when that makes
   // more outliers than allowed (b holds no pose). Proof: proofs/04-completeness.md (C10).

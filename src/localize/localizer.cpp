@@ -142,7 +142,7 @@ std::string to_string(const MapIndexInfo& info) {
 
 MapIndexInfo Localizer::map_index() const {
   const detail::ListIndex& index = impl_->list_index();
-  MapIndexInfo info{impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level(), impl_->list_index_from_cache};
+  MapIndexInfo info{impl_->list_index_ms, index.bytes(), index.first_level(), index.last_level(), impl_->list_index_from_cache, 0, 0, ""};
   std::lock_guard lock(impl_->cache_mutex);
   info.reach_bytes = impl_->reach_bytes;
   info.reach_ms = impl_->reach_ms;
@@ -158,14 +158,33 @@ std::shared_ptr<const detail::ReachTable> Localizer::Impl::reach_for(int n) cons
   while (static_cast<double>(ro.cells) * ro.cells * ro.sectors > double(1 << 20))
     ro = {(ro.cells + 1) / 2, std::max(4, (ro.sectors + 1) / 2)};
   const detail::ListIndex& index = list_index();
+  std::string cache;
+  {
+    std::lock_guard lock(cache_mutex);
+    if (!reach_cache.empty()) cache = reach_cache + ".reach" + std::to_string(n);
+  }
   return cached(reach_tables, n, [&] {
     const auto t0 = Clock::now();
-    auto t = std::make_shared<const detail::ReachTable>(edges, map.outer(), map.exact() ? nullptr : &inner_edges,
-                                                        map.exact() ? nullptr : &entry_edges,
-                                                        map.exact() ? nullptr : &map.inner(), &index, ro);
+    const std::uint64_t key = detail::ReachTable::key_of(list_index_key(), ro);
+    auto t = std::make_shared<detail::ReachTable>();
+    std::string why;
+    if (std::ifstream in(cache, std::ios::binary); !cache.empty() && !in) why = "no cache yet";
+    else if (!cache.empty() && detail::ReachTable::read(in, key, *t, why)) {
+      reach_ms += query::ms_since(t0);
+      reach_bytes += t->bytes();
+      return std::shared_ptr<const detail::ReachTable>(std::move(t));
+    }
+    *t = detail::ReachTable(edges, map.outer(), map.exact() ? nullptr : &inner_edges, map.exact() ? nullptr : &entry_edges,
+                            map.exact() ? nullptr : &map.inner(), &index, ro);
     reach_ms += query::ms_since(t0);
     reach_bytes += t->bytes();
-    return t;
+    if (!cache.empty()) {
+      std::string failed;
+      const bool saved = write_file(cache, [&](std::ostream& out) { t->write(out, key); }, failed);
+      std::fprintf(stderr, "map index: %s: %s; built the reach table for n = %d%s\n", cache.c_str(), why.c_str(), n,
+                   saved ? " and saved it there" : (" (" + failed + ")").c_str());
+    }
+    return std::shared_ptr<const detail::ReachTable>(std::move(t));
   });
 }
 
@@ -174,10 +193,15 @@ bool Localizer::Impl::read_list_index(const std::string& path, detail::ListIndex
 }
 
 bool Localizer::Impl::write_list_index(const std::string& path, std::string& why) const {
+  return write_file(path, [&](std::ostream& out) { list_index_.write(out, list_index_key()); }, why);
+}
+
+bool Localizer::Impl::write_file(const std::string& path, const std::function<void(std::ostream&)>& body,
+                                 std::string& why) const {
   const std::string tmp = path + ".tmp" + std::to_string(::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (out) list_index_.write(out, list_index_key());
+    if (out) body(out);
     if (!out || !out.flush()) {
       std::remove(tmp.c_str());
       return why = "could not write " + tmp, false;
@@ -192,6 +216,10 @@ bool Localizer::Impl::write_list_index(const std::string& path, std::string& why
 
 MapIndexInfo Localizer::map_index(const std::string& cache_path) const {
   if (cache_path.empty()) return map_index();
+  {
+    std::lock_guard lock(impl_->cache_mutex);
+    impl_->reach_cache = cache_path;
+  }
   std::string why, note;
   bool built_here = false;
   std::call_once(impl_->list_index_once, [&] {

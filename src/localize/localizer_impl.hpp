@@ -10,6 +10,7 @@
 #include <climits>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -159,8 +160,11 @@ struct Localizer::Impl {
   // Per resolution, the table of where h may reach over small cells of sensor poses (at most four
   // kept), built with the map index: its lists start the table's enclosures.
   mutable std::map<int, std::shared_ptr<const detail::ReachTable>> reach_tables;
-  mutable double reach_ms = 0;  // every table built so far
+  mutable double reach_ms = 0;  // every table built (or read) so far
   mutable std::size_t reach_bytes = 0;
+  // The index's cache file (map_index(path)): the table of resolution n is kept beside it, in
+  // path + ".reach" + n, read from there when it holds this map's and written there otherwise.
+  mutable std::string reach_cache;
   std::shared_ptr<const detail::ReachTable> reach_for(int n) const;
   std::uint64_t list_index_key() const {
     return detail::ListIndex::key_of(edges, map.exact() ? nullptr : &inner_edges, map.outer().bbox(), {});
@@ -169,6 +173,7 @@ struct Localizer::Impl {
   bool read_list_index(const std::string& path, detail::ListIndex& out, std::string& why) const;
   // Writes it to `path` (through a temporary file, renamed); false with the reason on failure.
   bool write_list_index(const std::string& path, std::string& why) const;
+  bool write_file(const std::string& path, const std::function<void(std::ostream&)>& body, std::string& why) const;
 
   // Grids finer than the arithmetic resolves on this map are refused rather than trusted.
   void check_cells(int cells) const {

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <sstream>
 
 #include "cspace/enclosure.hpp"
 #include "cspace/list_index.hpp"
@@ -243,6 +244,50 @@ TEST(ReachTable, TheSameWhateverTheThreadCount) {
     }
   }
   EXPECT_EQ(sums[0], sums[1]);
+}
+
+// Written and read back, a table gives the same marks; bytes of another key, cut short, with bytes
+// after them or with one byte changed are refused, and the table read into is left as it was.
+TEST(ReachTable, WrittenBytesAreReadBackOrRefused) {
+  const MapInterval m = load_map_interval(test::map_path("ros/tb3_sandbox.yaml"));
+  RoundingGuard guard;
+  const MapEdges e(m);
+  const ReachTable table = table_of(m, e, nullptr, {24, 16});
+  std::ostringstream out;
+  table.write(out, 42);
+  const std::string bytes = out.str();
+  auto read = [](const std::string& b, std::uint64_t key, ReachTable& t, std::string& why) {
+    std::istringstream in(b);
+    return ReachTable::read(in, key, t, why);
+  };
+  ReachTable back;
+  std::string why;
+  ASSERT_TRUE(read(bytes, 42, back, why)) << why;
+  EXPECT_EQ(back.bytes(), table.bytes());
+  Rng rng(4);
+  const BBox2& box = m.outer().bbox();
+  for (int t = 0; t < 2000; ++t) {
+    detail::Fan fan;
+    const double x = rng.uniform(box.xmin, box.xmax), y = rng.uniform(box.ymin, box.ymax), from = rng.uniform(-3.2, 3.2);
+    fan.px = Interval(x, x + 0.3), fan.py = Interval(y, y + 0.3);
+    fan.set_cone({std::cos(from), std::sin(from)}, {std::cos(from + 0.3), std::sin(from + 0.3)});
+    ASSERT_EQ(back.marks(fan), table.marks(fan));
+  }
+  ReachTable untouched;
+  EXPECT_FALSE(read(bytes, 43, untouched, why));
+  EXPECT_NE(why.find("another map"), std::string::npos) << why;
+  EXPECT_FALSE(read(bytes.substr(0, bytes.size() - 8), 42, untouched, why));
+  EXPECT_NE(why.find("damaged"), std::string::npos) << why;
+  EXPECT_FALSE(read(bytes + "x", 42, untouched, why));
+  EXPECT_FALSE(read(bytes.substr(0, 20), 42, untouched, why));
+  for (const std::size_t at : {bytes.size() / 2, std::size_t{44}, bytes.size() - 1}) {
+    std::string changed = bytes;
+    changed[at] = static_cast<char>(changed[at] ^ 0x10);
+    EXPECT_FALSE(read(changed, 42, untouched, why)) << "byte " << at;
+    EXPECT_NE(why.find("checksum"), std::string::npos) << why;
+  }
+  EXPECT_FALSE(read("FDMLIDX\n", 42, untouched, why));
+  EXPECT_TRUE(untouched.empty());
 }
 
 // With the table, a query keeps a subset of the voxels it keeps without (the table only drops

@@ -554,5 +554,57 @@ TEST(Localizer, MapIndexCacheIsReadBackAndRebuiltWhenForeignOrDamaged) {
   std::filesystem::remove(path);
 }
 
+// Beside the index's cache, each resolution's reach table: written by the query that builds it,
+// read by a Localizer of the same map (the same answers, the file left as it was), rebuilt with a
+// note when damaged.
+TEST(Localizer, ReachTablesAreKeptBesideTheIndexCache) {
+  const std::string path = (std::filesystem::temp_directory_path() / ("fdml-reach-" + std::to_string(::getpid()))).string();
+  const std::string table = path + ".reach96";
+  std::filesystem::remove(path);
+  std::filesystem::remove(table);
+  const std::string sandbox = test::map_path("ros/tb3_sandbox.yaml");
+  LocalizeOptions o;
+  o.resolution = 96;
+  o.tolerance = 0.02;
+  auto query = [&](const Localizer& L) {
+    return L.localize(readings(RayShooter(L.workspace()), {0.3, -0.6, 0.4}, rotations(6)), o).cloud.keys();
+  };
+  const Localizer first(load_map_interval(sandbox));
+  first.map_index(path);
+  testing::internal::CaptureStderr();
+  const std::vector<std::uint64_t> answer = query(first);
+  EXPECT_NE(testing::internal::GetCapturedStderr().find("no cache yet; built the reach table for n = 96 and saved it"),
+            std::string::npos);
+  ASSERT_TRUE(std::filesystem::exists(table));
+  EXPECT_GT(first.map_index().reach_bytes, 0u);
+  const auto written = std::filesystem::last_write_time(table);
+  const Localizer second(load_map_interval(sandbox));
+  second.map_index(path);
+  testing::internal::CaptureStderr();
+  second.prepare(o);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
+  EXPECT_EQ(query(second), answer);
+  EXPECT_EQ(std::filesystem::last_write_time(table), written);
+  EXPECT_EQ(second.map_index().reach_bytes, first.map_index().reach_bytes);
+  {
+    std::fstream f(table, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(std::filesystem::file_size(table) / 2));
+    f.put('\x5a');
+  }
+  const Localizer third(load_map_interval(sandbox));
+  third.map_index(path);
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(query(third), answer);
+  EXPECT_NE(testing::internal::GetCapturedStderr().find("damaged"), std::string::npos);
+  // Rewritten whole: a fourth reads it without a note.
+  const Localizer fourth(load_map_interval(sandbox));
+  fourth.map_index(path);
+  testing::internal::CaptureStderr();
+  fourth.prepare(o);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
+  std::filesystem::remove(path);
+  std::filesystem::remove(table);
+}
+
 }  // namespace
 }  // namespace fdml
