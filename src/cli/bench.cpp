@@ -295,6 +295,8 @@ int run_speed(const std::string& map, const std::string& resolutions, int poses,
     o.resolution = n;
     reset_peak_rss();
     L.localize(sets[0].measurements, o);  // warm the per-resolution cache, as a robot would
+    if (o.map_index && o.reach_table && L.map_index().reach_bytes > 0)
+      std::printf("%6d reach table built: %s\n", n, to_string(L.map_index()).c_str());
     for (const MeasurementSet& s : sets) {
       const auto t0 = Clock::now();
       const Result r = L.localize(s.measurements, o);

@@ -149,14 +149,13 @@ MapIndexInfo Localizer::map_index() const {
   return info;
 }
 
-// The table's cells nest in the grid's (2 cells an axis, 4 headings a sector) where that fits in
-// 2^20 cells (8 MiB); past that, each axis is halved until it fits. On nav2's warehouse at n = 256
-// it costs 3.8 s once, and cuts the summed classification of 20 queries by 18 %; on a floor of
-// rooms 62 m across (the campus of 2 × 2 buildings as a grid at 5 cm), 3.3× at the median.
+// The table's cells nest in the grid's (2 cells an axis, 4 headings a sector), or there is none:
+// where its finest cells would pass 2^20 (8 MiB of marks, n > 256), coarser ones were tried and did
+// not pay (the campus at n = 512 with 128 cells and 64 sectors: 2 % fewer boxes, 17 % slower, a
+// 20 s build). At n = 256 it costs 0.6-4.6 s on the bundled grids, once.
 std::shared_ptr<const detail::ReachTable> Localizer::Impl::reach_for(int n) const {
-  detail::ReachTable::Options ro{std::max(1, n / 2), std::max(4, n / 4)};
-  while (static_cast<double>(ro.cells) * ro.cells * ro.sectors > double(1 << 20))
-    ro = {(ro.cells + 1) / 2, std::max(4, (ro.sectors + 1) / 2)};
+  const detail::ReachTable::Options ro{std::max(1, n / 2), std::max(4, n / 4)};
+  if (static_cast<double>(ro.cells) * ro.cells * ro.sectors > double(1 << 20)) return nullptr;
   const detail::ListIndex& index = list_index();
   std::string cache;
   {
