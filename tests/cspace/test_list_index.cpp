@@ -12,26 +12,16 @@
 
 #include "cspace/enclosure.hpp"
 #include "cspace/list_index.hpp"
+#include "support/map_edges.hpp"
 #include "test_support.hpp"
 
 namespace fdml {
 namespace {
 
 using detail::EdgeData;
+using test::MapEdges;
+using test::ray_hit;
 using detail::ListIndex;
-
-// Distance along p + t·(cos φ, sin φ) to segment [a, b], or -1 if the ray misses it (long double,
-// no predicate of the library).
-long double ray_hit(Point2 p, long double phi, Point2 a, Point2 b) {
-  const long double dx = std::cos(phi), dy = std::sin(phi);
-  const long double ex = static_cast<long double>(b.x) - a.x, ey = static_cast<long double>(b.y) - a.y;
-  const long double wx = static_cast<long double>(a.x) - p.x, wy = static_cast<long double>(a.y) - p.y;
-  const long double den = dx * ey - dy * ex;
-  if (den == 0) return -1;
-  const long double t = (wx * ey - wy * ex) / den, s = (wx * dy - wy * dx) / den;
-  if (t < 0 || s < -1e-12L || s > 1 + 1e-12L) return -1;
-  return t;
-}
 
 // The segments (by entry) that the ray meets first, within a relative 1e-9 of the nearest.
 std::vector<std::uint32_t> first_stops(Point2 p, long double phi, const std::vector<Edge>& segments) {
@@ -53,36 +43,6 @@ bool holds_one_of(const std::uint32_t* list, std::size_t n, const std::vector<st
   return false;
 }
 
-struct Scene {
-  std::string name;
-  MapInterval map;
-};
-
-std::vector<Scene> scenes() {
-  std::vector<Scene> s;
-  s.push_back({"lab_lidar", MapInterval(read_poly(test::map_path("lab_lidar.poly")))});
-  SceneOptions holes;
-  holes.vertices = 40;
-  holes.holes = 4;
-  s.push_back({"generated, holes", MapInterval(generate_scene(31, holes))});
-  // A grid: W⁺ with its seams, and W⁻ (no strips: those stop rays only from beyond their gate).
-  s.push_back({"depot grid", load_map_interval(test::map_path("ros/depot.yaml"))});
-  return s;
-}
-
-// A map's edge data as the localizer builds it: W⁺ with its walls, and W⁻ with its reversal (empty
-// for an exact map). Under a RoundingGuard.
-struct MapEdges {
-  std::vector<EdgeData> outer, inner, entry;
-  explicit MapEdges(const MapInterval& m) : outer(detail::make_edge_data(m.outer())) {
-    detail::append_two_sided(m.walls(), outer);
-    if (!m.exact()) {
-      inner = detail::make_edge_data(m.inner());
-      entry = detail::reversed_edges(inner);
-    }
-  }
-};
-
 // A fan of a box a fortieth of the map wide, anywhere, with a cone of 0.1 rad.
 detail::Fan small_fan(Rng& rng, const BBox2& box) {
   detail::Fan fan;
@@ -99,7 +59,7 @@ std::vector<std::uint32_t> inner_of(const ListIndex::Lists& l) { return {l.inner
 
 TEST(ListIndex, ListsHoldTheFirstStopOfEveryRayOfEveryFanFound) {
   long found = 0, rays_outer = 0, rays_inner = 0;
-  for (const Scene& sc : scenes()) {
+  for (const test::IndexScene& sc : test::index_scenes()) {
     RoundingGuard guard;
     const MapInterval& m = sc.map;
     ASSERT_TRUE(m.strips().empty());

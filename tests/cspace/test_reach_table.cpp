@@ -13,26 +13,16 @@
 #include "cspace/list_index.hpp"
 #include "cspace/reach_table.hpp"
 #include "fdml/interval/trig_table.hpp"
+#include "support/map_edges.hpp"
 #include "test_support.hpp"
 
 namespace fdml {
 namespace {
 
 using detail::EdgeData;
+using test::MapEdges;
+using test::ray_hit;
 using detail::ReachTable;
-
-// Distance along p + t·(cos φ, sin φ) to segment [a, b], or -1 if the ray misses it (long double,
-// no predicate of the library).
-long double ray_hit(Point2 p, long double phi, Point2 a, Point2 b) {
-  const long double dx = std::cos(phi), dy = std::sin(phi);
-  const long double ex = static_cast<long double>(b.x) - a.x, ey = static_cast<long double>(b.y) - a.y;
-  const long double wx = static_cast<long double>(a.x) - p.x, wy = static_cast<long double>(a.y) - p.y;
-  const long double den = dx * ey - dy * ex;
-  if (den == 0) return -1;
-  const long double t = (wx * ey - wy * ex) / den, s = (wx * dy - wy * dx) / den;
-  if (t < 0 || s < -1e-12L || s > 1 + 1e-12L) return -1;
-  return t;
-}
 
 // The length of the ray to the first of the segments it meets (∞ if none).
 double first_stop(Point2 p, long double phi, const std::vector<Edge>& segments) {
@@ -41,34 +31,6 @@ double first_stop(Point2 p, long double phi, const std::vector<Edge>& segments) 
     if (const long double t = ray_hit(p, phi, e.a, e.b); t >= 0) best = std::min(best, t);
   return static_cast<double>(best);
 }
-
-struct Scene {
-  std::string name;
-  MapInterval map;
-};
-
-std::vector<Scene> scenes() {
-  std::vector<Scene> s;
-  s.push_back({"lab_lidar", MapInterval(read_poly(test::map_path("lab_lidar.poly")))});
-  SceneOptions holes;
-  holes.vertices = 40;
-  holes.holes = 4;
-  s.push_back({"generated, holes", MapInterval(generate_scene(31, holes))});
-  s.push_back({"depot grid", load_map_interval(test::map_path("ros/depot.yaml"))});
-  return s;
-}
-
-// A map's edge data as the localizer builds it. Under a RoundingGuard.
-struct MapEdges {
-  std::vector<EdgeData> outer, inner, entry;
-  explicit MapEdges(const MapInterval& m) : outer(detail::make_edge_data(m.outer())) {
-    detail::append_two_sided(m.walls(), outer);
-    if (!m.exact()) {
-      inner = detail::make_edge_data(m.inner());
-      entry = detail::reversed_edges(inner);
-    }
-  }
-};
 
 ReachTable table_of(const MapInterval& m, const MapEdges& e, const detail::ListIndex* index, ReachTable::Options o) {
   return ReachTable(e.outer, m.outer(), m.exact() ? nullptr : &e.inner, m.exact() ? nullptr : &e.entry,
@@ -81,7 +43,7 @@ ReachTable table_of(const MapInterval& m, const MapEdges& e, const detail::ListI
 // and place, some over the map's edge.
 TEST(ReachTable, MarksHoldTheLengthOfEveryRayOfEveryFan) {
   long rays = 0, aligned_fans = 0;
-  for (const Scene& sc : scenes()) {
+  for (const test::IndexScene& sc : test::index_scenes()) {
     const MapInterval& m = sc.map;
     ASSERT_TRUE(m.strips().empty());
     RoundingGuard guard;
