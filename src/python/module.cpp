@@ -304,10 +304,13 @@ PYBIND11_MODULE(fdml, m) {
         d["levels"] = py::make_tuple(mi.first_level, mi.last_level);
         d["from_cache"] = mi.from_cache;
         d["note"] = mi.note;
+        d["reach_ms"] = mi.reach_ms;
+        d["reach_bytes"] = mi.reach_bytes;
         return d;
       }, py::arg("cache") = py::none(),
       "builds the map's index of edge lists now if no query has (a robot may at start-up), and describes it: "
-      "{'build_ms', 'bytes', 'levels', 'from_cache', 'note'}. cache: a file (str or path) to read the index "
+      "{'build_ms', 'bytes', 'levels', 'from_cache', 'note', 'reach_ms', 'reach_bytes'} (the last two: the "
+      "reach tables that queries and prepare() have built so far, one per resolution). cache: a file (str or path) to read the index "
       "from, or to save it to when the file does not hold this map's (another map, map options or fdml "
       "version, or damaged); the note, also printed on stderr, says why it was rebuilt")
       .def("prepare",

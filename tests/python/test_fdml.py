@@ -149,6 +149,7 @@ def test_prepare_builds_the_index_and_changes_no_answer():
     loc.prepare(resolution=128)
     info = loc.map_index()  # already built by prepare: described, not built again
     assert info == loc.map_index() and info["bytes"] > 0
+    assert info["reach_bytes"] > 0 and info["reach_ms"] > 0  # and the resolution's reach table
     truth = (0.8825, 0.3716, -1.5744)
     rs = readings(fdml.Workspace.load(os.path.join(DATA, "lab_lidar.poly")), truth)
     a, b = loc.localize(rs, resolution=128), fdml.Localizer(grid).localize(rs, resolution=128)
