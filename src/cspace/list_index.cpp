@@ -19,6 +19,7 @@
 
 #include "fdml/version.hpp"
 
+#include "common/cache_file.hpp"
 #include "common/fnv.hpp"
 #include "common/parallel.hpp"
 
@@ -27,11 +28,10 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Bump when the lists an index holds change for the same edges (the build, the sort, the layout).
-constexpr std::uint32_t kFormat = 4;
-constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'};
-// Magic, format, 4 bytes of padding, key, payload size, checksum: the payload starts at a multiple of 8.
-constexpr std::size_t kHeader = 40;
+// Bump the format when the lists an index holds change for the same edges (the build, the sort,
+// the layout).
+constexpr CacheKind kCache{{'F', 'D', 'M', 'L', 'I', 'D', 'X', '\n'}, 4, "map index",
+                           "the index of another map, map options or fdml version"};
 
 // Appends plain values and arrays (this machine's byte order; the key holds it). Each array (its
 // length, then its elements) starts at a multiple of 8 bytes of the file.
@@ -291,7 +291,7 @@ bool ListIndex::find(const Fan& fan, Lists& out) const {
 std::uint64_t ListIndex::key_of(const std::vector<EdgeData>& outer, const std::vector<EdgeData>* inner, const BBox2& box,
                                  const Options& o) {
   Fnv f;
-  f.value(kFormat);
+  f.value(kCache.format);
   f.bytes(version_string, std::strlen(version_string));
   f.value(std::uint32_t{0x01020304});  // byte order
   for (const std::vector<EdgeData>* v : {&outer, inner}) {
@@ -318,16 +318,7 @@ void ListIndex::write(std::ostream& out, std::uint64_t key) const {
   }
   w.array(entries_, n_entries_);
   w.array(lo2_, n_entries_);
-  Fnv sum;
-  sum.bytes(w.buf.data(), w.buf.size());
-  out.write(kMagic, sizeof kMagic);
-  auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(&v), sizeof v); };
-  put(kFormat);
-  put(std::uint32_t{0});
-  put(key);
-  put(static_cast<std::uint64_t>(w.buf.size()));
-  put(sum.h);
-  out.write(w.buf.data(), static_cast<std::streamsize>(w.buf.size()));
+  write_cache(out, kCache, key, w.buf);
 }
 
 bool ListIndex::read(std::istream& in, std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out,
@@ -362,26 +353,10 @@ bool ListIndex::read_file(const std::string& path, std::uint64_t key, std::size_
 
 bool ListIndex::from_bytes(std::shared_ptr<const void> storage, const unsigned char* bytes, std::size_t size,
                            std::uint64_t key, std::size_t n_outer, std::size_t n_inner, ListIndex& out, std::string& why) {
-  auto header = [&](std::size_t at, auto& v) {
-    if (at + sizeof v > size) return false;
-    std::memcpy(&v, bytes + at, sizeof v);
-    return true;
-  };
-  std::uint32_t format = 0;
-  std::uint64_t file_key = 0, payload = 0, checksum = 0;
-  if (size < sizeof kMagic || std::memcmp(bytes, kMagic, sizeof kMagic) != 0) return why = "not an fdml map index", false;
-  if (!header(8, format) || format != kFormat)
-    return why = "cache format " + std::to_string(format) + ", this fdml reads " + std::to_string(kFormat), false;
-  if (!header(16, file_key) || !header(24, payload) || !header(32, checksum))
-    return why = "damaged: its header is cut short", false;
-  if (file_key != key) return why = "the index of another map, map options or fdml version", false;
-  if (payload != size - kHeader) return why = "damaged: cut short, or with bytes after its end", false;
-  // Damage anywhere is the checksum's to report, even where it also breaks the layout.
-  Fnv sum;
-  sum.bytes(bytes + kHeader, payload);
-  if (sum.h != checksum) return why = "damaged: its checksum does not match", false;
+  if (!check_cache(bytes, size, kCache, key, why)) return false;
+  const std::size_t payload = size - kCacheHeader;
 
-  Cursor r{bytes + kHeader, payload, kHeader};
+  Cursor r{bytes + kCacheHeader, payload, kCacheHeader};
   ListIndex idx;
   idx.box_ = {r.value<double>(), r.value<double>(), r.value<double>(), r.value<double>()};
   idx.interval_ = r.value<std::uint8_t>() != 0;

@@ -11,6 +11,7 @@
 #include <numeric>
 #include <tuple>
 
+#include "common/cache_file.hpp"
 #include "common/fnv.hpp"
 #include "common/parallel.hpp"
 #include "cspace/list_index.hpp"
@@ -45,11 +46,10 @@ std::uint64_t bin_range(int from, int to) {
 // Blocks of 2^kTop cells an axis and 2^kTop sectors start the build.
 constexpr int kTop = 3;
 
-// Bump when the marks a table holds change for the same map and options (the build, the bins).
-constexpr std::uint32_t kFormat = 1;
-constexpr char kMagic[8] = {'F', 'D', 'M', 'L', 'R', 'C', 'H', '\n'};
-// Magic, format, 4 bytes of padding, key, payload size, checksum.
-constexpr std::size_t kHeader = 40;
+// Bump the format when the marks a table holds change for the same map and options (the build,
+// the bins, the layout).
+constexpr CacheKind kCache{{'F', 'D', 'M', 'L', 'R', 'C', 'H', '\n'}, 2, "reach table",
+                           "the table of another map, map options, resolution or fdml version"};
 
 }  // namespace
 
@@ -69,18 +69,23 @@ std::uint64_t ReachTable::bins(double lo, double hi) const {
   return bin_range(bin(lo), bin(hi));
 }
 
+ReachTable::ReachTable(const BBox2& box, Options options)
+    : options_(options),
+      box_(box),
+      r0_(1e-4 * std::hypot(box.width(), box.height())),
+      per_log_(61.0 / std::log(1e4)),
+      // A hundred times a bound on the rounding of a look-up's cell quotient (in cells: a few ulps of
+      // the coordinates' magnitude over a cell, and of N), and at least 1e-7.
+      widen_(std::max(1e-7, 100 * 8 * std::numeric_limits<double>::epsilon() *
+                                (box.magnitude() / (std::min(box.width(), box.height()) / options.cells) + options.cells))) {
+  FDML_ASSERT(options.cells >= 1 && options.sectors >= 4);
+}
+
 ReachTable::ReachTable(const std::vector<EdgeData>& outer, const Workspace& outer_map, const std::vector<EdgeData>* inner,
                        const std::vector<EdgeData>* entry, const Workspace* inner_map, const ListIndex* index,
                        Options options)
-    : options_(options), box_(outer_map.bbox()) {
+    : ReachTable(outer_map.bbox(), options) {
   const int N = options.cells, S = options.sectors;
-  FDML_ASSERT(N >= 1 && S >= 4);
-  r0_ = 1e-4 * std::hypot(box_.width(), box_.height());
-  // Cells are widened by a hundred times a bound on the rounding of a look-up's cell quotient
-  // (in cells: a few ulps of the coordinates' magnitude over a cell, and of N), and at least 1e-7.
-  const double cell = std::min(box_.width(), box_.height()) / N;
-  widen_ = std::max(1e-7, 100 * 8 * std::numeric_limits<double>::epsilon() * (box_.magnitude() / cell + N));
-  per_log_ = 61.0 / std::log(1e4);
   const Grid g(box_, N);
   const HeadingTable headings = make_heading_table(S, 0, 0, 0, 0);
   CellMask meets, band;
@@ -124,8 +129,7 @@ ReachTable::ReachTable(const std::vector<EdgeData>& outer, const Workspace& oute
       BoxClass cls;
       if (inner) {
         const EdgeList ol{&outer, from.outer, from.n_outer, &oo}, il{inner, from.inner, from.n_inner, &oi};
-        cls = classify_interval(ol, il, inner && band.any(i0 - 1, i1 + 1, j0 - 1, j1 + 1), fan, any, true, &lo, &hi,
-                                entry, true);
+        cls = classify_interval(ol, il, band.any(i0 - 1, i1 + 1, j0 - 1, j1 + 1), fan, any, true, &lo, &hi, entry, true);
       } else {
         cls = classify(outer, from.outer, from.n_outer, oo, fan, any, true, &lo, &hi);
       }
@@ -222,7 +226,7 @@ std::uint64_t ReachTable::marks(const Interval& px, const Interval& py, int firs
 
 std::uint64_t ReachTable::key_of(std::uint64_t map_key, const Options& options) {
   Fnv f;
-  f.value(kFormat);
+  f.value(kCache.format);
   f.value(map_key);
   f.value(options.cells);
   f.value(options.sectors);
@@ -232,55 +236,40 @@ std::uint64_t ReachTable::key_of(std::uint64_t map_key, const Options& options) 
 void ReachTable::write(std::ostream& out, std::uint64_t key) const {
   std::string buf;
   auto value = [&](const auto& v) { buf.append(reinterpret_cast<const char*>(&v), sizeof v); };
-  value(options_.cells), value(options_.sectors), value(r0_), value(per_log_), value(widen_);
+  value(options_.cells), value(options_.sectors);
   value(box_.xmin), value(box_.ymin), value(box_.xmax), value(box_.ymax);
   value(static_cast<std::uint32_t>(levels_.size()));
   for (const Level& lv : levels_) {
     value(lv.cells), value(lv.sectors);
     buf.append(reinterpret_cast<const char*>(lv.marks.data()), lv.marks.size() * sizeof(std::uint64_t));
   }
-  Fnv sum;
-  sum.bytes(buf.data(), buf.size());
-  out.write(kMagic, sizeof kMagic);
-  auto put = [&](const auto& v) { out.write(reinterpret_cast<const char*>(&v), sizeof v); };
-  put(kFormat);
-  put(std::uint32_t{0});
-  put(key);
-  put(static_cast<std::uint64_t>(buf.size()));
-  put(sum.h);
-  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  write_cache(out, kCache, key, buf);
 }
 
-bool ReachTable::read(std::istream& in, std::uint64_t key, ReachTable& out, std::string& why) {
+bool ReachTable::read(std::istream& in, std::uint64_t key, const BBox2& box, Options options, ReachTable& out,
+                      std::string& why) {
   const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  std::size_t at = 0;
+  if (!check_cache(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), kCache, key, why)) return false;
+  std::size_t at = kCacheHeader;
   auto take = [&](auto& v) {
     if (at + sizeof v > bytes.size()) return false;
     std::memcpy(&v, bytes.data() + at, sizeof v);
     at += sizeof v;
     return true;
   };
-  if (bytes.size() < sizeof kMagic || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
-    return why = "not an fdml reach table", false;
-  at = sizeof kMagic;
-  std::uint32_t format = 0, pad = 0;
-  std::uint64_t file_key = 0, payload = 0, checksum = 0;
-  if (!take(format) || format != kFormat)
-    return why = "table format " + std::to_string(format) + ", this fdml reads " + std::to_string(kFormat), false;
-  if (!take(pad) || !take(file_key) || !take(payload) || !take(checksum)) return why = "damaged: its header is cut short", false;
-  if (file_key != key) return why = "the table of another map, map options, resolution or fdml version", false;
-  if (payload != bytes.size() - kHeader) return why = "damaged: cut short, or with bytes after its end", false;
-  Fnv sum;
-  sum.bytes(bytes.data() + kHeader, payload);
-  if (sum.h != checksum) return why = "damaged: its checksum does not match", false;
-  ReachTable t;
+  // The payload must be the table a build makes for this box and these options, so that look-ups
+  // stay in range and its cells are where they are looked for.
+  Options file{};
+  BBox2 file_box{};
   std::uint32_t levels = 0;
-  if (!take(t.options_.cells) || !take(t.options_.sectors) || !take(t.r0_) || !take(t.per_log_) || !take(t.widen_) ||
-      !take(t.box_.xmin) || !take(t.box_.ymin) || !take(t.box_.xmax) || !take(t.box_.ymax) || !take(levels))
+  if (!take(file.cells) || !take(file.sectors) || !take(file_box.xmin) || !take(file_box.ymin) || !take(file_box.xmax) ||
+      !take(file_box.ymax) || !take(levels))
     return why = "damaged: its payload is cut short", false;
-  // The levels must be the ones a build makes for these options, so that look-ups stay in range.
-  int cells = t.options_.cells, sectors = t.options_.sectors;
-  if (cells < 1 || sectors < 4 || levels > 64) return why = "damaged: its options are out of range", false;
+  if (file.cells != options.cells || file.sectors != options.sectors || file_box.xmin != box.xmin ||
+      file_box.ymin != box.ymin || file_box.xmax != box.xmax || file_box.ymax != box.ymax || levels > 64)
+    return why = "damaged: its options or box are not this map's", false;
+  ReachTable t(box, options);
+  int cells = options.cells, sectors = options.sectors;
   for (std::uint32_t l = 0; l < levels; ++l) {
     Level lv;
     if (!take(lv.cells) || !take(lv.sectors) || lv.cells != cells || lv.sectors != sectors)

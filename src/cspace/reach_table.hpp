@@ -51,17 +51,21 @@ class ReachTable {
   std::size_t bytes() const;
 
   /// The table as bytes: magic, format, key, payload size and checksum, then the payload (the
-  /// options, the bins' scale, the widening and each level's marks).
+  /// options, the box and each level's marks).
   void write(std::ostream& out, std::uint64_t key) const;
-  /// Reads what write() wrote for `key`; false, with the reason in `why`, when the bytes are not
-  /// such a table (another format or key) or are damaged (size, checksum or layout). `out` is
-  /// unchanged then.
-  static bool read(std::istream& in, std::uint64_t key, ReachTable& out, std::string& why);
+  /// Reads what write() wrote for `key`, a table of `box` and `options`; false, with the reason
+  /// in `why`, when the bytes are not such a table (another format, key, box or options) or are
+  /// damaged (size, checksum or layout). `out` is unchanged then.
+  static bool read(std::istream& in, std::uint64_t key, const BBox2& box, Options options, ReachTable& out,
+                   std::string& why);
   /// What a table is a function of besides the map (whose key `map_key` is, ListIndex::key_of):
   /// its options and the format.
   static std::uint64_t key_of(std::uint64_t map_key, const Options& options);
 
  private:
+  // An empty table of this box and these options: the bins' scale and the widening, which both
+  // follow from them.
+  ReachTable(const BBox2& box, Options options);
   int bin(double t) const;
   struct Level {
     int cells = 0, sectors = 0;

@@ -166,18 +166,16 @@ std::shared_ptr<const detail::ReachTable> Localizer::Impl::reach_for(int n) cons
     const auto t0 = Clock::now();
     const std::uint64_t key = detail::ReachTable::key_of(list_index_key(), ro);
     auto t = std::make_shared<detail::ReachTable>();
-    std::string why;
-    if (std::ifstream in(cache, std::ios::binary); !cache.empty() && !in) why = "no cache yet";
-    else if (!cache.empty() && detail::ReachTable::read(in, key, *t, why)) {
-      reach_ms += query::ms_since(t0);
-      reach_bytes += t->bytes();
-      return std::shared_ptr<const detail::ReachTable>(std::move(t));
-    }
-    *t = detail::ReachTable(edges, map.outer(), map.exact() ? nullptr : &inner_edges, map.exact() ? nullptr : &entry_edges,
-                            map.exact() ? nullptr : &map.inner(), &index, ro);
+    std::string why = "no cache yet";
+    bool from_cache = false;
+    if (std::ifstream in(cache, std::ios::binary); !cache.empty() && in)
+      from_cache = detail::ReachTable::read(in, key, map.outer().bbox(), ro, *t, why);
+    if (!from_cache)
+      *t = detail::ReachTable(edges, map.outer(), map.exact() ? nullptr : &inner_edges, map.exact() ? nullptr : &entry_edges,
+                              map.exact() ? nullptr : &map.inner(), &index, ro);
     reach_ms += query::ms_since(t0);
     reach_bytes += t->bytes();
-    if (!cache.empty()) {
+    if (!from_cache && !cache.empty()) {
       std::string failed;
       const bool saved = write_file(cache, [&](std::ostream& out) { t->write(out, key); }, failed);
       std::fprintf(stderr, "map index: %s: %s; built the reach table for n = %d%s\n", cache.c_str(), why.c_str(), n,

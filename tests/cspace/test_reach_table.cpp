@@ -218,9 +218,10 @@ TEST(ReachTable, WrittenBytesAreReadBackOrRefused) {
   std::ostringstream out;
   table.write(out, 42);
   const std::string bytes = out.str();
-  auto read = [](const std::string& b, std::uint64_t key, ReachTable& t, std::string& why) {
+  auto read = [&](const std::string& b, std::uint64_t key, ReachTable& t, std::string& why,
+                  ReachTable::Options o = {24, 16}) {
     std::istringstream in(b);
-    return ReachTable::read(in, key, t, why);
+    return ReachTable::read(in, key, m.outer().bbox(), o, t, why);
   };
   ReachTable back;
   std::string why;
@@ -249,6 +250,9 @@ TEST(ReachTable, WrittenBytesAreReadBackOrRefused) {
     EXPECT_NE(why.find("checksum"), std::string::npos) << why;
   }
   EXPECT_FALSE(read("FDMLIDX\n", 42, untouched, why));
+  // A whole file of the right key, read for other options, is not used.
+  EXPECT_FALSE(read(bytes, 42, untouched, why, {24, 8}));
+  EXPECT_NE(why.find("not this map's"), std::string::npos) << why;
   EXPECT_TRUE(untouched.empty());
 }
 
